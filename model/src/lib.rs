@@ -1,0 +1,1 @@
+//! Robot description and rigid-body dynamics.

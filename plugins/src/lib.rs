@@ -1,0 +1,1 @@
+//! Plugin traits and registry; the PIP model, height surfaces and footstep planners.

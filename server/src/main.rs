@@ -1,0 +1,32 @@
+//! `pointfoot`: the control server and its tools, one binary with subcommands.
+
+use clap::{Parser, Subcommand};
+
+mod cli;
+
+#[derive(Debug, Parser)]
+#[command(name = "pointfoot", version, about = "Point-foot biped control stack: server, simulator and tools")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Rigid-body dynamics of a URDF at given states (mass matrix, RNEA, ABA, Jacobians, CoM), as JSON lines.
+    Dynamics(cli::dynamics::DynamicsArgs),
+}
+
+fn main() -> std::process::ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Dynamics(args) => cli::dynamics::run(args),
+    };
+    match result {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {err:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
