@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 #[derive(Debug, Parser)]
-#[command(name = "pointfoot", version, about = "Point-foot biped control stack: server, simulator and tools")]
+#[command(
+    name = "pointfoot",
+    version,
+    about = "Point-foot biped control stack: server, simulator and tools"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

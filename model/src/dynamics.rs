@@ -1,0 +1,563 @@
+//! Recursive rigid-body algorithms on a [`Model`] (Featherstone, in
+//! Pinocchio's conventions; BRIEF "Conventions" and §4).
+//!
+//! Every routine writes into a preallocated [`Data`] and returns a borrow of
+//! its result, so none of them touches the heap after `Data::new`.
+//! Body quantities are expressed in the body (joint) frame; world-aligned
+//! quantities are computed from the world placements `o_m_i`.
+
+use nalgebra::{DMatrix, DVector, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
+
+use crate::model::{JointKind, Model};
+use crate::spatial::{Force, Inertia, Motion, Se3, skew};
+
+const NO_PARENT: usize = usize::MAX;
+
+/// Workspace and results of the algorithms, sized for one model.
+#[derive(Debug, Clone)]
+pub struct Data {
+    /// Placement of joint `i` in its parent joint's frame, at the current `q`.
+    pub li_m_i: Vec<Se3>,
+    /// Placement of joint `i` in the world.
+    pub o_m_i: Vec<Se3>,
+    /// Placement of every frame in the world (after [`update_frame_placements`]).
+    pub o_m_f: Vec<Se3>,
+    /// Body twists in body frames.
+    pub v: Vec<Motion>,
+    /// Body spatial accelerations in body frames (RNEA/ABA include the gravity offset).
+    pub a: Vec<Motion>,
+    /// Body forces (RNEA), in body frames.
+    pub f: Vec<Force>,
+    /// Composite rigid-body inertias (CRBA).
+    pub ycrb: Vec<Inertia>,
+    pub tau: DVector<f64>,
+    pub ddq: DVector<f64>,
+    pub nle: DVector<f64>,
+    pub gravity: DVector<f64>,
+    /// Joint-space mass matrix, both triangles filled.
+    pub mass_matrix: DMatrix<f64>,
+    /// Inverse of the mass matrix (after [`minv`]).
+    pub minv: DMatrix<f64>,
+    /// Joint Jacobian columns in the world frame, at the world origin (after [`compute_joint_jacobians`]).
+    pub j_world: Matrix6xX<f64>,
+    pub com: Vector3<f64>,
+    pub com_velocity: Vector3<f64>,
+    pub com_jacobian: Matrix3xX<f64>,
+    /// Subtree masses and world first moments, for the CoM Jacobian.
+    subtree_mass: Vec<f64>,
+    subtree_moment: Vec<Vector3<f64>>,
+    // ABA workspace.
+    ia: Vec<Matrix6<f64>>,
+    pa: Vec<Force>,
+    c: Vec<Motion>,
+    u: Vec<Matrix6<f64>>,
+    d_inv: Vec<Matrix6<f64>>,
+    u_bias: Vec<Vector6<f64>>,
+    // Sparse L^T D L factor of the mass matrix.
+    ltdl: DMatrix<f64>,
+    col: DVector<f64>,
+}
+
+impl Data {
+    pub fn new(model: &Model) -> Data {
+        let nj = model.njoints();
+        let nv = model.nv;
+        Data {
+            li_m_i: vec![Se3::identity(); nj],
+            o_m_i: vec![Se3::identity(); nj],
+            o_m_f: vec![Se3::identity(); model.frames.len()],
+            v: vec![Motion::zero(); nj],
+            a: vec![Motion::zero(); nj],
+            f: vec![Force::zero(); nj],
+            ycrb: vec![Inertia::zero(); nj],
+            tau: DVector::zeros(nv),
+            ddq: DVector::zeros(nv),
+            nle: DVector::zeros(nv),
+            gravity: DVector::zeros(nv),
+            mass_matrix: DMatrix::zeros(nv, nv),
+            minv: DMatrix::zeros(nv, nv),
+            j_world: Matrix6xX::zeros(nv),
+            com: Vector3::zeros(),
+            com_velocity: Vector3::zeros(),
+            com_jacobian: Matrix3xX::zeros(nv),
+            subtree_mass: vec![0.0; nj],
+            subtree_moment: vec![Vector3::zeros(); nj],
+            ia: vec![Matrix6::zeros(); nj],
+            pa: vec![Force::zero(); nj],
+            c: vec![Motion::zero(); nj],
+            u: vec![Matrix6::zeros(); nj],
+            d_inv: vec![Matrix6::zeros(); nj],
+            u_bias: vec![Vector6::zeros(); nj],
+            ltdl: DMatrix::zeros(nv, nv),
+            col: DVector::zeros(nv),
+        }
+    }
+}
+
+/// Rodrigues' formula for a rotation of `angle` about the unit `axis`.
+#[inline]
+fn axis_angle(axis: &Vector3<f64>, angle: f64) -> nalgebra::Matrix3<f64> {
+    let k = skew(axis);
+    let (s, c) = angle.sin_cos();
+    nalgebra::Matrix3::identity() + k * s + k * k * (1.0 - c)
+}
+
+/// Placement of a joint's moving frame in its own zero-configuration frame.
+#[inline]
+fn joint_motion(kind: &JointKind, q: &[f64]) -> Se3 {
+    match kind {
+        JointKind::FreeFlyer => Se3::from_translation_quaternion(
+            &Vector3::new(q[0], q[1], q[2]),
+            [q[3], q[4], q[5], q[6]],
+        ),
+        JointKind::Revolute { axis } => Se3::new(axis_angle(axis, q[0]), Vector3::zeros()),
+        JointKind::Prismatic { axis } => Se3::new(nalgebra::Matrix3::identity(), axis * q[0]),
+    }
+}
+
+/// `S q̇` for a joint: its contribution to the body twist.
+#[inline]
+fn motion_subspace(kind: &JointKind, qd: &[f64]) -> Motion {
+    match kind {
+        JointKind::FreeFlyer => Motion {
+            linear: Vector3::new(qd[0], qd[1], qd[2]),
+            angular: Vector3::new(qd[3], qd[4], qd[5]),
+        },
+        JointKind::Revolute { axis } => Motion { linear: Vector3::zeros(), angular: axis * qd[0] },
+        JointKind::Prismatic { axis } => Motion { linear: axis * qd[0], angular: Vector3::zeros() },
+    }
+}
+
+/// `Sᵀ f` written into `out` (length nv of the joint).
+#[inline]
+fn project_force(kind: &JointKind, f: &Force, out: &mut [f64]) {
+    match kind {
+        JointKind::FreeFlyer => out.copy_from_slice(f.to_vector().as_slice()),
+        JointKind::Revolute { axis } => out[0] = axis.dot(&f.angular),
+        JointKind::Prismatic { axis } => out[0] = axis.dot(&f.linear),
+    }
+}
+
+/// Column `k` of the joint's motion subspace.
+#[inline]
+fn subspace_column(kind: &JointKind, k: usize) -> Motion {
+    match kind {
+        JointKind::FreeFlyer => {
+            let mut e = Vector6::zeros();
+            e[k] = 1.0;
+            Motion::from_vector(&e)
+        }
+        JointKind::Revolute { axis } => Motion { linear: Vector3::zeros(), angular: *axis },
+        JointKind::Prismatic { axis } => Motion { linear: *axis, angular: Vector3::zeros() },
+    }
+}
+
+/// Joint placements `li_m_i` and world placements `o_m_i` at `q`.
+pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let m = j.placement.compose(&joint_motion(&j.kind, &q[j.idx_q..j.idx_q + j.nq()]));
+        data.li_m_i[i] = m;
+        data.o_m_i[i] = data.o_m_i[j.parent].compose(&m);
+    }
+}
+
+/// Forward kinematics with body twists (`data.v`) at `(q, v)`.
+pub fn forward_kinematics_velocity(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
+    forward_kinematics(model, data, q);
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let vj = motion_subspace(&j.kind, &v[j.idx_v..j.idx_v + j.nv()]);
+        data.v[i] = data.li_m_i[i].act_inv_motion(&data.v[j.parent]) + vj;
+    }
+}
+
+/// World placements of every frame (after a forward-kinematics pass).
+pub fn update_frame_placements(model: &Model, data: &mut Data) {
+    for (k, f) in model.frames.iter().enumerate() {
+        data.o_m_f[k] = data.o_m_i[f.parent_joint].compose(&f.placement);
+    }
+}
+
+/// Recursive Newton-Euler: `τ = M(q) a + b(q, v) + g(q)`, into `data.tau`.
+pub fn rnea<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    a: &[f64],
+) -> &'d DVector<f64> {
+    rnea_pass(model, data, q, Some(v), Some(a));
+    &data.tau
+}
+
+/// `b(q, v) + g(q)` (RNEA with zero acceleration), into `data.nle`.
+pub fn nonlinear_effects<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+) -> &'d DVector<f64> {
+    rnea_pass(model, data, q, Some(v), None);
+    data.nle.copy_from(&data.tau);
+    &data.nle
+}
+
+/// The generalized gravity `g(q)` (RNEA with zero velocity and acceleration), into `data.gravity`.
+pub fn gravity<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DVector<f64> {
+    rnea_pass(model, data, q, None, None);
+    data.gravity.copy_from(&data.tau);
+    &data.gravity
+}
+
+fn rnea_pass(model: &Model, data: &mut Data, q: &[f64], v: Option<&[f64]>, a: Option<&[f64]>) {
+    forward_kinematics(model, data, q);
+    // Gravity enters as an upward acceleration of the universe.
+    data.v[0] = Motion::zero();
+    data.a[0] = Motion { linear: -model.gravity, angular: Vector3::zeros() };
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let (iv, nv) = (j.idx_v, j.nv());
+        let x = &data.li_m_i[i];
+        let mut vi = x.act_inv_motion(&data.v[j.parent]);
+        let mut ai = x.act_inv_motion(&data.a[j.parent]);
+        if let Some(v) = v {
+            let vj = motion_subspace(&j.kind, &v[iv..iv + nv]);
+            vi += vj;
+            ai += vi.cross_motion(&vj);
+        }
+        if let Some(a) = a {
+            ai += motion_subspace(&j.kind, &a[iv..iv + nv]);
+        }
+        let inertia = &model.inertias[i];
+        data.f[i] = inertia.mul_motion(&ai) + vi.cross_force(&inertia.mul_motion(&vi));
+        data.v[i] = vi;
+        data.a[i] = ai;
+    }
+    for i in (1..model.njoints()).rev() {
+        let j = &model.joints[i];
+        let (iv, nv) = (j.idx_v, j.nv());
+        project_force(&j.kind, &data.f[i], &mut data.tau.as_mut_slice()[iv..iv + nv]);
+        if j.parent > 0 {
+            let fp = data.li_m_i[i].act_force(&data.f[i]);
+            data.f[j.parent] += fp;
+        }
+    }
+}
+
+/// Composite rigid-body algorithm: the mass matrix `M(q)`, both triangles, into `data.mass_matrix`.
+pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64> {
+    forward_kinematics(model, data, q);
+    data.ycrb.copy_from_slice(&model.inertias);
+    for i in (1..model.njoints()).rev() {
+        let j = &model.joints[i];
+        let (iv, nv) = (j.idx_v, j.nv());
+        if j.parent > 0 {
+            let y = data.ycrb[i].transformed(&data.li_m_i[i]);
+            data.ycrb[j.parent] += y;
+        }
+        for k in 0..nv {
+            // F = Ycrb S_k, carried up the support chain.
+            let mut f = data.ycrb[i].mul_motion(&subspace_column(&j.kind, k));
+            let mut col = [0.0; 6];
+            project_force(&j.kind, &f, &mut col[..nv]);
+            for r in 0..nv {
+                data.mass_matrix[(iv + r, iv + k)] = col[r];
+            }
+            let mut anc = i;
+            while model.joints[anc].parent > 0 {
+                f = data.li_m_i[anc].act_force(&f);
+                anc = model.joints[anc].parent;
+                let ja = &model.joints[anc];
+                project_force(&ja.kind, &f, &mut col[..ja.nv()]);
+                for r in 0..ja.nv() {
+                    data.mass_matrix[(ja.idx_v + r, iv + k)] = col[r];
+                    data.mass_matrix[(iv + k, ja.idx_v + r)] = col[r];
+                }
+            }
+        }
+    }
+    &data.mass_matrix
+}
+
+/// Articulated-body algorithm: `q̈ = M⁻¹ (τ − b − g)`, into `data.ddq`.
+pub fn aba<'d>(
+    model: &Model,
+    data: &'d mut Data,
+    q: &[f64],
+    v: &[f64],
+    tau: &[f64],
+) -> &'d DVector<f64> {
+    forward_kinematics(model, data, q);
+    data.v[0] = Motion::zero();
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let vj = motion_subspace(&j.kind, &v[j.idx_v..j.idx_v + j.nv()]);
+        let vi = data.li_m_i[i].act_inv_motion(&data.v[j.parent]) + vj;
+        data.v[i] = vi;
+        data.c[i] = vi.cross_motion(&vj);
+        let inertia = &model.inertias[i];
+        data.ia[i] = inertia.matrix();
+        data.pa[i] = vi.cross_force(&inertia.mul_motion(&vi));
+    }
+    for i in (1..model.njoints()).rev() {
+        let j = &model.joints[i];
+        let (iv, nv) = (j.idx_v, j.nv());
+        let ia = data.ia[i];
+        let pa = data.pa[i].to_vector();
+        match j.kind {
+            JointKind::FreeFlyer => {
+                data.u[i] = ia;
+                data.d_inv[i] = ia.cholesky().map(|c| c.inverse()).unwrap_or_else(Matrix6::zeros);
+                let mut ub = Vector6::zeros();
+                for r in 0..6 {
+                    ub[r] = tau[iv + r] - pa[r];
+                }
+                data.u_bias[i] = ub;
+            }
+            _ => {
+                let s = subspace_column(&j.kind, 0).to_vector();
+                let u = ia * s;
+                let d = s.dot(&u);
+                data.u[i].set_column(0, &u);
+                data.d_inv[i][(0, 0)] = if d > 0.0 { 1.0 / d } else { 0.0 };
+                data.u_bias[i][0] = tau[iv] - s.dot(&pa);
+            }
+        }
+        if j.parent > 0 {
+            // Articulated inertia and bias seen through the joint.
+            // Iᵃ = Iᴬ − U D⁻¹ Uᵀ,  pᵃ = pᴬ + Iᵃ c + U D⁻¹ u.
+            let (mut ia_a, mut pa_a) = (ia, pa);
+            for r in 0..nv {
+                for s in 0..nv {
+                    let dinv = data.d_inv[i][(r, s)];
+                    let ur = data.u[i].column(r).into_owned();
+                    let us = data.u[i].column(s).into_owned();
+                    ia_a -= ur * us.transpose() * dinv;
+                    pa_a += ur * (dinv * data.u_bias[i][s]);
+                }
+            }
+            pa_a += ia_a * data.c[i].to_vector();
+            let x = data.li_m_i[i].inverse_motion_matrix();
+            let xt = x.transpose();
+            data.ia[j.parent] += xt * ia_a * x;
+            let pf = data.li_m_i[i].act_force(&Force::from_vector(&pa_a));
+            data.pa[j.parent] += pf;
+        }
+    }
+    data.a[0] = Motion { linear: -model.gravity, angular: Vector3::zeros() };
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let (iv, nv) = (j.idx_v, j.nv());
+        let ai = data.li_m_i[i].act_inv_motion(&data.a[j.parent]) + data.c[i];
+        let aiv = ai.to_vector();
+        let mut qdd = [0.0; 6];
+        for r in 0..nv {
+            let mut acc = 0.0;
+            for s in 0..nv {
+                acc += data.d_inv[i][(r, s)] * (data.u_bias[i][s] - data.u[i].column(s).dot(&aiv));
+            }
+            qdd[r] = acc;
+        }
+        data.ddq.as_mut_slice()[iv..iv + nv].copy_from_slice(&qdd[..nv]);
+        data.a[i] = ai + motion_subspace(&j.kind, &qdd[..nv]);
+    }
+    &data.ddq
+}
+
+/// `M(q)⁻¹` into `data.minv`, through a sparse `Lᵀ D L` factorisation that
+/// follows the tree (Featherstone 2005), so branches cost nothing.
+pub fn minv<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64> {
+    crba(model, data, q);
+    factor_ltdl(model, data);
+    let nv = model.nv;
+    for c in 0..nv {
+        data.col.fill(0.0);
+        data.col[c] = 1.0;
+        solve_ltdl(model, &data.ltdl, &mut data.col);
+        data.minv.set_column(c, &data.col);
+    }
+    &data.minv
+}
+
+/// Solves `M x = b` in place with the factor from the last [`minv`] or [`factor_mass_matrix`].
+pub fn solve_mass_matrix(model: &Model, data: &Data, b: &mut DVector<f64>) {
+    solve_ltdl(model, &data.ltdl, b);
+}
+
+/// Factorises the current `data.mass_matrix` for [`solve_mass_matrix`].
+pub fn factor_mass_matrix(model: &Model, data: &mut Data) {
+    factor_ltdl(model, data);
+}
+
+fn factor_ltdl(model: &Model, data: &mut Data) {
+    let h = &mut data.ltdl;
+    h.copy_from(&data.mass_matrix);
+    let lambda = &model.dof_parent;
+    for k in (0..model.nv).rev() {
+        let dk = h[(k, k)];
+        let mut i = lambda[k];
+        while i != NO_PARENT {
+            let a = h[(k, i)] / dk;
+            let mut j = i;
+            while j != NO_PARENT {
+                h[(i, j)] -= a * h[(k, j)];
+                j = lambda[j];
+            }
+            h[(k, i)] = a;
+            i = lambda[i];
+        }
+    }
+}
+
+fn solve_ltdl(model: &Model, l: &DMatrix<f64>, b: &mut DVector<f64>) {
+    let lambda = &model.dof_parent;
+    let n = model.nv;
+    for k in (0..n).rev() {
+        let mut i = lambda[k];
+        while i != NO_PARENT {
+            b[i] -= l[(k, i)] * b[k];
+            i = lambda[i];
+        }
+    }
+    for k in 0..n {
+        b[k] /= l[(k, k)];
+    }
+    for k in 0..n {
+        let mut i = lambda[k];
+        while i != NO_PARENT {
+            b[k] -= l[(k, i)] * b[i];
+            i = lambda[i];
+        }
+    }
+}
+
+/// Joint Jacobian columns in the world frame (`data.j_world`), after forward kinematics at `q`.
+pub fn compute_joint_jacobians(model: &Model, data: &mut Data, q: &[f64]) {
+    forward_kinematics(model, data, q);
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        for k in 0..j.nv() {
+            let col = data.o_m_i[i].act_motion(&subspace_column(&j.kind, k));
+            data.j_world.set_column(j.idx_v + k, &col.to_vector());
+        }
+    }
+}
+
+/// World-aligned Jacobian of a frame (`[linear of the frame origin; angular]`,
+/// 6×nv) into `out`, from `data.j_world` (see [`compute_joint_jacobians`]).
+pub fn frame_jacobian(model: &Model, data: &Data, frame: usize, out: &mut Matrix6xX<f64>) {
+    let f = &model.frames[frame];
+    let p = data.o_m_i[f.parent_joint].transform_point(&f.placement.translation);
+    out.fill(0.0);
+    for &i in &model.supports[f.parent_joint] {
+        let j = &model.joints[i];
+        for k in j.idx_v..j.idx_v + j.nv() {
+            let col = data.j_world.column(k);
+            let w = Vector3::new(col[3], col[4], col[5]);
+            let lin = Vector3::new(col[0], col[1], col[2]) + w.cross(&p);
+            out.fixed_view_mut::<3, 1>(0, k).copy_from(&lin);
+            out.fixed_view_mut::<3, 1>(3, k).copy_from(&w);
+        }
+    }
+}
+
+/// Placement of a frame in the world, after forward kinematics.
+pub fn frame_placement(model: &Model, data: &Data, frame: usize) -> Se3 {
+    let f = &model.frames[frame];
+    data.o_m_i[f.parent_joint].compose(&f.placement)
+}
+
+/// World-aligned twist of a frame `[linear of its origin; angular]`, after [`forward_kinematics_velocity`].
+pub fn frame_velocity(model: &Model, data: &Data, frame: usize) -> Motion {
+    let f = &model.frames[frame];
+    let vf = f.placement.act_inv_motion(&data.v[f.parent_joint]);
+    let r = data.o_m_i[f.parent_joint].rotation * f.placement.rotation;
+    Motion { linear: r * vf.linear, angular: r * vf.angular }
+}
+
+/// The classical acceleration bias `J̇ v` of a frame, world-aligned
+/// (`[classical linear acceleration of the origin; angular]` at `q̈ = 0`).
+/// Recomputes the velocity pass at `(q, v)`.
+pub fn frame_acceleration_bias(
+    model: &Model,
+    data: &mut Data,
+    q: &[f64],
+    v: &[f64],
+    frame: usize,
+) -> Motion {
+    forward_kinematics_velocity(model, data, q, v);
+    data.a[0] = Motion::zero();
+    for &i in &model.supports[model.frames[frame].parent_joint] {
+        let j = &model.joints[i];
+        let vj = motion_subspace(&j.kind, &v[j.idx_v..j.idx_v + j.nv()]);
+        data.a[i] = data.li_m_i[i].act_inv_motion(&data.a[j.parent]) + data.v[i].cross_motion(&vj);
+    }
+    let f = &model.frames[frame];
+    let af = f.placement.act_inv_motion(&data.a[f.parent_joint]);
+    let vf = f.placement.act_inv_motion(&data.v[f.parent_joint]);
+    let r = data.o_m_i[f.parent_joint].rotation * f.placement.rotation;
+    Motion { linear: r * (af.linear + vf.angular.cross(&vf.linear)), angular: r * af.angular }
+}
+
+/// Centre of mass in the world (`data.com`), after forward kinematics; also fills the subtree sums.
+pub fn center_of_mass(model: &Model, data: &mut Data) -> Vector3<f64> {
+    for i in 0..model.njoints() {
+        let inertia = &model.inertias[i];
+        data.subtree_mass[i] = inertia.mass;
+        data.subtree_moment[i] = data.o_m_i[i].rotation * inertia.first_moment
+            + data.o_m_i[i].translation * inertia.mass;
+    }
+    for i in (1..model.njoints()).rev() {
+        let p = model.joints[i].parent;
+        data.subtree_mass[p] += data.subtree_mass[i];
+        let h = data.subtree_moment[i];
+        data.subtree_moment[p] += h;
+    }
+    let total = data.subtree_mass[0];
+    data.com = if total > 0.0 { data.subtree_moment[0] / total } else { Vector3::zeros() };
+    data.com
+}
+
+/// CoM Jacobian (3×nv, world) into `data.com_jacobian`, after [`compute_joint_jacobians`].
+pub fn com_jacobian<'d>(model: &Model, data: &'d mut Data) -> &'d Matrix3xX<f64> {
+    center_of_mass(model, data);
+    let total = data.subtree_mass[0];
+    let inv = if total > 0.0 { 1.0 / total } else { 0.0 };
+    for i in 1..model.njoints() {
+        let j = &model.joints[i];
+        let (m, h) = (data.subtree_mass[i], data.subtree_moment[i]);
+        for k in j.idx_v..j.idx_v + j.nv() {
+            let col = data.j_world.column(k);
+            let w = Vector3::new(col[3], col[4], col[5]);
+            let lin = (Vector3::new(col[0], col[1], col[2]) * m + w.cross(&h)) * inv;
+            data.com_jacobian.set_column(k, &lin);
+        }
+    }
+    &data.com_jacobian
+}
+
+/// CoM velocity `J_com v` (`data.com_velocity`), after [`com_jacobian`].
+pub fn com_velocity(data: &mut Data, v: &[f64]) -> Vector3<f64> {
+    let mut cv = Vector3::zeros();
+    for (k, vk) in v.iter().enumerate() {
+        cv += data.com_jacobian.column(k) * *vk;
+    }
+    data.com_velocity = cv;
+    cv
+}
+
+/// Kinetic energy `½ vᵀ M v` from the body twists of a velocity pass.
+pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> f64 {
+    forward_kinematics_velocity(model, data, q, v);
+    (1..model.njoints())
+        .map(|i| 0.5 * data.v[i].dot_force(&model.inertias[i].mul_motion(&data.v[i])))
+        .sum()
+}
+
+/// Potential energy `−m gᵀ c` of gravity.
+pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> f64 {
+    forward_kinematics(model, data, q);
+    let com = center_of_mass(model, data);
+    -data.subtree_mass[0] * model.gravity.dot(&com)
+}
