@@ -96,10 +96,8 @@ impl RobotConfig {
         let text = std::fs::read_to_string(path)
             .map_err(|e| ModelError::Io { file: file.clone(), reason: e.to_string() })?;
         let mut config = Self::from_toml_str(&text, &file)?;
-        if config.urdf.is_relative() {
-            if let Some(dir) = path.parent() {
-                config.urdf = dir.join(&config.urdf);
-            }
+        if let Some(dir) = path.parent().filter(|_| config.urdf.is_relative()) {
+            config.urdf = dir.join(&config.urdf);
         }
         Ok(config)
     }
