@@ -1,0 +1,69 @@
+//! The whole-body controller slot: a lifecycle in the style of ros2_control
+//! (configure off the real-time thread, activate from the measured state so
+//! the switch is bumpless, update every tick without allocating, deactivate).
+
+use pointfoot_model::config::Robot;
+
+use crate::estimator::Estimate;
+
+/// Joint-level gain set the bridge's SEA loop uses for a leg (BRIEF §3, §5):
+/// stance legs want low torque gains and high position gains, swing legs high
+/// torque gains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GainSchedule {
+    #[default]
+    Stance,
+    Swing,
+}
+
+/// What a controller asks of the actuators, in actuator order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointCommand {
+    /// Desired joint torque, N·m (already within the torque limits).
+    pub torque: Vec<f64>,
+    /// Gain schedule of the right and left leg.
+    pub schedule: [GainSchedule; 2],
+}
+
+impl JointCommand {
+    pub fn zeros(n: usize) -> Self {
+        JointCommand { torque: vec![0.0; n], schedule: [GainSchedule::Stance; 2] }
+    }
+}
+
+/// Why a controller refused to configure or failed a tick.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum ControlError {
+    #[error("{field}: {reason}")]
+    Param { field: String, reason: String },
+    #[error("the controller is not configured")]
+    NotConfigured,
+    #[error("non-finite command on actuator {actuator}")]
+    NonFinite { actuator: usize },
+}
+
+/// A whole-body controller: from the estimate to joint torques, every tick.
+pub trait WholeBodyController: Send + std::fmt::Debug {
+    /// The registry name of this controller.
+    fn name(&self) -> &'static str;
+
+    /// Off the real-time thread: bind to the robot, size buffers, check the
+    /// parameters against it (e.g. a posture within the joint limits).
+    fn configure(&mut self, robot: &Robot) -> Result<(), ControlError>;
+
+    /// At a tick boundary, before the first `update`: start from the measured
+    /// state so that the first command continues the previous one.
+    fn activate(&mut self, estimate: &Estimate);
+
+    /// Every tick. Must not allocate, block or log.
+    fn update(
+        &mut self,
+        estimate: &Estimate,
+        command: &mut JointCommand,
+    ) -> Result<(), ControlError>;
+
+    /// When replaced or stopped.
+    fn deactivate(&mut self) {}
+}

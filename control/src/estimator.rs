@@ -1,0 +1,195 @@
+//! The first state estimator: base orientation and rate from the IMU, joint
+//! states from the link encoders, base position and velocity by leg odometry
+//! (a foot in contact stays where it touched down), CoM and feet by
+//! kinematics. Allocation-free after [`Estimator::new`].
+
+use nalgebra::{DVector, Matrix6xX, Quaternion, UnitQuaternion, Vector3};
+use pointfoot_model::config::Robot;
+use pointfoot_model::{Data, dynamics as d};
+
+/// What the hardware reports each tick. Joint arrays are in actuator order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// Hardware time stamp, s.
+    pub time: f64,
+    /// Link-side joint positions, rad.
+    pub joint_position: Vec<f64>,
+    /// Link-side joint velocities, rad/s.
+    pub joint_velocity: Vec<f64>,
+    /// Base orientation, base → world, as a quaternion (x, y, z, w).
+    pub imu_orientation: [f64; 4],
+    /// Base angular velocity in the base frame, rad/s.
+    pub imu_angular_velocity: [f64; 3],
+    /// Contact switches of the right and left foot.
+    pub foot_contact: [bool; 2],
+}
+
+impl Measurement {
+    /// A measurement sized for `n` actuators, at rest, upright, feet on the ground.
+    pub fn zeros(n: usize) -> Self {
+        Measurement {
+            time: 0.0,
+            joint_position: vec![0.0; n],
+            joint_velocity: vec![0.0; n],
+            imu_orientation: [0.0, 0.0, 0.0, 1.0],
+            imu_angular_velocity: [0.0; 3],
+            foot_contact: [true, true],
+        }
+    }
+}
+
+/// The estimated robot state, in the model's conventions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Estimate {
+    pub time: f64,
+    /// Configuration `[p, quat (x, y, z, w), joints]` (model order).
+    pub q: DVector<f64>,
+    /// Velocity `[v, ω (base frame), joint rates]` (model order).
+    pub v: DVector<f64>,
+    pub com: Vector3<f64>,
+    pub com_velocity: Vector3<f64>,
+    /// World positions of the right and left foot.
+    pub feet: [Vector3<f64>; 2],
+    pub contact: [bool; 2],
+}
+
+/// Leg-odometry estimator over a bound robot.
+#[derive(Debug, Clone)]
+pub struct Estimator {
+    robot: Robot,
+    data: Data,
+    jac: Matrix6xX<f64>,
+    estimate: Estimate,
+    /// Where each foot in contact touched down; `None` in the air.
+    anchors: [Option<Vector3<f64>>; 2],
+    initialised: bool,
+}
+
+impl Estimator {
+    pub fn new(robot: Robot) -> Self {
+        let (nq, nv) = (robot.model.nq, robot.model.nv);
+        let data = Data::new(&robot.model);
+        let mut q = DVector::zeros(nq);
+        q[6] = 1.0;
+        Estimator {
+            jac: Matrix6xX::zeros(nv),
+            estimate: Estimate {
+                time: 0.0,
+                q,
+                v: DVector::zeros(nv),
+                com: Vector3::zeros(),
+                com_velocity: Vector3::zeros(),
+                feet: [Vector3::zeros(); 2],
+                contact: [false; 2],
+            },
+            anchors: [None; 2],
+            initialised: false,
+            robot,
+            data,
+        }
+    }
+
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    pub fn estimate(&self) -> &Estimate {
+        &self.estimate
+    }
+
+    /// Forgets the base position: the next update puts the lowest foot on the ground plane z = 0.
+    pub fn reset(&mut self) {
+        self.initialised = false;
+        self.anchors = [None; 2];
+    }
+
+    /// Folds one measurement into the estimate. The caller checks lengths and
+    /// finiteness once, at the edge; here they are trusted.
+    pub fn update(&mut self, m: &Measurement) -> &Estimate {
+        let model = &self.robot.model;
+        let e = &mut self.estimate;
+        e.time = m.time;
+        let quat = UnitQuaternion::new_normalize(Quaternion::new(
+            m.imu_orientation[3],
+            m.imu_orientation[0],
+            m.imu_orientation[1],
+            m.imu_orientation[2],
+        ));
+        let c = quat.quaternion().coords;
+        for k in 0..4 {
+            e.q[3 + k] = c[k];
+        }
+        for k in 0..3 {
+            e.v[3 + k] = m.imu_angular_velocity[k];
+            e.v[k] = 0.0;
+        }
+        for (k, (&iq, &iv)) in self.robot.q_index.iter().zip(&self.robot.v_index).enumerate() {
+            e.q[iq] = m.joint_position[k];
+            e.v[iv] = m.joint_velocity[k];
+        }
+        // Feet relative to the base, with zero base translation and linear velocity.
+        let base = Vector3::new(e.q[0], e.q[1], e.q[2]);
+        for k in 0..3 {
+            e.q[k] = 0.0;
+        }
+        d::compute_joint_jacobians(model, &mut self.data, e.q.as_slice());
+        let mut rel = [Vector3::zeros(); 2];
+        let mut rel_vel = [Vector3::zeros(); 2];
+        for (side, &frame) in self.robot.foot_frames.iter().enumerate() {
+            rel[side] = d::frame_placement(model, &self.data, frame).translation;
+            d::frame_jacobian(model, &self.data, frame, &mut self.jac);
+            rel_vel[side] = self.jac.fixed_rows::<3>(0) * &e.v;
+        }
+        if !self.initialised {
+            // Start with the base above the origin and the lowest foot on z = 0.
+            let lowest = rel[0].z.min(rel[1].z);
+            let start = Vector3::new(0.0, 0.0, -lowest);
+            for side in 0..2 {
+                self.anchors[side] = m.foot_contact[side].then(|| start + rel[side]);
+            }
+            set_base(&mut self.estimate, start);
+            self.initialised = true;
+        } else {
+            let rotation = *quat.to_rotation_matrix().matrix();
+            let (mut p_sum, mut v_sum, mut n) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+            for side in 0..2 {
+                if m.foot_contact[side] {
+                    let anchor = *self.anchors[side].get_or_insert(base + rel[side]);
+                    p_sum += anchor - rel[side];
+                    // Foot velocity R v_b + rel_vel = 0 gives the base's body-frame velocity.
+                    v_sum += -(rotation.transpose() * rel_vel[side]);
+                    n += 1.0;
+                } else {
+                    self.anchors[side] = None;
+                }
+            }
+            if n > 0.0 {
+                set_base(&mut self.estimate, p_sum / n);
+                let vb = v_sum / n;
+                for k in 0..3 {
+                    self.estimate.v[k] = vb[k];
+                }
+            } else {
+                // No foot on the ground: hold the last position (a harness holds the robot).
+                set_base(&mut self.estimate, base);
+            }
+        }
+        let e = &mut self.estimate;
+        e.contact = m.foot_contact;
+        let p = Vector3::new(e.q[0], e.q[1], e.q[2]);
+        for side in 0..2 {
+            e.feet[side] = p + rel[side];
+        }
+        d::compute_joint_jacobians(model, &mut self.data, e.q.as_slice());
+        d::com_jacobian(model, &mut self.data);
+        e.com = self.data.com;
+        e.com_velocity = d::com_velocity(&mut self.data, e.v.as_slice());
+        &self.estimate
+    }
+}
+
+fn set_base(e: &mut Estimate, p: Vector3<f64>) {
+    for k in 0..3 {
+        e.q[k] = p[k];
+    }
+}

@@ -1,0 +1,181 @@
+//! Joint impedance with gravity compensation: the start-up controller. From
+//! the posture measured at activation it moves every joint to the nominal
+//! posture along a minimum-jerk profile (the paper's "rise to normal height"
+//! while the robot is held), then holds it.
+//!
+//! τ = g_j(q) + Kp (q_d − q) + Kd (q̇_d − q̇), clamped to the torque limits,
+//! where g_j are the actuated rows of the generalized gravity g(q) (the
+//! torque that holds the legs still when the base is held).
+
+use nalgebra::DVector;
+use pointfoot_model::config::Robot;
+use pointfoot_model::{Data, dynamics as d};
+use serde::{Deserialize, Serialize};
+
+use crate::controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
+use crate::estimator::Estimate;
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct JointImpedanceParams {
+    /// Position gain, N·m/rad.
+    pub kp: f64,
+    /// Velocity gain, N·m·s/rad.
+    pub kd: f64,
+    /// Duration of the move to the nominal posture, s.
+    pub rise_time: f64,
+    /// Nominal posture in actuator order, rad. Empty: Hume's standing posture
+    /// (abduction 0, hip −25°, knee 55°) repeated for each leg.
+    pub posture: Vec<f64>,
+    /// Add the gravity torques of the legs.
+    pub gravity_compensation: bool,
+}
+
+impl Default for JointImpedanceParams {
+    fn default() -> Self {
+        JointImpedanceParams {
+            kp: 200.0,
+            kd: 10.0,
+            rise_time: 2.0,
+            posture: Vec::new(),
+            gravity_compensation: true,
+        }
+    }
+}
+
+impl JointImpedanceParams {
+    fn check(&self) -> Result<(), ControlError> {
+        let bad =
+            |field: &str, reason: String| Err(ControlError::Param { field: field.into(), reason });
+        for (field, v, min_exclusive) in
+            [("kp", self.kp, false), ("kd", self.kd, false), ("rise_time", self.rise_time, true)]
+        {
+            if !v.is_finite() || v < 0.0 || (min_exclusive && v == 0.0) {
+                let need = if min_exclusive { "> 0" } else { "≥ 0" };
+                return bad(field, format!("{v} must be finite and {need}"));
+            }
+        }
+        if let Some((k, v)) = self.posture.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return bad(&format!("posture[{k}]"), format!("{v} is not finite"));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug)]
+pub struct JointImpedance {
+    params: JointImpedanceParams,
+    bound: Option<Bound>,
+}
+
+#[derive(Debug)]
+struct Bound {
+    robot: Robot,
+    data: Data,
+    posture: Vec<f64>,
+    start: Vec<f64>,
+    start_time: f64,
+    q: DVector<f64>,
+}
+
+impl JointImpedance {
+    pub fn new(params: JointImpedanceParams) -> Result<Self, ControlError> {
+        params.check()?;
+        Ok(JointImpedance { params, bound: None })
+    }
+
+    pub fn params(&self) -> &JointImpedanceParams {
+        &self.params
+    }
+}
+
+/// Minimum-jerk progress s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its rate, for τ ∈ [0, 1].
+fn min_jerk(t: f64) -> (f64, f64) {
+    let t = t.clamp(0.0, 1.0);
+    let (t2, t3) = (t * t, t * t * t);
+    (t3 * (10.0 - 15.0 * t + 6.0 * t2), 30.0 * t2 * (1.0 - 2.0 * t + t2))
+}
+
+impl WholeBodyController for JointImpedance {
+    fn name(&self) -> &'static str {
+        "joint_impedance"
+    }
+
+    fn configure(&mut self, robot: &Robot) -> Result<(), ControlError> {
+        let n = robot.config.actuators.len();
+        let posture = if self.params.posture.is_empty() {
+            if n != 6 {
+                return Err(ControlError::Param {
+                    field: "posture".into(),
+                    reason: format!("no default posture for {n} actuators; give one per actuator"),
+                });
+            }
+            let leg = [0.0, (-25f64).to_radians(), 55f64.to_radians()];
+            [leg, leg].concat()
+        } else {
+            self.params.posture.clone()
+        };
+        if posture.len() != n {
+            return Err(ControlError::Param {
+                field: "posture".into(),
+                reason: format!("{} entries for {n} actuators", posture.len()),
+            });
+        }
+        for (k, (p, a)) in posture.iter().zip(&robot.config.actuators).enumerate() {
+            let [lo, hi] = a.position_limits;
+            if !(lo..=hi).contains(p) {
+                return Err(ControlError::Param {
+                    field: format!("posture[{k}]"),
+                    reason: format!("{p} rad is outside the limits [{lo}, {hi}] of {}", a.joint),
+                });
+            }
+        }
+        self.bound = Some(Bound {
+            data: Data::new(&robot.model),
+            q: DVector::zeros(robot.model.nq),
+            start: vec![0.0; n],
+            start_time: 0.0,
+            posture,
+            robot: robot.clone(),
+        });
+        Ok(())
+    }
+
+    fn activate(&mut self, estimate: &Estimate) {
+        if let Some(b) = &mut self.bound {
+            for (k, &iq) in b.robot.q_index.iter().enumerate() {
+                b.start[k] = estimate.q[iq];
+            }
+            b.start_time = estimate.time;
+        }
+    }
+
+    fn update(
+        &mut self,
+        estimate: &Estimate,
+        command: &mut JointCommand,
+    ) -> Result<(), ControlError> {
+        let b = self.bound.as_mut().ok_or(ControlError::NotConfigured)?;
+        let p = &self.params;
+        let (s, ds) = min_jerk((estimate.time - b.start_time) / p.rise_time);
+        if p.gravity_compensation {
+            b.q.copy_from(&estimate.q);
+            d::gravity(&b.robot.model, &mut b.data, b.q.as_slice());
+        }
+        for k in 0..b.posture.len() {
+            let (iq, iv) = (b.robot.q_index[k], b.robot.v_index[k]);
+            let span = b.posture[k] - b.start[k];
+            let q_des = b.start[k] + s * span;
+            let qd_des = ds * span / p.rise_time;
+            let gravity = if p.gravity_compensation { b.data.gravity[iv] } else { 0.0 };
+            let tau = gravity + p.kp * (q_des - estimate.q[iq]) + p.kd * (qd_des - estimate.v[iv]);
+            if !tau.is_finite() {
+                return Err(ControlError::NonFinite { actuator: k });
+            }
+            let limit = b.robot.config.actuators[k].torque_limit;
+            command.torque[k] = tau.clamp(-limit, limit);
+        }
+        command.schedule = [GainSchedule::Stance; 2];
+        Ok(())
+    }
+}

@@ -1,0 +1,17 @@
+//! What runs in the 1 kHz loop, between the hardware state and the joint
+//! commands: state estimation and whole-body controllers.
+//!
+//! - [`estimator`]: IMU + encoders + contact switches → model state, CoM, feet.
+//! - [`controller`]: the `WholeBodyController` lifecycle and command types.
+//! - [`joint_impedance`]: the start-up controller (joint impedance with gravity compensation).
+//!
+//! Everything here is synchronous and allocation-free per tick; the server
+//! owns the thread and the timing.
+
+pub mod controller;
+pub mod estimator;
+pub mod joint_impedance;
+
+pub use controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
+pub use estimator::{Estimate, Estimator, Measurement};
+pub use joint_impedance::{JointImpedance, JointImpedanceParams};

@@ -1,0 +1,192 @@
+//! The estimator against a trajectory whose stance foot is fixed by
+//! construction, and the start-up controller in closed loop on the model with
+//! the base held.
+
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, UnitQuaternion, Vector3};
+use pointfoot_control::{
+    ControlError, Estimator, JointCommand, JointImpedance, JointImpedanceParams, Measurement,
+    WholeBodyController,
+};
+use pointfoot_model::config::Robot;
+use pointfoot_model::spatial::log_so3;
+use pointfoot_model::{Data, dynamics as d};
+
+fn hume() -> Robot {
+    Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
+}
+
+/// A smooth test motion: joint angles, base orientation.
+fn joints(t: f64) -> ([f64; 6], [f64; 6]) {
+    let mut q = [0.0; 6];
+    let mut qd = [0.0; 6];
+    let base = [0.05, -0.4, 0.9, -0.05, -0.45, 1.0];
+    for k in 0..6 {
+        let (a, w, phi) = (0.1 + 0.02 * k as f64, 2.0 + 0.3 * k as f64, 0.7 * k as f64);
+        q[k] = base[k] + a * (w * t + phi).sin();
+        qd[k] = a * w * (w * t + phi).cos();
+    }
+    (q, qd)
+}
+
+fn orientation(t: f64) -> Matrix3<f64> {
+    *Rotation3::from_euler_angles(0.1 * (1.3 * t).sin(), 0.05 + 0.08 * (0.9 * t).cos(), 0.3 * t)
+        .matrix()
+}
+
+/// Body angular velocity by central differences of R(t): vee(log(R(t−h)ᵀ R(t+h))) / 2h.
+fn body_rate(t: f64) -> Vector3<f64> {
+    let h = 1e-5;
+    log_so3(&(orientation(t - h).transpose() * orientation(t + h))) / (2.0 * h)
+}
+
+#[test]
+fn leg_odometry_recovers_a_motion_with_a_fixed_stance_foot() {
+    let robot = hume();
+    let model = robot.model.clone();
+    let right = robot.foot_frames[0];
+    let mut data = Data::new(&model);
+    // Foot position in the base frame, by forward kinematics at an identity base.
+    let foot_in_base = |data: &mut Data, th: &[f64; 6]| {
+        let mut q = pointfoot_model::configuration::neutral(&model);
+        for (k, &iq) in robot.q_index.iter().enumerate() {
+            q[iq] = th[k];
+        }
+        d::forward_kinematics(&model, data, &q);
+        d::frame_placement(&model, data, right).translation
+    };
+    let anchor = Vector3::new(0.3, -0.2, 0.0);
+    // True base position keeps the right foot at the anchor.
+    let base_at =
+        |data: &mut Data, t: f64| anchor - orientation(t) * foot_in_base(data, &joints(t).0);
+    let mut est = Estimator::new(robot.clone());
+    let mut m = Measurement::zeros(6);
+    m.foot_contact = [true, false];
+    let dt = 1e-3;
+    let mut worst_p: f64 = 0.0;
+    let mut worst_v: f64 = 0.0;
+    let (mut offset, mut first_foot) = (Vector3::zeros(), Vector3::zeros());
+    for step in 0..500 {
+        let t = step as f64 * dt;
+        let (q, qd) = joints(t);
+        let r = orientation(t);
+        let quat = UnitQuaternion::from_matrix(&r);
+        m.time = t;
+        m.joint_position.copy_from_slice(&q);
+        m.joint_velocity.copy_from_slice(&qd);
+        m.imu_orientation = [quat.i, quat.j, quat.k, quat.w];
+        m.imu_angular_velocity = body_rate(t).into();
+        let e = est.update(&m).clone();
+        let p = Vector3::new(e.q[0], e.q[1], e.q[2]);
+        if step == 0 {
+            // The estimator starts with the base over the origin and the lowest foot on z = 0;
+            // from then on the estimate is the truth shifted by that choice.
+            assert!(e.feet[0].z.abs().min(e.feet[1].z.abs()) < 1e-12);
+            offset = base_at(&mut data, t) - p;
+            first_foot = e.feet[0];
+            continue;
+        }
+        worst_p = worst_p.max((base_at(&mut data, t) - p - offset).norm());
+        worst_p = worst_p.max((e.feet[0] - first_foot).norm());
+        let h = 1e-6;
+        let v_world = (base_at(&mut data, t + h) - base_at(&mut data, t - h)) / (2.0 * h);
+        worst_v =
+            worst_v.max((Vector3::new(e.v[0], e.v[1], e.v[2]) - r.transpose() * v_world).norm());
+    }
+    assert!(worst_v < 1e-6, "base velocity error {worst_v}");
+    assert!(worst_p < 1e-12, "base position error {worst_p}");
+}
+
+/// Fixed-base dynamics of the legs: M_jj q̈ = τ − h_j with the base held upright.
+fn simulate_held(params: JointImpedanceParams, seconds: f64) -> (Vec<f64>, Vec<f64>) {
+    let robot = hume();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut ctrl = JointImpedance::new(params).unwrap();
+    ctrl.configure(&robot).unwrap();
+    let mut est = Estimator::new(robot.clone());
+    let mut m = Measurement::zeros(6);
+    m.foot_contact = [false, false];
+    let mut cmd = JointCommand::zeros(6);
+    let mut th = [0.0f64; 6];
+    let mut thd = [0.0f64; 6];
+    let dt = 5e-4;
+    let steps = (seconds / dt) as usize;
+    let mut first_torque = Vec::new();
+    for step in 0..steps {
+        m.time = step as f64 * dt;
+        m.joint_position.copy_from_slice(&th);
+        m.joint_velocity.copy_from_slice(&thd);
+        let e = est.update(&m).clone();
+        if step == 0 {
+            ctrl.activate(&e);
+        }
+        ctrl.update(&e, &mut cmd).unwrap();
+        if step == 0 {
+            first_torque = cmd.torque.clone();
+        }
+        let q = e.q.as_slice().to_vec();
+        let mass = d::crba(model, &mut data, &q).clone();
+        let h = d::nonlinear_effects(model, &mut data, &q, e.v.as_slice()).clone();
+        let idx = &robot.v_index;
+        let mjj = DMatrix::from_fn(6, 6, |r, c| mass[(idx[r], idx[c])]);
+        let rhs = DVector::from_fn(6, |r, _| cmd.torque[r] - h[idx[r]]);
+        let acc = mjj.cholesky().unwrap().solve(&rhs);
+        for k in 0..6 {
+            thd[k] += acc[k] * dt;
+            th[k] += thd[k] * dt;
+        }
+    }
+    (th.to_vec(), first_torque)
+}
+
+#[test]
+fn start_up_reaches_the_posture_only_with_gravity_compensation() {
+    let posture = [0.0, (-25f64).to_radians(), 55f64.to_radians()].repeat(2);
+    let params = JointImpedanceParams { rise_time: 1.0, ..Default::default() };
+    let (with, first) = simulate_held(params.clone(), 3.0);
+    let err = with.iter().zip(&posture).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(err < 1e-6, "steady-state error with gravity compensation {err} rad");
+    // Bumpless start: at rest, the first command is the gravity torque alone.
+    let robot = hume();
+    let mut data = Data::new(&robot.model);
+    let mut q = pointfoot_model::configuration::neutral(&robot.model);
+    q[2] = 0.0;
+    let g = d::gravity(&robot.model, &mut data, &q).clone();
+    for k in 0..6 {
+        assert!(
+            (first[k] - g[robot.v_index[k]]).abs() < 1e-12,
+            "actuator {k}: {} vs {}",
+            first[k],
+            g[robot.v_index[k]]
+        );
+    }
+    let (without, _) =
+        simulate_held(JointImpedanceParams { gravity_compensation: false, ..params }, 3.0);
+    let err = without.iter().zip(&posture).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    assert!(err > 1e-3, "without gravity compensation the legs should sag, error {err}");
+}
+
+#[test]
+fn bad_parameters_name_the_field() {
+    let e =
+        JointImpedance::new(JointImpedanceParams { kp: -1.0, ..Default::default() }).unwrap_err();
+    assert_eq!(e.to_string(), "kp: -1 must be finite and ≥ 0");
+    let e = JointImpedance::new(JointImpedanceParams { rise_time: 0.0, ..Default::default() })
+        .unwrap_err();
+    assert_eq!(e.to_string(), "rise_time: 0 must be finite and > 0");
+    let mut c = JointImpedance::new(JointImpedanceParams {
+        posture: vec![0.0, 0.0, 4.0, 0.0, 0.0, 0.0],
+        ..Default::default()
+    })
+    .unwrap();
+    let e = c.configure(&hume()).unwrap_err();
+    assert!(matches!(&e, ControlError::Param { field, .. } if field == "posture[2]"), "{e}");
+    let mut c =
+        JointImpedance::new(JointImpedanceParams { posture: vec![0.0; 5], ..Default::default() })
+            .unwrap();
+    assert_eq!(c.configure(&hume()).unwrap_err().to_string(), "posture: 5 entries for 6 actuators");
+    let mut cmd = JointCommand::zeros(6);
+    let est = Estimator::new(hume());
+    let mut c = JointImpedance::new(JointImpedanceParams::default()).unwrap();
+    assert_eq!(c.update(est.estimate(), &mut cmd), Err(ControlError::NotConfigured));
+}
