@@ -4,6 +4,7 @@
 //! - [`estimator`]: IMU + encoders + contact switches → model state, CoM, feet.
 //! - [`controller`]: the `WholeBodyController` lifecycle and command types.
 //! - [`joint_impedance`]: the start-up controller (joint impedance with gravity compensation).
+//! - [`wbosc`]: Whole-Body Operational Space Control under point contacts (BRIEF §4).
 //!
 //! Everything here is synchronous and allocation-free per tick; the server
 //! owns the thread and the timing.
@@ -11,6 +12,8 @@
 pub mod controller;
 pub mod estimator;
 pub mod joint_impedance;
+pub mod kinematics;
+pub mod wbosc;
 
 pub use controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
 pub use estimator::{Estimate, Estimator, Measurement};
