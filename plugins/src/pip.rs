@@ -1,0 +1,242 @@
+//! The prismatic inverted pendulum (BRIEF §1) on a height surface, integrated
+//! with fixed-step RK4 (BRIEF §2, "Integrator").
+//!
+//! The CoM is constrained to z = h(x, y); eliminating the leg force gives the
+//! closed-form multiplier
+//!
+//! ```text
+//! λ = (g + Q) / (h − pz − hx (x − px) − hy (y − py)),   Q = hxx ẋ² + 2 hxy ẋ ẏ + hyy ẏ²
+//! ẍ = λ (x − px),   ÿ = λ (y − py)
+//! ```
+//!
+//! A non-positive denominator means the CoM is not above the foot along the
+//! surface: the step is infeasible, reported as [`PipError::Infeasible`],
+//! never as NaN. Everything here works on stack values and allocates nothing,
+//! because the planners call it thousands of times per plan.
+
+use serde::{Deserialize, Serialize};
+
+use crate::surface::HeightSurface;
+
+/// Gravity along −z (BRIEF conventions).
+pub const GRAVITY: f64 = 9.81;
+
+/// Smallest leg denominator (m) accepted as feasible. Below this the leg is
+/// (numerically) tangent to the surface and λ would overflow.
+pub const MIN_DENOMINATOR: f64 = 1e-6;
+
+/// Horizontal CoM state; z follows from the height surface.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipState {
+    pub x: f64,
+    pub xd: f64,
+    pub y: f64,
+    pub yd: f64,
+}
+
+impl PipState {
+    pub const fn new(x: f64, xd: f64, y: f64, yd: f64) -> Self {
+        Self { x, xd, y, yd }
+    }
+    fn axpy(&self, h: f64, d: &[f64; 4]) -> Self {
+        Self::new(self.x + h * d[0], self.xd + h * d[1], self.y + h * d[2], self.yd + h * d[3])
+    }
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.x.is_finite() && self.xd.is_finite() && self.y.is_finite() && self.yd.is_finite()
+    }
+}
+
+/// Why the PIP could not be integrated.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipError {
+    /// The CoM is not above the foot along the surface (BRIEF §1).
+    #[error(
+        "infeasible PIP state at t = {time:.4} s: leg denominator {denominator:.3e} m is not positive"
+    )]
+    Infeasible { time: f64, denominator: f64 },
+    /// The state left the finite numbers (λ overflowed).
+    #[error("PIP state became non-finite at t = {time:.4} s")]
+    NonFinite { time: f64 },
+}
+
+/// λ of BRIEF §1 at state `s` with the foot at `foot`, or the offending
+/// denominator when it is not positive.
+#[inline]
+pub fn multiplier(surface: &dyn HeightSurface, foot: &[f64; 3], s: &PipState) -> Result<f64, f64> {
+    let p = surface.eval(s.x, s.y);
+    let dx = s.x - foot[0];
+    let dy = s.y - foot[1];
+    let denominator = p.h - foot[2] - p.hx * dx - p.hy * dy;
+    if !(denominator >= MIN_DENOMINATOR) {
+        return Err(denominator);
+    }
+    let q = p.hxx * s.xd * s.xd + 2.0 * p.hxy * s.xd * s.yd + p.hyy * s.yd * s.yd;
+    Ok((GRAVITY + q) / denominator)
+}
+
+/// Time derivative of the state: [ẋ, ẍ, ẏ, ÿ].
+#[inline]
+pub fn derivative(
+    surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    s: &PipState,
+) -> Result<[f64; 4], f64> {
+    let lambda = multiplier(surface, foot, s)?;
+    Ok([s.xd, lambda * (s.x - foot[0]), s.yd, lambda * (s.y - foot[1])])
+}
+
+/// One classical RK4 step of length `h`.
+#[inline]
+pub fn rk4_step(
+    surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    s: &PipState,
+    h: f64,
+) -> Result<PipState, f64> {
+    let k1 = derivative(surface, foot, s)?;
+    let k2 = derivative(surface, foot, &s.axpy(0.5 * h, &k1))?;
+    let k3 = derivative(surface, foot, &s.axpy(0.5 * h, &k2))?;
+    let k4 = derivative(surface, foot, &s.axpy(h, &k3))?;
+    let mut d = [0.0; 4];
+    for i in 0..4 {
+        d[i] = (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) / 6.0;
+    }
+    Ok(s.axpy(h, &d))
+}
+
+/// Number of equal RK4 steps that cover `duration` with steps no longer than `dt`.
+#[inline]
+pub fn step_count(duration: f64, dt: f64) -> usize {
+    if duration <= 0.0 { 0 } else { ((duration / dt) - 1e-9).ceil().max(1.0) as usize }
+}
+
+/// Integrate for `duration` seconds from `s0` (starting at time `t0`), with
+/// equal steps no longer than `dt`, calling `observe(t, &state)` after each
+/// step. The fixed horizon needs no event detection (BRIEF §2).
+pub fn integrate_observed(
+    surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    s0: &PipState,
+    t0: f64,
+    duration: f64,
+    dt: f64,
+    mut observe: impl FnMut(f64, &PipState),
+) -> Result<PipState, PipError> {
+    let n = step_count(duration, dt);
+    if n == 0 {
+        return Ok(*s0);
+    }
+    let h = duration / n as f64;
+    let mut s = *s0;
+    for k in 0..n {
+        let t = t0 + k as f64 * h;
+        s = rk4_step(surface, foot, &s, h)
+            .map_err(|denominator| PipError::Infeasible { time: t, denominator })?;
+        if !s.is_finite() {
+            return Err(PipError::NonFinite { time: t + h });
+        }
+        observe(t + h, &s);
+    }
+    Ok(s)
+}
+
+/// [`integrate_observed`] without an observer.
+#[inline]
+pub fn integrate(
+    surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    s0: &PipState,
+    duration: f64,
+    dt: f64,
+) -> Result<PipState, PipError> {
+    integrate_observed(surface, foot, s0, 0.0, duration, dt, |_, _| {})
+}
+
+/// The switching state ◇ (BRIEF §2 step 1): the CoM state when the feet
+/// swap roles, `time_to_switch` from now, with the current stance foot.
+#[inline]
+pub fn switching_state(
+    surface: &dyn HeightSurface,
+    stance: &[f64; 3],
+    now: &PipState,
+    time_to_switch: f64,
+    dt: f64,
+) -> Result<PipState, PipError> {
+    integrate(surface, stance, now, time_to_switch, dt)
+}
+
+/// The reversal residual F(p1) of BRIEF §2 step 2: [ẋ(t′x), ẏ(t′y)] after the
+/// switch with stance `foot`. Integrates once to the later of the two times,
+/// splitting the horizon at the earlier one so both are hit exactly.
+#[inline]
+pub fn reversal_velocities(
+    surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[f64; 2], PipError> {
+    let [tx, ty] = t_reversal;
+    let (first, second) = if tx <= ty { (tx, ty) } else { (ty, tx) };
+    let a = integrate_observed(surface, foot, switch, 0.0, first, dt, |_, _| {})?;
+    let b = integrate_observed(surface, foot, &a, first, second - first, dt, |_, _| {})?;
+    Ok(if tx <= ty { [a.xd, b.yd] } else { [b.xd, a.yd] })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::surface::{Flat, Plane};
+
+    /// RK4 against the LIPM closed form (BRIEF §1) on flat ground.
+    #[test]
+    fn rk4_matches_lipm_closed_form() {
+        let flat = Flat { z0: 0.85 };
+        let foot = [0.1, -0.05, 0.02];
+        let s0 = PipState::new(0.0, 0.4, 0.03, -0.2);
+        let w = (GRAVITY / (0.85 - 0.02)).sqrt();
+        let t: f64 = 0.45;
+        let s = integrate(&flat, &foot, &s0, t, 1e-3).unwrap();
+        let x = foot[0] + (s0.x - foot[0]) * (w * t).cosh() + s0.xd / w * (w * t).sinh();
+        let xd = w * (s0.x - foot[0]) * (w * t).sinh() + s0.xd * (w * t).cosh();
+        let y = foot[1] + (s0.y - foot[1]) * (w * t).cosh() + s0.yd / w * (w * t).sinh();
+        let yd = w * (s0.y - foot[1]) * (w * t).sinh() + s0.yd * (w * t).cosh();
+        assert!((s.x - x).abs() < 1e-11, "{} vs {x}", s.x);
+        assert!((s.xd - xd).abs() < 1e-10);
+        assert!((s.y - y).abs() < 1e-11);
+        assert!((s.yd - yd).abs() < 1e-10);
+    }
+
+    /// On a plane λ is constant: g / (h(p) − pz), the LIPM with a shifted height.
+    #[test]
+    fn plane_is_lipm_with_height_above_foot() {
+        let plane = Plane { z0: 0.8, slope_x: 0.1, slope_y: -0.05 };
+        let foot = [0.2, 0.1, 0.0];
+        let s = PipState::new(0.0, 0.3, 0.0, 0.1);
+        let lambda = multiplier(&plane, &foot, &s).unwrap();
+        let expected = GRAVITY / (0.8 + 0.1 * 0.2 - 0.05 * 0.1);
+        assert!((lambda - expected).abs() < 1e-12);
+    }
+
+    #[test]
+    fn non_positive_denominator_is_typed_error() {
+        let flat = Flat { z0: 0.0 };
+        let err = integrate(&flat, &[0.0, 0.0, 0.1], &PipState::default(), 0.1, 1e-3).unwrap_err();
+        assert!(matches!(err, PipError::Infeasible { denominator, .. } if denominator < 0.0));
+    }
+
+    #[test]
+    fn reversal_velocities_hit_both_times() {
+        let flat = Flat { z0: 0.85 };
+        let foot = [0.3, 0.1, 0.0];
+        let s = PipState::new(0.0, 0.5, 0.0, 0.2);
+        let v = reversal_velocities(&flat, &foot, &s, [0.25, 0.12], 1e-3).unwrap();
+        let w = (GRAVITY / 0.85).sqrt();
+        let vx = w * (0.0 - 0.3) * (w * 0.25).sinh() + 0.5 * (w * 0.25).cosh();
+        let vy = w * (0.0 - 0.1) * (w * 0.12).sinh() + 0.2 * (w * 0.12).cosh();
+        assert!((v[0] - vx).abs() < 1e-10 && (v[1] - vy).abs() < 1e-10);
+    }
+}

@@ -1,0 +1,538 @@
+//! Footstep planners: the constant-time-to-velocity-reversal (CTVR) search of
+//! BRIEF §2 and paper §III, one plugin per solver.
+//!
+//! All planners share [`CommonParams`] and the [`Problem`] built from a
+//! request: switching-state prediction, the reversal residual
+//! F(p1) = [ẋ(t′x; p1), ẏ(t′y; p1)], the reachable box (kinematic limits and
+//! no-overlap, BRIEF §2 item 4), and the goal bias (item 5). They differ only
+//! in how they find the root of F.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::error::PluginError;
+use crate::params::{
+    ParamKind, ParamSpec, PluginParams, as_object, parse_subset, reject_unknown, schema_of,
+};
+use crate::pip::{self, PipError, PipState};
+use crate::registry::{PluginEntry, Registry};
+use crate::surface::HeightSurface;
+
+mod bisection;
+mod lipm;
+mod newton;
+mod qp;
+
+pub use bisection::Bisection;
+pub use lipm::Lipm;
+pub use newton::{Newton, NewtonParams};
+pub use qp::{Qp, QpParams};
+
+/// The foot about to land.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Side {
+    Left,
+    Right,
+}
+
+impl Side {
+    /// +1 when the swing foot lands on the +y side of the stance foot.
+    pub fn lateral_sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+    /// The other foot.
+    pub fn other(self) -> Side {
+        match self {
+            Side::Left => Side::Right,
+            Side::Right => Side::Left,
+        }
+    }
+}
+
+/// Kinematic limits relative to the stance foot.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StepLimits {
+    /// [min, max] of p1x − p0x (m).
+    pub step_x: [f64; 2],
+    /// [min, max] of the lateral distance from the stance foot towards the swing side (m).
+    pub step_y: [f64; 2],
+}
+
+/// One planning problem (BRIEF §2 "Inputs at planning time").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanRequest {
+    /// The CoM now.
+    pub state: PipState,
+    /// The stance foot now.
+    pub stance: [f64; 3],
+    /// Seconds until the nominal foot switch.
+    pub time_to_switch: f64,
+    /// [t′x, t′y] after the switch; the planner's defaults when `None`.
+    pub t_reversal: Option<[f64; 2]>,
+    /// The foot about to land.
+    pub swing_side: Side,
+    /// Kinematic limits; the planner's defaults when `None`.
+    pub limits: Option<StepLimits>,
+    /// Goal point for the bias of BRIEF §2 item 5.
+    pub goal: Option<[f64; 2]>,
+}
+
+/// Why a planner's answer is not a converged reachable root. The plan still
+/// carries the best step found.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanFailure {
+    /// The root lies outside the reachable region; the step returned is the
+    /// reachable one the solver picked (clamped, or least reversal error for `qp`).
+    Unreachable,
+    /// The iteration limit was hit, or the Jacobian was singular.
+    NotConverged,
+    /// Candidate steps made the PIP infeasible (non-positive leg denominator).
+    InfeasibleSurface,
+}
+
+/// A planner's answer (BRIEF §2 and issue 3 item 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct FootstepPlan {
+    /// [x, y, z], z from the terrain.
+    pub footstep: [f64; 3],
+    /// ◇: the predicted CoM state at the switch.
+    pub switch_state: PipState,
+    /// [ẋ(t′x), ẏ(t′y)] with the returned footstep (m/s).
+    pub residual: [f64; 2],
+    /// Solver iterations (Newton/Gauss-Newton updates, bisection evaluations).
+    pub iterations: u32,
+    /// The root was found within tolerance and is reachable.
+    pub converged: bool,
+    /// Why not, when not.
+    pub failure: Option<PlanFailure>,
+    /// Goal-bias offset added after the root search (zero without a goal).
+    pub goal_offset: [f64; 2],
+}
+
+/// A request no planner can answer at all.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PlanError {
+    /// A request field is out of range.
+    #[error("request field `{field}`: {reason}")]
+    InvalidRequest { field: &'static str, reason: String },
+    /// The closed-form planner needs flat surfaces.
+    #[error(
+        "planner `{planner}` needs a flat {which}; use a numerical planner (bisection, newton, qp)"
+    )]
+    NonFlatSurface { planner: &'static str, which: &'static str },
+    /// The switching state itself cannot be predicted (BRIEF §1: infeasible).
+    #[error("cannot predict the switching state: {0}")]
+    Switching(PipError),
+}
+
+/// The planner trait. Plugins are immutable after build and allocation-free
+/// per call where practical (`qp` allocates inside Clarabel).
+pub trait FootstepPlanner: Send + Sync + std::fmt::Debug {
+    /// The registry name.
+    fn name(&self) -> &'static str;
+    /// The shared parameters (limits, t′, tolerances).
+    fn common(&self) -> &CommonParams;
+    /// Plan the next footstep. `surface` is the CoM height surface, `terrain`
+    /// the ground height at footsteps.
+    fn plan(
+        &self,
+        request: &PlanRequest,
+        surface: &dyn HeightSurface,
+        terrain: &dyn HeightSurface,
+    ) -> Result<FootstepPlan, PlanError>;
+}
+
+/// Parameters every planner shares (issue 3 item 4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CommonParams {
+    /// Default [t′x, t′y] (s) when a request gives none.
+    pub t_reversal: [f64; 2],
+    /// RK4 step (s).
+    pub dt: f64,
+    /// |residual| (m/s) at which the search stops.
+    pub tolerance: f64,
+    pub max_iterations: u32,
+    /// Default kinematic limits when a request gives none.
+    pub step_x: [f64; 2],
+    pub step_y: [f64; 2],
+    /// No-overlap: the least lateral distance to the stance foot towards the swing side.
+    pub min_width: f64,
+    /// κ of the goal bias (BRIEF §2 item 5), ≤ 0.
+    pub goal_gain: f64,
+    /// Saturation of each axis of the goal offset (m).
+    pub goal_saturation: f64,
+}
+
+impl Default for CommonParams {
+    fn default() -> Self {
+        Self {
+            t_reversal: [0.2, 0.2],
+            dt: 0.002,
+            tolerance: 1e-8,
+            max_iterations: 50,
+            step_x: [-1.0, 1.0],
+            step_y: [0.0, 1.0],
+            min_width: 0.0,
+            goal_gain: -0.2,
+            goal_saturation: 0.1,
+        }
+    }
+}
+
+impl PluginParams for CommonParams {
+    const SPECS: &'static [ParamSpec] = &[
+        ParamSpec::new("t_reversal", ParamKind::Pair, "default [t'x, t'y] after the switch (s)")
+            .positive_range(0.0, 5.0),
+        ParamSpec::new("dt", ParamKind::Number, "RK4 step (s)").positive_range(0.0, 0.05),
+        ParamSpec::new("tolerance", ParamKind::Number, "residual velocity tolerance (m/s)")
+            .positive_range(0.0, 1.0),
+        ParamSpec::new("max_iterations", ParamKind::Integer, "iteration limit").range(1.0, 10000.0),
+        ParamSpec::new("step_x", ParamKind::Pair, "default [min, max] of p1x - p0x (m)")
+            .range(-10.0, 10.0),
+        ParamSpec::new(
+            "step_y",
+            ParamKind::Pair,
+            "default [min, max] lateral distance towards the swing side (m)",
+        )
+        .range(-10.0, 10.0),
+        ParamSpec::new(
+            "min_width",
+            ParamKind::Number,
+            "no-overlap: least lateral distance towards the swing side (m)",
+        )
+        .range(0.0, 10.0),
+        ParamSpec::new("goal_gain", ParamKind::Number, "goal bias gain kappa (<= 0)")
+            .range(-10.0, 0.0),
+        ParamSpec::new(
+            "goal_saturation",
+            ParamKind::Number,
+            "per-axis saturation of the goal offset (m)",
+        )
+        .range(0.0, 10.0),
+    ];
+
+    fn check(&self, plugin: &'static str) -> Result<(), PluginError> {
+        check_limits(plugin, "step_x", self.step_x)?;
+        check_limits(plugin, "step_y", self.step_y)?;
+        if self.min_width > self.step_y[1] {
+            return Err(PluginError::invalid(
+                plugin,
+                "min_width",
+                format!("{} exceeds step_y max {}", self.min_width, self.step_y[1]),
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn check_limits(plugin: &'static str, field: &'static str, v: [f64; 2]) -> Result<(), PluginError> {
+    if v[0] > v[1] {
+        return Err(PluginError::invalid(
+            plugin,
+            field,
+            format!("min {} exceeds max {}", v[0], v[1]),
+        ));
+    }
+    Ok(())
+}
+
+/// The prepared CTVR problem: switching state, horizon, reachable box.
+#[derive(Debug, Clone, Copy)]
+pub struct Problem<'a> {
+    pub surface: &'a dyn HeightSurface,
+    pub terrain: &'a dyn HeightSurface,
+    pub switch_state: PipState,
+    pub stance: [f64; 3],
+    pub t_reversal: [f64; 2],
+    pub dt: f64,
+    /// Reachable box in world coordinates: [[xmin, xmax], [ymin, ymax]].
+    pub bounds: [[f64; 2]; 2],
+    pub tolerance: f64,
+    pub max_iterations: u32,
+}
+
+fn finite(field: &'static str, v: f64) -> Result<(), PlanError> {
+    if v.is_finite() {
+        Ok(())
+    } else {
+        Err(PlanError::InvalidRequest { field, reason: format!("must be finite, got {v}") })
+    }
+}
+
+impl PlanRequest {
+    /// Check ranges that serde cannot (finite numbers, positive times, ordered limits).
+    pub fn validate(&self) -> Result<(), PlanError> {
+        for (f, v) in [
+            ("state.x", self.state.x),
+            ("state.xd", self.state.xd),
+            ("state.y", self.state.y),
+            ("state.yd", self.state.yd),
+            ("stance[0]", self.stance[0]),
+            ("stance[1]", self.stance[1]),
+            ("stance[2]", self.stance[2]),
+        ] {
+            finite(f, v)?;
+        }
+        if !(0.0..=10.0).contains(&self.time_to_switch) {
+            return Err(PlanError::InvalidRequest {
+                field: "time_to_switch",
+                reason: format!("{} is outside [0, 10] s", self.time_to_switch),
+            });
+        }
+        if let Some(t) = self.t_reversal {
+            for (f, v) in [("t_reversal[0]", t[0]), ("t_reversal[1]", t[1])] {
+                if !(v > 0.0 && v <= 5.0) {
+                    return Err(PlanError::InvalidRequest {
+                        field: f,
+                        reason: format!("{v} is outside (0, 5] s"),
+                    });
+                }
+            }
+        }
+        if let Some(l) = self.limits {
+            for (f, v) in [("limits.step_x", l.step_x), ("limits.step_y", l.step_y)] {
+                finite(f, v[0])?;
+                finite(f, v[1])?;
+                if v[0] > v[1] {
+                    return Err(PlanError::InvalidRequest {
+                        field: f,
+                        reason: format!("min {} exceeds max {}", v[0], v[1]),
+                    });
+                }
+            }
+        }
+        if let Some(g) = self.goal {
+            finite("goal[0]", g[0])?;
+            finite("goal[1]", g[1])?;
+        }
+        Ok(())
+    }
+}
+
+impl<'a> Problem<'a> {
+    /// Validate the request and predict the switching state (BRIEF §2 step 1).
+    pub fn new(
+        common: &CommonParams,
+        request: &PlanRequest,
+        surface: &'a dyn HeightSurface,
+        terrain: &'a dyn HeightSurface,
+    ) -> Result<Self, PlanError> {
+        request.validate()?;
+        let switch_state = pip::switching_state(
+            surface,
+            &request.stance,
+            &request.state,
+            request.time_to_switch,
+            common.dt,
+        )
+        .map_err(PlanError::Switching)?;
+        Ok(Self::from_switch_state(common, request, switch_state, surface, terrain))
+    }
+
+    /// A problem whose switching state is already known.
+    pub fn from_switch_state(
+        common: &CommonParams,
+        request: &PlanRequest,
+        switch_state: PipState,
+        surface: &'a dyn HeightSurface,
+        terrain: &'a dyn HeightSurface,
+    ) -> Self {
+        let limits =
+            request.limits.unwrap_or(StepLimits { step_x: common.step_x, step_y: common.step_y });
+        let sign = request.swing_side.lateral_sign();
+        let lat_lo = limits.step_y[0].max(common.min_width);
+        let lat_hi = limits.step_y[1].max(lat_lo);
+        let (p0x, p0y) = (request.stance[0], request.stance[1]);
+        let ys = [p0y + sign * lat_lo, p0y + sign * lat_hi];
+        Self {
+            surface,
+            terrain,
+            switch_state,
+            stance: request.stance,
+            t_reversal: request.t_reversal.unwrap_or(common.t_reversal),
+            dt: common.dt,
+            bounds: [
+                [p0x + limits.step_x[0], p0x + limits.step_x[1]],
+                [ys[0].min(ys[1]), ys[0].max(ys[1])],
+            ],
+            tolerance: common.tolerance,
+            max_iterations: common.max_iterations,
+        }
+    }
+
+    /// The 3-D foot at horizontal position `p`, z from the terrain.
+    #[inline]
+    pub fn foot(&self, p: [f64; 2]) -> [f64; 3] {
+        [p[0], p[1], self.terrain.height(p[0], p[1])]
+    }
+
+    /// F(p) = [ẋ(t′x), ẏ(t′y)] after the switch with stance at `p`.
+    #[inline]
+    pub fn residual(&self, p: [f64; 2]) -> Result<[f64; 2], PipError> {
+        pip::reversal_velocities(
+            self.surface,
+            &self.foot(p),
+            &self.switch_state,
+            self.t_reversal,
+            self.dt,
+        )
+    }
+
+    /// Central-difference Jacobian of F at `p` (4 integrations), step `h` (m).
+    #[inline]
+    pub fn jacobian(&self, p: [f64; 2], h: f64) -> Result<[[f64; 2]; 2], PipError> {
+        let fxp = self.residual([p[0] + h, p[1]])?;
+        let fxm = self.residual([p[0] - h, p[1]])?;
+        let fyp = self.residual([p[0], p[1] + h])?;
+        let fym = self.residual([p[0], p[1] - h])?;
+        let s = 0.5 / h;
+        Ok([
+            [(fxp[0] - fxm[0]) * s, (fyp[0] - fym[0]) * s],
+            [(fxp[1] - fxm[1]) * s, (fyp[1] - fym[1]) * s],
+        ])
+    }
+
+    /// The nearest point of the reachable box (the "closest reachable step" of paper §III).
+    #[inline]
+    pub fn clamp(&self, p: [f64; 2]) -> [f64; 2] {
+        [
+            p[0].clamp(self.bounds[0][0], self.bounds[0][1]),
+            p[1].clamp(self.bounds[1][0], self.bounds[1][1]),
+        ]
+    }
+
+    /// Whether `p` is reachable (with a 1e-12 m allowance for rounding).
+    #[inline]
+    pub fn contains(&self, p: [f64; 2]) -> bool {
+        let e = 1e-12;
+        p[0] >= self.bounds[0][0] - e
+            && p[0] <= self.bounds[0][1] + e
+            && p[1] >= self.bounds[1][0] - e
+            && p[1] <= self.bounds[1][1] + e
+    }
+
+    /// The LIPM root with the height above the guessed foot, iterated three
+    /// times so ω uses h(p) − terrain(p) at the guess. On a plane this is the
+    /// PIP's root up to RK4 error (λ = g / (h(p) − pz) is constant there).
+    pub fn lipm_guess(&self) -> [f64; 2] {
+        let s = &self.switch_state;
+        let mut p = [s.x, s.y];
+        for _ in 0..3 {
+            let dz = self.surface.height(p[0], p[1]) - self.terrain.height(p[0], p[1]);
+            if !(dz > pip::MIN_DENOMINATOR) {
+                return [s.x, s.y];
+            }
+            let w = (pip::GRAVITY / dz).sqrt();
+            let next = [
+                s.x + s.xd / (w * (w * self.t_reversal[0]).tanh()),
+                s.y + s.yd / (w * (w * self.t_reversal[1]).tanh()),
+            ];
+            if !(next[0].is_finite() && next[1].is_finite()) {
+                break;
+            }
+            p = next;
+        }
+        p
+    }
+
+    /// Apply the goal bias (BRIEF §2 item 5), clamp, evaluate the residual and
+    /// assemble the plan. `root_ok` says whether the search converged to a
+    /// root inside the box; `failure` is the solver's own verdict.
+    pub fn finish(
+        &self,
+        common: &CommonParams,
+        goal: Option<[f64; 2]>,
+        root: [f64; 2],
+        iterations: u32,
+        failure: Option<PlanFailure>,
+    ) -> FootstepPlan {
+        let offset = goal.map_or([0.0, 0.0], |g| {
+            let sat = common.goal_saturation;
+            [
+                (common.goal_gain * (g[0] - self.switch_state.x)).clamp(-sat, sat),
+                (common.goal_gain * (g[1] - self.switch_state.y)).clamp(-sat, sat),
+            ]
+        });
+        let wanted = [root[0] + offset[0], root[1] + offset[1]];
+        let p = self.clamp(wanted);
+        let clamped = (p[0] - wanted[0]).abs() > 1e-12 || (p[1] - wanted[1]).abs() > 1e-12;
+        let mut failure = failure;
+        if clamped && failure.is_none() {
+            failure = Some(PlanFailure::Unreachable);
+        }
+        let residual = match self.residual(p) {
+            Ok(r) => r,
+            Err(_) => {
+                failure = Some(PlanFailure::InfeasibleSurface);
+                [f64::INFINITY, f64::INFINITY]
+            }
+        };
+        // Never let a NaN leave a planner: an infeasible residual is reported as ∞.
+        let residual = residual.map(|r| if r.is_nan() { f64::INFINITY } else { r });
+        FootstepPlan {
+            footstep: self.foot(p),
+            switch_state: self.switch_state,
+            residual,
+            iterations,
+            converged: failure.is_none(),
+            failure,
+            goal_offset: offset,
+        }
+    }
+}
+
+/// ∞-norm of a 2-vector.
+#[inline]
+pub(crate) fn norm_inf(v: [f64; 2]) -> f64 {
+    v[0].abs().max(v[1].abs())
+}
+
+/// A planner plugin whose parameters are the common ones plus its own.
+pub(crate) trait PlannerPlugin: FootstepPlanner + Sized + 'static {
+    const NAME: &'static str;
+    const SUMMARY: &'static str;
+    type Own: PluginParams;
+    fn from_params(common: CommonParams, own: Self::Own) -> Result<Self, PluginError>;
+}
+
+/// Parameters with no planner-specific part.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoParams {}
+
+impl PluginParams for NoParams {
+    const SPECS: &'static [ParamSpec] = &[];
+}
+
+pub(crate) const fn entry<P: PlannerPlugin>() -> PluginEntry<dyn FootstepPlanner> {
+    PluginEntry {
+        name: P::NAME,
+        summary: P::SUMMARY,
+        schema: || {
+            let c = serde_json::to_value(CommonParams::default()).unwrap_or(Value::Null);
+            let o = serde_json::to_value(P::Own::default()).unwrap_or(Value::Null);
+            schema_of(P::NAME, P::SUMMARY, &[(CommonParams::SPECS, c), (P::Own::SPECS, o)])
+        },
+        build: |v: &Value| {
+            let obj = as_object(P::NAME, v)?;
+            reject_unknown(P::NAME, &obj, &[CommonParams::SPECS, P::Own::SPECS])?;
+            let common: CommonParams = parse_subset(P::NAME, &obj)?;
+            let own: P::Own = parse_subset(P::NAME, &obj)?;
+            Ok(Box::new(P::from_params(common, own)?) as Box<dyn FootstepPlanner>)
+        },
+    }
+}
+
+static ENTRIES: [PluginEntry<dyn FootstepPlanner>; 4] =
+    [entry::<Lipm>(), entry::<Bisection>(), entry::<Newton>(), entry::<Qp>()];
+
+/// Every footstep planner, by name.
+pub static PLANNERS: Registry<dyn FootstepPlanner> = Registry::new("planner", &ENTRIES);

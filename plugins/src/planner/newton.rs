@@ -1,0 +1,151 @@
+//! `newton`: coupled 2×2 Newton on F(p1) = [ẋ(t′x), ẏ(t′y)] with a
+//! central-difference Jacobian and a backtracking line search (BRIEF §2
+//! step 3, paper §III "Newton's method search with numerical derivative
+//! approximations"). The root is sought unconstrained and then clamped to the
+//! reachable box ("the planner chooses the closest reachable step").
+
+use serde::{Deserialize, Serialize};
+
+use super::{
+    CommonParams, FootstepPlan, FootstepPlanner, PlanError, PlanFailure, PlanRequest,
+    PlannerPlugin, Problem, norm_inf,
+};
+use crate::error::PluginError;
+use crate::params::{ParamKind, ParamSpec, PluginParams};
+use crate::surface::HeightSurface;
+
+/// Newton-specific parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct NewtonParams {
+    /// Central-difference step of the Jacobian (m).
+    pub fd_step: f64,
+    /// Largest Newton step per iteration, ∞-norm (m): damps wild first steps.
+    pub max_step: f64,
+    /// Halvings of the step before the line search gives up.
+    pub max_backtracks: u32,
+}
+
+impl Default for NewtonParams {
+    fn default() -> Self {
+        Self { fd_step: 1e-6, max_step: 0.5, max_backtracks: 20 }
+    }
+}
+
+impl PluginParams for NewtonParams {
+    const SPECS: &'static [ParamSpec] = &[
+        ParamSpec::new("fd_step", ParamKind::Number, "central-difference step of the Jacobian (m)")
+            .positive_range(0.0, 0.01),
+        ParamSpec::new("max_step", ParamKind::Number, "largest Newton step per iteration (m)")
+            .positive_range(0.0, 10.0),
+        ParamSpec::new("max_backtracks", ParamKind::Integer, "line-search halvings")
+            .range(0.0, 60.0),
+    ];
+}
+
+/// Coupled Newton planner.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Newton {
+    pub common: CommonParams,
+    pub params: NewtonParams,
+}
+
+impl PlannerPlugin for Newton {
+    const NAME: &'static str = "newton";
+    const SUMMARY: &'static str = "coupled 2x2 Newton, central-difference Jacobian, backtracking line search; clamps to the limits";
+    type Own = NewtonParams;
+    fn from_params(common: CommonParams, params: NewtonParams) -> Result<Self, PluginError> {
+        Ok(Self { common, params })
+    }
+}
+
+/// Result of the unconstrained root search.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Root {
+    pub p: [f64; 2],
+    pub iterations: u32,
+    pub failure: Option<PlanFailure>,
+}
+
+/// Damped Newton from `p`; shared with `qp` for its first iterate.
+pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) -> Root {
+    let mut p = start;
+    let mut r = match pr.residual(p) {
+        Ok(r) => r,
+        Err(_) => {
+            // Try the nearest reachable point before giving up.
+            p = pr.clamp(p);
+            match pr.residual(p) {
+                Ok(r) => r,
+                Err(_) => {
+                    return Root {
+                        p,
+                        iterations: 0,
+                        failure: Some(PlanFailure::InfeasibleSurface),
+                    };
+                }
+            }
+        }
+    };
+    let mut iterations = 0;
+    loop {
+        if norm_inf(r) <= pr.tolerance {
+            return Root { p, iterations, failure: None };
+        }
+        if iterations >= pr.max_iterations {
+            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+        }
+        let Ok(j) = pr.jacobian(p, params.fd_step) else {
+            return Root { p, iterations, failure: Some(PlanFailure::InfeasibleSurface) };
+        };
+        let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
+        if !(det.abs() > 1e-14) {
+            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+        }
+        let mut d =
+            [-(j[1][1] * r[0] - j[0][1] * r[1]) / det, -(-j[1][0] * r[0] + j[0][0] * r[1]) / det];
+        let big = norm_inf(d);
+        if big > params.max_step {
+            d = [d[0] * params.max_step / big, d[1] * params.max_step / big];
+        }
+        iterations += 1;
+        let norm = r[0].hypot(r[1]);
+        let mut alpha = 1.0;
+        let mut accepted = false;
+        for _ in 0..=params.max_backtracks {
+            let trial = [p[0] + alpha * d[0], p[1] + alpha * d[1]];
+            if let Ok(rt) = pr.residual(trial)
+                && rt[0].hypot(rt[1]) < (1.0 - 1e-4 * alpha) * norm
+            {
+                p = trial;
+                r = rt;
+                accepted = true;
+                break;
+            }
+            alpha *= 0.5;
+        }
+        if !accepted {
+            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+        }
+    }
+}
+
+impl FootstepPlanner for Newton {
+    fn name(&self) -> &'static str {
+        "newton"
+    }
+    fn common(&self) -> &CommonParams {
+        &self.common
+    }
+
+    fn plan(
+        &self,
+        request: &PlanRequest,
+        surface: &dyn HeightSurface,
+        terrain: &dyn HeightSurface,
+    ) -> Result<FootstepPlan, PlanError> {
+        let pr = Problem::new(&self.common, request, surface, terrain)?;
+        let root = newton_root(&pr, pr.lipm_guess(), &self.params);
+        Ok(pr.finish(&self.common, request.goal, root.p, root.iterations, root.failure))
+    }
+}

@@ -1,0 +1,200 @@
+//! Height surfaces z = h(x, y) (BRIEF §1 "Height surfaces the paper needs").
+//!
+//! The same trait serves the CoM surface the controller tracks and the
+//! terrain that gives a footstep its height. Each surface returns h, ∇h and
+//! the Hessian together in one call, because the PIP needs all of them at
+//! every integration stage; all are analytic.
+
+use serde_json::Value;
+
+use crate::error::PluginError;
+use crate::params::{PluginParams, parse_params, schema_for};
+use crate::registry::{PluginEntry, Registry};
+
+mod flat;
+mod grid;
+mod plane;
+mod platform;
+mod waves;
+
+pub use flat::Flat;
+pub use grid::Grid;
+pub use plane::Plane;
+pub use platform::Platform;
+pub use waves::Waves;
+
+/// h and its first and second partial derivatives at one point.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SurfacePoint {
+    pub h: f64,
+    pub hx: f64,
+    pub hy: f64,
+    pub hxx: f64,
+    pub hxy: f64,
+    pub hyy: f64,
+}
+
+/// A height surface: immutable after construction, shareable across threads.
+pub trait HeightSurface: Send + Sync + std::fmt::Debug {
+    /// h, ∇h and the Hessian at (x, y).
+    fn eval(&self, x: f64, y: f64) -> SurfacePoint;
+
+    /// h(x, y).
+    fn height(&self, x: f64, y: f64) -> f64 {
+        self.eval(x, y).h
+    }
+
+    /// ∇h = [hx, hy].
+    fn gradient(&self, x: f64, y: f64) -> [f64; 2] {
+        let p = self.eval(x, y);
+        [p.hx, p.hy]
+    }
+
+    /// [[hxx, hxy], [hxy, hyy]].
+    fn hessian(&self, x: f64, y: f64) -> [[f64; 2]; 2] {
+        let p = self.eval(x, y);
+        [[p.hxx, p.hxy], [p.hxy, p.hyy]]
+    }
+
+    /// `Some(z0)` when the surface is the constant z0 everywhere; the `lipm`
+    /// planner's closed form exists only then.
+    fn flat_height(&self) -> Option<f64> {
+        None
+    }
+}
+
+impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
+    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+        (**self).eval(x, y)
+    }
+    fn flat_height(&self) -> Option<f64> {
+        (**self).flat_height()
+    }
+}
+
+impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
+    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+        (**self).eval(x, y)
+    }
+    fn flat_height(&self) -> Option<f64> {
+        (**self).flat_height()
+    }
+}
+
+/// A surface whose parameter struct is its own configuration.
+pub(crate) trait SurfacePlugin: PluginParams + HeightSurface + 'static {
+    const NAME: &'static str;
+    const SUMMARY: &'static str;
+    /// Derived state computed once at build time (normalizations, slopes).
+    fn prepare(self) -> Result<Self, PluginError> {
+        Ok(self)
+    }
+}
+
+pub(crate) const fn entry<S: SurfacePlugin>() -> PluginEntry<dyn HeightSurface> {
+    PluginEntry {
+        name: S::NAME,
+        summary: S::SUMMARY,
+        schema: || schema_for::<S>(S::NAME, S::SUMMARY),
+        build: |v: &Value| {
+            let s: S = parse_params(S::NAME, v)?;
+            Ok(Box::new(s.prepare()?) as Box<dyn HeightSurface>)
+        },
+    }
+}
+
+static ENTRIES: [PluginEntry<dyn HeightSurface>; 5] =
+    [entry::<Flat>(), entry::<Plane>(), entry::<Platform>(), entry::<Waves>(), entry::<Grid>()];
+
+/// Every height surface, by name.
+pub static SURFACES: Registry<dyn HeightSurface> = Registry::new("surface", &ENTRIES);
+
+#[cfg(test)]
+pub(crate) mod testing {
+    use super::HeightSurface;
+
+    /// Check ∇h and the Hessian against central differences of h and ∇h.
+    pub fn check_derivatives(s: &dyn HeightSurface, x: f64, y: f64, tol: f64) {
+        let e = 1e-5;
+        let p = s.eval(x, y);
+        let fx = (s.height(x + e, y) - s.height(x - e, y)) / (2.0 * e);
+        let fy = (s.height(x, y + e) - s.height(x, y - e)) / (2.0 * e);
+        let gxp = s.gradient(x + e, y);
+        let gxm = s.gradient(x - e, y);
+        let gyp = s.gradient(x, y + e);
+        let gym = s.gradient(x, y - e);
+        let fxx = (gxp[0] - gxm[0]) / (2.0 * e);
+        let fxy = (gyp[0] - gym[0]) / (2.0 * e);
+        let fyx = (gxp[1] - gxm[1]) / (2.0 * e);
+        let fyy = (gyp[1] - gym[1]) / (2.0 * e);
+        let ok = |a: f64, b: f64| (a - b).abs() <= tol * (1.0 + b.abs());
+        assert!(ok(p.hx, fx), "{s:?} hx at ({x},{y}): {} vs fd {fx}", p.hx);
+        assert!(ok(p.hy, fy), "{s:?} hy at ({x},{y}): {} vs fd {fy}", p.hy);
+        assert!(ok(p.hxx, fxx), "{s:?} hxx at ({x},{y}): {} vs fd {fxx}", p.hxx);
+        assert!(ok(p.hxy, fxy), "{s:?} hxy at ({x},{y}): {} vs fd {fxy}", p.hxy);
+        assert!(ok(p.hxy, fyx), "{s:?} hyx at ({x},{y}): {} vs fd {fyx}", p.hxy);
+        assert!(ok(p.hyy, fyy), "{s:?} hyy at ({x},{y}): {} vs fd {fyy}", p.hyy);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::registry::PluginSpec;
+    use serde_json::json;
+
+    #[test]
+    fn registry_builds_every_surface_with_defaults() {
+        for name in SURFACES.names() {
+            let s = SURFACES.build(&PluginSpec::new(name)).unwrap();
+            testing::check_derivatives(s.as_ref(), 0.37, -0.21, 1e-6);
+        }
+    }
+
+    #[test]
+    fn unknown_kind_and_field_are_named() {
+        let e = SURFACES.build(&PluginSpec::new("cliff")).unwrap_err().to_string();
+        assert!(e.contains("cliff") && e.contains("waves"), "{e}");
+        let e = SURFACES
+            .build(&PluginSpec::with_params("waves", json!({"amplitud": 0.1})))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`amplitud`") && e.contains("amplitude"), "{e}");
+        let e = SURFACES
+            .build(&PluginSpec::with_params("waves", json!({"kx": "two"})))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`kx`") && e.contains("number"), "{e}");
+        let e = SURFACES
+            .build(&PluginSpec::with_params("platform", json!({"ramp": -0.1})))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("`ramp`") && e.contains("outside"), "{e}");
+    }
+
+    #[test]
+    fn toml_parameters_build_the_same_surface() {
+        let t: toml::Value = toml::from_str("z0 = 0.8\namplitude = 0.02\nkx = 3.0").unwrap();
+        let v = serde_json::to_value(t).unwrap();
+        let s = SURFACES.build(&PluginSpec::with_params("waves", v)).unwrap();
+        let j = SURFACES
+            .build(&PluginSpec::with_params(
+                "waves",
+                json!({"z0": 0.8, "amplitude": 0.02, "kx": 3.0}),
+            ))
+            .unwrap();
+        assert_eq!(s.eval(0.3, 0.4), j.eval(0.3, 0.4));
+    }
+
+    #[test]
+    fn schema_lists_every_parameter_with_default() {
+        for d in SURFACES.describe() {
+            let props = d.params["properties"].as_object().unwrap();
+            assert!(!props.is_empty(), "{}", d.name);
+            for (k, p) in props {
+                assert!(p.get("default").is_some(), "{}.{k} has no default", d.name);
+            }
+            assert_eq!(d.params["additionalProperties"], json!(false));
+        }
+    }
+}
