@@ -175,7 +175,7 @@ impl Default for CommonParams {
     fn default() -> Self {
         Self {
             t_reversal: [0.2, 0.2],
-            dt: 0.002,
+            dt: 0.005,
             tolerance: 1e-8,
             max_iterations: 50,
             step_x: [-1.0, 1.0],
@@ -419,13 +419,14 @@ impl<'a> Problem<'a> {
             && p[1] <= self.bounds[1][1] + e
     }
 
-    /// The LIPM root with the height above the guessed foot, iterated three
-    /// times so ω uses h(p) − terrain(p) at the guess. On a plane this is the
-    /// PIP's root up to RK4 error (λ = g / (h(p) − pz) is constant there).
+    /// The LIPM root with the height above the guessed foot, as a fixed-point
+    /// iteration so ω uses h(p) − terrain(p) at the guess. On a plane with
+    /// flat or parallel terrain this is the PIP's root up to RK4 error
+    /// (λ = g / (h(p) − pz) is constant for a fixed foot there).
     pub fn lipm_guess(&self) -> [f64; 2] {
         let s = &self.switch_state;
         let mut p = [s.x, s.y];
-        for _ in 0..3 {
+        for _ in 0..12 {
             let dz = self.surface.height(p[0], p[1]) - self.terrain.height(p[0], p[1]);
             if !(dz > pip::MIN_DENOMINATOR) {
                 return [s.x, s.y];
@@ -438,7 +439,11 @@ impl<'a> Problem<'a> {
             if !(next[0].is_finite() && next[1].is_finite()) {
                 break;
             }
+            let change = norm_inf([next[0] - p[0], next[1] - p[1]]);
             p = next;
+            if change < 1e-13 {
+                break;
+            }
         }
         p
     }

@@ -1,0 +1,263 @@
+//! Planner tests against oracles: the LIPM closed form on flat ground, an
+//! independent Dormand-Prince integration elsewhere, and identities between
+//! solvers (qp with ρ = 0 ≡ newton at a reachable root).
+
+mod common;
+
+use common::{dopri, planner, surface};
+use pointfoot_plugins::planner::PlanFailure;
+use pointfoot_plugins::{PipState, PlanError, PlanRequest, Side, StepLimits};
+use serde_json::json;
+
+fn request(state: PipState, stance: [f64; 3], swing: Side) -> PlanRequest {
+    PlanRequest {
+        state,
+        stance,
+        time_to_switch: 0.12,
+        t_reversal: Some([0.2, 0.17]),
+        swing_side: swing,
+        limits: Some(StepLimits { step_x: [-0.8, 0.8], step_y: [0.0, 0.8] }),
+        goal: None,
+    }
+}
+
+fn walking_states() -> Vec<(PipState, [f64; 3], Side)> {
+    vec![
+        (PipState::new(0.02, 0.35, -0.04, 0.18), [0.0, -0.1, 0.0], Side::Left),
+        (PipState::new(0.1, 0.6, 0.05, -0.25), [0.05, 0.12, 0.0], Side::Right),
+        (PipState::new(-0.05, -0.3, 0.0, 0.3), [0.0, -0.09, 0.02], Side::Left),
+        (PipState::new(1.3, 0.1, -0.8, 0.22), [1.25, -0.9, -0.03], Side::Left),
+    ]
+}
+
+/// Every numerical planner matches the closed form on flat ground within 1e-6 m
+/// (measured: ≤ 1e-8 m; the difference is RK4 error and the 1e-8 m/s tolerance).
+#[test]
+fn numerical_planners_match_lipm_on_flat() {
+    let com = surface("flat", json!({"z0": 0.85}));
+    for terrain_z in [0.0, 0.03] {
+        let ground = surface("flat", json!({"z0": terrain_z}));
+        let lipm = planner("lipm", json!({}));
+        for kind in ["bisection", "newton", "qp"] {
+            let p = planner(kind, json!({}));
+            for (s, st, side) in walking_states() {
+                let req = request(s, st, side);
+                let a = lipm.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+                let b = p.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+                assert!(a.converged && b.converged, "{kind}: {a:?} {b:?}");
+                for i in 0..3 {
+                    assert!(
+                        (a.footstep[i] - b.footstep[i]).abs() < 1e-6,
+                        "{kind} footstep[{i}]: lipm {} vs {}",
+                        a.footstep[i],
+                        b.footstep[i]
+                    );
+                }
+                assert!((a.switch_state.x - b.switch_state.x).abs() < 1e-9);
+                assert!((a.switch_state.yd - b.switch_state.yd).abs() < 1e-9);
+            }
+        }
+    }
+}
+
+/// On planes newton needs at most 2 iterations, with flat and with parallel terrain.
+#[test]
+fn newton_converges_in_two_iterations_on_planes() {
+    let newton = planner("newton", json!({}));
+    for (sx, sy) in [(0.1, 0.0), (-0.08, 0.05), (0.2, -0.15)] {
+        let com = surface("plane", json!({"z0": 0.85, "slope_x": sx, "slope_y": sy}));
+        let flat_ground = surface("flat", json!({"z0": 0.0}));
+        let parallel = surface("plane", json!({"z0": 0.0, "slope_x": sx, "slope_y": sy}));
+        for ground in [&flat_ground, &parallel] {
+            for (s, st, side) in walking_states() {
+                let st = [st[0], st[1], ground.height(st[0], st[1])];
+                let plan =
+                    newton.plan(&request(s, st, side), com.as_ref(), ground.as_ref()).unwrap();
+                assert!(plan.converged, "{plan:?}");
+                assert!(
+                    plan.iterations <= 2,
+                    "{} iterations on plane ({sx}, {sy})",
+                    plan.iterations
+                );
+            }
+        }
+    }
+}
+
+/// The plan's footstep reverses the velocities under an independent
+/// integration (Dormand-Prince, tolerance 1e-12) on non-flat surfaces.
+/// Planners at their default dt = 5 ms. Tolerances: smooth surfaces 1e-7 m/s
+/// on the switching state and on the reversal velocities (RK4 is fourth
+/// order there); the C¹ platform and grid 1e-3 m/s, because their Hessian jumps at
+/// piece boundaries and fixed-step RK4 drops to low order across a jump
+/// (measured at dt = 1 ms: 1.2e-5 m/s).
+#[test]
+fn plans_reverse_velocity_under_independent_integration() {
+    let cases = [
+        (
+            surface(
+                "waves",
+                json!({"z0": 0.85, "amplitude": 0.04, "kx": 3.0, "ky": 2.5, "phase_x": 0.4, "phase_y": 1.1}),
+            ),
+            1e-7,
+            1e-7,
+        ),
+        (
+            surface(
+                "platform",
+                json!({"direction": [1.0, 0.7], "start": 0.0, "ramp": 0.3, "top": 0.4}),
+            ),
+            1e-3,
+            1e-3,
+        ),
+        (surface("plane", json!({"slope_x": 0.15, "slope_y": -0.1})), 1e-7, 1e-7),
+        (
+            surface(
+                "grid",
+                json!({"origin": [-1.0, -1.0], "spacing": 0.5, "heights": [
+                    [0.85, 0.86, 0.88, 0.87, 0.85],
+                    [0.84, 0.90, 0.93, 0.89, 0.86],
+                    [0.85, 0.88, 0.95, 0.90, 0.84],
+                    [0.86, 0.85, 0.87, 0.86, 0.85],
+                    [0.85, 0.85, 0.85, 0.86, 0.85]]}),
+            ),
+            1e-3,
+            1e-3,
+        ),
+    ];
+    let terrain = surface("waves", json!({"z0": 0.0, "amplitude": 0.02, "kx": 2.0, "ky": 1.0}));
+    for kind in ["newton", "qp"] {
+        let p = planner(kind, json!({}));
+        for (com, tol_switch, tol_rev) in &cases {
+            for (s, st, side) in walking_states().into_iter().take(3) {
+                let st = [st[0], st[1], terrain.height(st[0], st[1])];
+                let req = request(s, st, side);
+                let plan = p.plan(&req, com.as_ref(), terrain.as_ref()).unwrap();
+                assert!(plan.converged, "{kind} {com:?}: {plan:?}");
+                let sw = dopri(com.as_ref(), st, s, req.time_to_switch);
+                let dsw =
+                    (sw.x - plan.switch_state.x).abs().max((sw.yd - plan.switch_state.yd).abs());
+                assert!(dsw < *tol_switch, "{kind} {com:?}: switching state off by {dsw:e}");
+                let f = plan.footstep;
+                let ax = dopri(com.as_ref(), f, sw, 0.2);
+                let ay = dopri(com.as_ref(), f, sw, 0.17);
+                let rev = ax.xd.abs().max(ay.yd.abs());
+                assert!(rev < *tol_rev, "{kind} {com:?}: reversal velocity {rev:e}");
+            }
+        }
+    }
+}
+
+/// With ρ = 0 and a reachable root, qp and newton find the same step (1e-7 m).
+#[test]
+fn qp_agrees_with_newton_at_reachable_roots() {
+    let com = surface("waves", json!({"amplitude": 0.05, "kx": 4.0, "ky": 4.0}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    let newton = planner("newton", json!({}));
+    let qp = planner("qp", json!({"rho": 0.0}));
+    for (s, st, side) in walking_states() {
+        let req = request(s, st, side);
+        let a = newton.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+        let b = qp.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+        assert!(a.converged && b.converged, "{a:?} {b:?}");
+        assert!(
+            (a.footstep[0] - b.footstep[0]).abs() < 1e-7
+                && (a.footstep[1] - b.footstep[1]).abs() < 1e-7
+        );
+    }
+}
+
+/// Unreachable root (experiment e): qp's reversal error is below that of the
+/// clamped Newton root, and both report `unreachable`.
+#[test]
+fn qp_beats_clamped_newton_when_root_is_unreachable() {
+    let com = surface("waves", json!({"amplitude": 0.05, "kx": 4.0, "ky": 3.0, "phase_y": 0.3}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    let mut req = request(PipState::new(0.05, 0.9, 0.0, 0.35), [0.0, -0.1, 0.0], Side::Left);
+    req.limits = Some(StepLimits { step_x: [-0.3, 0.25], step_y: [0.08, 0.6] });
+    let newton = planner("newton", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    let qp = planner("qp", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    assert_eq!(newton.failure, Some(PlanFailure::Unreachable));
+    assert_eq!(qp.failure, Some(PlanFailure::Unreachable));
+    let n = |r: [f64; 2]| r[0].hypot(r[1]);
+    assert!(
+        n(qp.residual) < n(newton.residual),
+        "qp {:?} newton {:?}",
+        qp.residual,
+        newton.residual
+    );
+    assert!(
+        qp.footstep[0] - req.stance[0] <= 0.25 + 1e-9
+            && qp.footstep[1] - req.stance[1] <= 0.6 + 1e-9
+    );
+}
+
+/// Decoupled bisection is biased on a coupled surface (paper §V) and says so.
+#[test]
+fn bisection_is_biased_on_coupled_surface() {
+    let com = surface("waves", json!({"amplitude": 0.05, "kx": 4.0, "ky": 4.0, "phase_y": 0.7}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    let req = request(PipState::new(0.02, 0.5, -0.04, 0.25), [0.0, -0.1, 0.0], Side::Left);
+    let b = planner("bisection", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    let n = planner("newton", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    assert!(n.converged && n.residual[0].abs().max(n.residual[1].abs()) <= 1e-8);
+    assert_eq!(b.failure, Some(PlanFailure::NotConverged));
+    // Measured: |ẋ(t′x)| ≈ 7.6e-5 m/s, four orders above the tolerance.
+    assert!(b.residual[0].abs() > 1e-5, "bisection x residual {:?}", b.residual);
+}
+
+#[test]
+fn lipm_refuses_non_flat_surfaces() {
+    let lipm = planner("lipm", json!({}));
+    let req = request(PipState::new(0.0, 0.3, 0.0, 0.1), [0.0, -0.1, 0.0], Side::Left);
+    let flat = surface("flat", json!({"z0": 0.0}));
+    let waves = surface("waves", json!({}));
+    let e = lipm.plan(&req, waves.as_ref(), flat.as_ref()).unwrap_err();
+    assert!(matches!(e, PlanError::NonFlatSurface { which, .. } if which.contains("CoM")), "{e}");
+    let com = surface("flat", json!({}));
+    let e = lipm.plan(&req, com.as_ref(), waves.as_ref()).unwrap_err();
+    assert!(e.to_string().contains("terrain"), "{e}");
+}
+
+/// The goal bias moves the foot away from the goal by κ(goal − cs), saturated.
+#[test]
+fn goal_bias_is_saturated_and_signed() {
+    let com = surface("flat", json!({}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    let p = planner("newton", json!({"goal_gain": -0.2, "goal_saturation": 0.05}));
+    let mut req = request(PipState::new(0.0, 0.3, 0.0, 0.1), [0.0, -0.1, 0.0], Side::Left);
+    let plain = p.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    req.goal = Some([10.0, plain.switch_state.y + 0.1]);
+    let biased = p.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
+    assert!((biased.footstep[0] - (plain.footstep[0] - 0.05)).abs() < 1e-12);
+    assert!((biased.footstep[1] - (plain.footstep[1] - 0.02)).abs() < 1e-9);
+    assert!(biased.residual[0] > 0.0, "the CoM keeps moving towards the goal");
+}
+
+#[test]
+fn infeasible_switch_is_a_typed_error() {
+    let com = surface("flat", json!({"z0": 0.1}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    let req = request(PipState::new(0.0, 0.3, 0.0, 0.1), [0.0, -0.1, 0.3], Side::Left);
+    for kind in ["lipm", "bisection", "newton", "qp"] {
+        let e = planner(kind, json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap_err();
+        assert!(matches!(e, PlanError::Switching(_)), "{kind}: {e}");
+    }
+}
+
+#[test]
+fn bad_planner_parameters_name_the_field() {
+    use pointfoot_plugins::{PLANNERS, PluginSpec};
+    let cases = [
+        ("newton", json!({"dt": 0.0}), "`dt`"),
+        ("qp", json!({"rho": -1.0}), "`rho`"),
+        ("qp", json!({"trust_radius": 2.0}), "`trust_radius`"),
+        ("bisection", json!({"step_x": [0.5, -0.5]}), "`step_x`"),
+        ("lipm", json!({"fd_step": 1e-6}), "`fd_step`"),
+        ("newton", json!({"max_iterations": 2.5}), "`max_iterations`"),
+    ];
+    for (kind, params, field) in cases {
+        let e = PLANNERS.build(&PluginSpec::with_params(kind, params)).unwrap_err().to_string();
+        assert!(e.contains(field), "{kind}: {e}");
+    }
+}
