@@ -53,6 +53,8 @@ pub struct StepOutcome {
     pub plan: FootstepPlan,
     /// CoM state at the end of the step (the actual switch).
     pub switch_state: PipState,
+    /// Wall time of the planner call alone (s).
+    pub plan_seconds: f64,
 }
 
 /// One step of the walk from the CoM state `start` right after a switch onto
@@ -82,7 +84,9 @@ pub fn walk_step(
         limits: None,
         goal,
     };
+    let clock = std::time::Instant::now();
     let plan = planner.plan(&request, surface, terrain)?;
+    let plan_seconds = clock.elapsed().as_secs_f64();
     let end = pip::integrate_observed(
         surface,
         &stance,
@@ -92,7 +96,7 @@ pub fn walk_step(
         timing.dt,
         &mut observe,
     )?;
-    Ok(StepOutcome { plan, switch_state: end })
+    Ok(StepOutcome { plan, switch_state: end, plan_seconds })
 }
 
 /// Per-axis eigenvalue of the flat-ground step-to-step map (module docs).

@@ -5,7 +5,11 @@ use clap::{Parser, Subcommand};
 mod cli;
 
 #[derive(Debug, Parser)]
-#[command(name = "pointfoot", version, about = "Point-foot biped control stack: server, simulator and tools")]
+#[command(
+    name = "pointfoot",
+    version,
+    about = "Point-foot biped control stack: server, simulator and tools"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -15,12 +19,18 @@ struct Cli {
 enum Command {
     /// Rigid-body dynamics of a URDF at given states (mass matrix, RNEA, ABA, Jacobians, CoM), as JSON lines.
     Dynamics(cli::dynamics::DynamicsArgs),
+    /// Plan one footstep (CTVR, BRIEF §2) from a JSON request; prints the plan as JSON.
+    Plan(cli::plan::PlanArgs),
+    /// Step-to-step walking simulation of the PIP alone with a planner plugin in the loop, from a TOML scenario.
+    Pipwalk(cli::pipwalk::PipwalkArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dynamics(args) => cli::dynamics::run(args),
+        Command::Plan(args) => cli::plan::run(args),
+        Command::Pipwalk(args) => cli::pipwalk::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

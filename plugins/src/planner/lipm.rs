@@ -75,11 +75,10 @@ impl FootstepPlanner for Lipm {
         let plan = if dz1 > crate::pip::MIN_DENOMINATOR {
             let w = (GRAVITY / dz1).sqrt();
             let root = [xs + xds / (w * (w * tx).tanh()), ys + yds / (w * (w * ty).tanh())];
-            let mut plan = problem.finish(&self.common, request.goal, root, 0, None);
-            // Replace the RK4 residual with the closed form: this planner is the oracle.
-            let p = plan.footstep;
-            plan.residual = [lipm_axis(xs, xds, p[0], w, tx).1, lipm_axis(ys, yds, p[1], w, ty).1];
-            plan
+            // The closed-form residual: this planner is the oracle, no RK4 here.
+            problem.finish_with(&self.common, request.goal, root, 0, None, |p| {
+                Ok([lipm_axis(xs, xds, p[0], w, tx).1, lipm_axis(ys, yds, p[1], w, ty).1])
+            })
         } else {
             problem.finish(
                 &self.common,

@@ -459,6 +459,19 @@ impl<'a> Problem<'a> {
         iterations: u32,
         failure: Option<PlanFailure>,
     ) -> FootstepPlan {
+        self.finish_with(common, goal, root, iterations, failure, |p| self.residual(p))
+    }
+
+    /// [`Problem::finish`] with another residual (the closed form for `lipm`).
+    pub fn finish_with(
+        &self,
+        common: &CommonParams,
+        goal: Option<[f64; 2]>,
+        root: [f64; 2],
+        iterations: u32,
+        failure: Option<PlanFailure>,
+        residual: impl Fn([f64; 2]) -> Result<[f64; 2], PipError>,
+    ) -> FootstepPlan {
         let offset = goal.map_or([0.0, 0.0], |g| {
             let sat = common.goal_saturation;
             [
@@ -473,7 +486,7 @@ impl<'a> Problem<'a> {
         if clamped && failure.is_none() {
             failure = Some(PlanFailure::Unreachable);
         }
-        let residual = match self.residual(p) {
+        let residual = match residual(p) {
             Ok(r) => r,
             Err(_) => {
                 failure = Some(PlanFailure::InfeasibleSurface);

@@ -1,3 +1,5 @@
 //! One module per subcommand; each owns its clap arguments and its `run`.
 
 pub mod dynamics;
+pub mod pipwalk;
+pub mod plan;

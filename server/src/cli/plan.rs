@@ -1,0 +1,186 @@
+//! `pointfoot plan`: one CTVR footstep plan from a JSON request
+//! (schema: docs/plan-request.md; BRIEF §2).
+//!
+//! Bad requests are reported with the offending field and a non-zero exit;
+//! a plan that did not converge is still an answer (exit 0, `converged`
+//! false, `failure` says why).
+
+use std::io::Read;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{Context, Result, anyhow, bail};
+use clap::Args;
+use pointfoot_plugins::pip::{self, PipState};
+use pointfoot_plugins::{
+    FootstepPlanner, HeightSurface, PLANNERS, PlanRequest, PluginSpec, SURFACES, Side, StepLimits,
+};
+use serde::de::DeserializeOwned;
+use serde_json::{Map, Value, json};
+
+#[derive(Debug, Args)]
+pub struct PlanArgs {
+    /// JSON request file; `-` or nothing reads standard input.
+    pub request: Option<PathBuf>,
+    /// Add the predicted CoM path before and after the switch.
+    #[arg(long)]
+    pub trajectory: bool,
+    /// Pretty-print the JSON answer.
+    #[arg(long)]
+    pub pretty: bool,
+    /// Print every surface and planner with its parameter schema, and exit.
+    #[arg(long)]
+    pub describe: bool,
+}
+
+/// Top-level request keys (docs/plan-request.md).
+const KEYS: &[&str] = &[
+    "surface",
+    "planner",
+    "state",
+    "stance",
+    "time_to_switch",
+    "t_reversal",
+    "swing_side",
+    "limits",
+    "goal",
+    "terrain",
+];
+
+/// A parsed request: the plugins built and validated, the planning inputs.
+pub struct Parsed {
+    pub surface_kind: String,
+    pub planner_kind: String,
+    pub surface: Box<dyn HeightSurface>,
+    pub terrain: Box<dyn HeightSurface>,
+    pub planner: Box<dyn FootstepPlanner>,
+    pub request: PlanRequest,
+}
+
+fn field<T: DeserializeOwned>(obj: &Map<String, Value>, name: &str) -> Result<Option<T>> {
+    match obj.get(name) {
+        None | Some(Value::Null) => Ok(None),
+        Some(v) => serde_json::from_value(v.clone())
+            .map(Some)
+            .map_err(|e| anyhow!("request field `{name}`: {e}")),
+    }
+}
+
+fn required<T: DeserializeOwned>(obj: &Map<String, Value>, name: &str) -> Result<T> {
+    field(obj, name)?.ok_or_else(|| anyhow!("request field `{name}` is missing"))
+}
+
+/// Parse and validate a request document; every error names its field.
+pub fn parse_request(doc: &Value) -> Result<Parsed> {
+    let obj = doc.as_object().ok_or_else(|| anyhow!("the request must be a JSON object"))?;
+    if let Some(k) = obj.keys().find(|k| !KEYS.contains(&k.as_str())) {
+        bail!("unknown request field `{k}` (known: {})", KEYS.join(", "));
+    }
+    let surface_spec: PluginSpec = required(obj, "surface")?;
+    let planner_spec: PluginSpec = required(obj, "planner")?;
+    let terrain_spec: PluginSpec = field(obj, "terrain")?
+        .unwrap_or_else(|| PluginSpec::with_params("flat", json!({"z0": 0.0})));
+    let surface = SURFACES.build(&surface_spec).context("request field `surface`")?;
+    let terrain = SURFACES.build(&terrain_spec).context("request field `terrain`")?;
+    let planner = PLANNERS.build(&planner_spec).context("request field `planner`")?;
+    let request = PlanRequest {
+        state: required::<PipState>(obj, "state")?,
+        stance: required(obj, "stance")?,
+        time_to_switch: required(obj, "time_to_switch")?,
+        t_reversal: field(obj, "t_reversal")?,
+        swing_side: required::<Side>(obj, "swing_side")?,
+        limits: field::<StepLimits>(obj, "limits")?,
+        goal: field(obj, "goal")?,
+    };
+    request.validate()?;
+    Ok(Parsed {
+        surface_kind: surface_spec.kind,
+        planner_kind: planner_spec.kind,
+        surface,
+        terrain,
+        planner,
+        request,
+    })
+}
+
+fn sample(surface: &dyn HeightSurface, t: f64, s: &PipState) -> Value {
+    json!({"t": t, "x": s.x, "xd": s.xd, "y": s.y, "yd": s.yd, "z": surface.height(s.x, s.y)})
+}
+
+/// Plan and render the answer as JSON.
+pub fn answer(parsed: &Parsed, with_trajectory: bool) -> Result<Value> {
+    let Parsed { surface, terrain, planner, request, .. } = parsed;
+    let start = Instant::now();
+    let plan = planner.plan(request, surface.as_ref(), terrain.as_ref())?;
+    let solve_time_us = start.elapsed().as_secs_f64() * 1e6;
+    let common = planner.common();
+    let t_reversal = request.t_reversal.unwrap_or(common.t_reversal);
+    let s = plan.switch_state;
+    let mut out = json!({
+        "planner": parsed.planner_kind,
+        "surface": parsed.surface_kind,
+        "footstep": plan.footstep,
+        "switch_state": {"x": s.x, "xd": s.xd, "y": s.y, "yd": s.yd},
+        "residual": plan.residual.map(|r| if r.is_finite() { json!(r) } else { Value::Null }),
+        "iterations": plan.iterations,
+        "converged": plan.converged,
+        "failure": plan.failure,
+        "goal_offset": plan.goal_offset,
+        "t_reversal": t_reversal,
+        "solve_time_us": solve_time_us,
+    });
+    if with_trajectory {
+        let dt = common.dt;
+        let mut before = vec![sample(surface.as_ref(), 0.0, &request.state)];
+        pip::integrate_observed(
+            surface.as_ref(),
+            &request.stance,
+            &request.state,
+            0.0,
+            request.time_to_switch,
+            dt,
+            |t, st| before.push(sample(surface.as_ref(), t, st)),
+        )?;
+        let mut after = vec![sample(surface.as_ref(), 0.0, &s)];
+        let horizon = t_reversal[0].max(t_reversal[1]);
+        // An infeasible continuation ends the path where it fails.
+        let _ = pip::integrate_observed(
+            surface.as_ref(),
+            &plan.footstep,
+            &s,
+            0.0,
+            horizon,
+            dt,
+            |t, st| after.push(sample(surface.as_ref(), t, st)),
+        );
+        out["trajectory"] = json!({"before": before, "after": after, "stance_before": request.stance, "stance_after": plan.footstep});
+    }
+    Ok(out)
+}
+
+pub fn run(args: PlanArgs) -> Result<()> {
+    if args.describe {
+        let d = json!({"surfaces": SURFACES.describe(), "planners": PLANNERS.describe()});
+        println!("{}", serde_json::to_string_pretty(&d)?);
+        return Ok(());
+    }
+    let text = match &args.request {
+        Some(p) if p.as_os_str() != "-" => {
+            std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?
+        }
+        _ => {
+            let mut s = String::new();
+            std::io::stdin().read_to_string(&mut s).context("reading standard input")?;
+            s
+        }
+    };
+    let doc: Value = serde_json::from_str(&text).context("the request is not valid JSON")?;
+    let parsed = parse_request(&doc)?;
+    let out = answer(&parsed, args.trajectory)?;
+    if args.pretty {
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        println!("{}", serde_json::to_string(&out)?);
+    }
+    Ok(())
+}
