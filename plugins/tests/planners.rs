@@ -88,9 +88,9 @@ fn newton_converges_in_two_iterations_on_planes() {
 /// integration (Dormand-Prince, tolerance 1e-12) on non-flat surfaces.
 /// Planners at their default dt = 5 ms. Tolerances: smooth surfaces 1e-7 m/s
 /// on the switching state and on the reversal velocities (RK4 is fourth
-/// order there); the C¹ platform and grid 1e-3 m/s, because their Hessian jumps at
+/// order there); the C¹ platform and grid 1e-4 m/s, because their Hessian jumps at
 /// piece boundaries and fixed-step RK4 drops to low order across a jump
-/// (measured at dt = 1 ms: 1.2e-5 m/s).
+/// (measured at dt = 5 ms: ≤ 4e-5 m/s).
 #[test]
 fn plans_reverse_velocity_under_independent_integration() {
     let cases = [
@@ -107,8 +107,8 @@ fn plans_reverse_velocity_under_independent_integration() {
                 "platform",
                 json!({"direction": [1.0, 0.7], "start": 0.0, "ramp": 0.3, "top": 0.4}),
             ),
-            1e-3,
-            1e-3,
+            1e-4,
+            1e-4,
         ),
         (surface("plane", json!({"slope_x": 0.15, "slope_y": -0.1})), 1e-7, 1e-7),
         (
@@ -121,8 +121,8 @@ fn plans_reverse_velocity_under_independent_integration() {
                     [0.86, 0.85, 0.87, 0.86, 0.85],
                     [0.85, 0.85, 0.85, 0.86, 0.85]]}),
             ),
-            1e-3,
-            1e-3,
+            1e-4,
+            1e-4,
         ),
     ];
     let terrain = surface("waves", json!({"z0": 0.0, "amplitude": 0.02, "kx": 2.0, "ky": 1.0}));

@@ -31,6 +31,9 @@ pub struct PlanArgs {
     /// Print every surface and planner with its parameter schema, and exit.
     #[arg(long)]
     pub describe: bool,
+    /// Plan this many times and add timing statistics (`timing`); the plan printed is the first.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub repeat: u32,
 }
 
 /// Top-level request keys (docs/plan-request.md).
@@ -108,7 +111,7 @@ fn sample(surface: &dyn HeightSurface, t: f64, s: &PipState) -> Value {
 }
 
 /// Plan and render the answer as JSON.
-pub fn answer(parsed: &Parsed, with_trajectory: bool) -> Result<Value> {
+pub fn answer(parsed: &Parsed, with_trajectory: bool, repeat: u32) -> Result<Value> {
     let Parsed { surface, terrain, planner, request, .. } = parsed;
     let start = Instant::now();
     let plan = planner.plan(request, surface.as_ref(), terrain.as_ref())?;
@@ -129,6 +132,21 @@ pub fn answer(parsed: &Parsed, with_trajectory: bool) -> Result<Value> {
         "t_reversal": t_reversal,
         "solve_time_us": solve_time_us,
     });
+    if repeat > 1 {
+        let mut times = Vec::with_capacity(repeat as usize);
+        for _ in 0..repeat {
+            let t = Instant::now();
+            std::hint::black_box(planner.plan(
+                std::hint::black_box(request),
+                surface.as_ref(),
+                terrain.as_ref(),
+            )?);
+            times.push(t.elapsed().as_secs_f64() * 1e6);
+        }
+        times.sort_by(f64::total_cmp);
+        let q = |f: f64| times[((times.len() - 1) as f64 * f).round() as usize];
+        out["timing"] = json!({"runs": repeat, "min_us": times[0], "median_us": q(0.5), "p99_us": q(0.99), "max_us": times[times.len() - 1]});
+    }
     if with_trajectory {
         let dt = common.dt;
         let mut before = vec![sample(surface.as_ref(), 0.0, &request.state)];
@@ -176,7 +194,7 @@ pub fn run(args: PlanArgs) -> Result<()> {
     };
     let doc: Value = serde_json::from_str(&text).context("the request is not valid JSON")?;
     let parsed = parse_request(&doc)?;
-    let out = answer(&parsed, args.trajectory)?;
+    let out = answer(&parsed, args.trajectory, args.repeat)?;
     if args.pretty {
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
