@@ -6,10 +6,10 @@
 //! Body quantities are expressed in the body (joint) frame; world-aligned
 //! quantities are computed from the world placements `o_m_i`.
 
-use nalgebra::{DMatrix, DVector, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 
-use crate::model::{JointKind, Model};
-use crate::spatial::{Force, Inertia, Motion, Se3, skew};
+use crate::model::{Joint, JointKind, Model};
+use crate::spatial::{Force, Inertia, Motion, Se3};
 
 const NO_PARENT: usize = usize::MAX;
 
@@ -28,7 +28,7 @@ pub struct Data {
     pub a: Vec<Motion>,
     /// Body forces (RNEA), in body frames.
     pub f: Vec<Force>,
-    /// Composite rigid-body inertias (CRBA).
+    /// Composite rigid-body inertias, expressed in the world frame (CRBA).
     pub ycrb: Vec<Inertia>,
     pub tau: DVector<f64>,
     pub ddq: DVector<f64>,
@@ -56,6 +56,8 @@ pub struct Data {
     // Sparse L^T D L factor of the mass matrix.
     ltdl: DMatrix<f64>,
     col: DVector<f64>,
+    /// Axis class of each joint, fixed by the model (see [`Axis`]).
+    axes: Vec<Axis>,
 }
 
 impl Data {
@@ -90,28 +92,104 @@ impl Data {
             u_bias: vec![Vector6::zeros(); nj],
             ltdl: DMatrix::zeros(nv, nv),
             col: DVector::zeros(nv),
+            axes: model.joints.iter().map(|j| Axis::of(&j.kind)).collect(),
         }
     }
 }
 
-/// Rodrigues' formula for a rotation of `angle` about the unit `axis`.
-#[inline]
-fn axis_angle(axis: &Vector3<f64>, angle: f64) -> nalgebra::Matrix3<f64> {
-    let k = skew(axis);
-    let (s, c) = angle.sin_cos();
-    nalgebra::Matrix3::identity() + k * s + k * k * (1.0 - c)
+/// The axis of a revolute or prismatic joint, classified once in
+/// [`Data::new`]: for the common axis-aligned joints (Pinocchio's RX/RY/RZ)
+/// the joint rotation composed with the joint placement is a mix of two
+/// columns (12 multiplications) instead of Rodrigues' formula and a full 3×3
+/// product (27), and the world axis is a column of the world rotation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Axis {
+    X,
+    Y,
+    Z,
+    General,
 }
 
-/// Placement of a joint's moving frame in its own zero-configuration frame.
+impl Axis {
+    // Exact comparison on purpose: only exact unit axes take the fast path,
+    // anything else is handled exactly by the general one.
+    #[allow(clippy::float_cmp)]
+    fn of(kind: &JointKind) -> Axis {
+        match kind {
+            JointKind::Revolute { axis } | JointKind::Prismatic { axis } => {
+                match (axis.x == 1.0, axis.y == 1.0, axis.z == 1.0) {
+                    (true, _, _) if axis.y == 0.0 && axis.z == 0.0 => Axis::X,
+                    (_, true, _) if axis.x == 0.0 && axis.z == 0.0 => Axis::Y,
+                    (_, _, true) if axis.x == 0.0 && axis.y == 0.0 => Axis::Z,
+                    _ => Axis::General,
+                }
+            }
+            JointKind::FreeFlyer => Axis::General,
+        }
+    }
+}
+
+/// `R a` for a joint axis `a` of class `class`.
 #[inline]
-fn joint_motion(kind: &JointKind, q: &[f64]) -> Se3 {
-    match kind {
-        JointKind::FreeFlyer => Se3::from_translation_quaternion(
+fn rotate_axis(r: &Matrix3<f64>, class: Axis, a: &Vector3<f64>) -> Vector3<f64> {
+    match class {
+        Axis::X => r.column(0).into_owned(),
+        Axis::Y => r.column(1).into_owned(),
+        Axis::Z => r.column(2).into_owned(),
+        Axis::General => r * a,
+    }
+}
+
+/// Rodrigues' formula `c I + s [k]× + (1 − c) k kᵀ` for the unit axis `k`,
+/// written entry by entry (no 3×3 products).
+#[inline]
+fn rodrigues(k: &Vector3<f64>, s: f64, c: f64) -> Matrix3<f64> {
+    let t = 1.0 - c;
+    let (x, y, z) = (k.x, k.y, k.z);
+    let (txy, txz, tyz) = (t * x * y, t * x * z, t * y * z);
+    Matrix3::new(
+        c + t * x * x,
+        txy - s * z,
+        txz + s * y,
+        txy + s * z,
+        c + t * y * y,
+        tyz - s * x,
+        txz - s * y,
+        tyz + s * x,
+        c + t * z * z,
+    )
+}
+
+/// `placement ∘ joint_motion(q)`: the joint's frame in its parent's frame.
+#[inline]
+fn joint_placement(joint: &Joint, class: Axis, q: &[f64]) -> Se3 {
+    let p = &joint.placement;
+    match &joint.kind {
+        JointKind::FreeFlyer => p.compose(&Se3::from_translation_quaternion(
             &Vector3::new(q[0], q[1], q[2]),
             [q[3], q[4], q[5], q[6]],
-        ),
-        JointKind::Revolute { axis } => Se3::new(axis_angle(axis, q[0]), Vector3::zeros()),
-        JointKind::Prismatic { axis } => Se3::new(nalgebra::Matrix3::identity(), axis * q[0]),
+        )),
+        JointKind::Revolute { axis } => {
+            let (s, c) = q[0].sin_cos();
+            let r = &p.rotation;
+            let (c0, c1, c2) = (r.column(0), r.column(1), r.column(2));
+            let rotation = match class {
+                Axis::X => {
+                    Matrix3::from_columns(&[c0.into_owned(), c1 * c + c2 * s, c2 * c - c1 * s])
+                }
+                Axis::Y => {
+                    Matrix3::from_columns(&[c0 * c - c2 * s, c1.into_owned(), c0 * s + c2 * c])
+                }
+                Axis::Z => {
+                    Matrix3::from_columns(&[c0 * c + c1 * s, c1 * c - c0 * s, c2.into_owned()])
+                }
+                Axis::General => r * rodrigues(axis, s, c),
+            };
+            Se3::new(rotation, p.translation)
+        }
+        JointKind::Prismatic { axis } => {
+            Se3::new(p.rotation, p.translation + rotate_axis(&p.rotation, class, axis) * q[0])
+        }
     }
 }
 
@@ -156,7 +234,7 @@ fn subspace_column(kind: &JointKind, k: usize) -> Motion {
 pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
     for i in 1..model.njoints() {
         let j = &model.joints[i];
-        let m = j.placement.compose(&joint_motion(&j.kind, &q[j.idx_q..j.idx_q + j.nq()]));
+        let m = joint_placement(j, data.axes[i], &q[j.idx_q..j.idx_q + j.nq()]);
         data.li_m_i[i] = m;
         data.o_m_i[i] = data.o_m_i[j.parent].compose(&m);
     }
@@ -212,6 +290,12 @@ pub fn gravity<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DVector<
 
 fn rnea_pass(model: &Model, data: &mut Data, q: &[f64], v: Option<&[f64]>, a: Option<&[f64]>) {
     forward_kinematics(model, data, q);
+    rnea_after_kinematics(model, data, v, a);
+}
+
+/// RNEA's two passes on the joint placements of a forward-kinematics pass,
+/// into `data.tau`; `None` stands for a zero vector.
+fn rnea_after_kinematics(model: &Model, data: &mut Data, v: Option<&[f64]>, a: Option<&[f64]>) {
     // Gravity enters as an upward acceleration of the universe.
     data.v[0] = Motion::zero();
     data.a[0] = Motion { linear: -model.gravity, angular: Vector3::zeros() };
@@ -246,40 +330,50 @@ fn rnea_pass(model: &Model, data: &mut Data, q: &[f64], v: Option<&[f64]>, a: Op
 }
 
 /// Composite rigid-body algorithm: the mass matrix `M(q)`, both triangles, into `data.mass_matrix`.
+///
+/// Runs in the world frame (Pinocchio's `Convention::WORLD`): the body
+/// inertias are moved to the world once, composites are plain sums, and an
+/// entry `M[r, k] = J_rᵀ (Y_i J_k)` is a 6-term dot product with the world
+/// joint Jacobian instead of a force carried joint by joint up the tree. As a
+/// by-product `data.j_world` holds the joint Jacobians at `q`.
 pub fn crba<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64> {
     forward_kinematics(model, data, q);
-    data.ycrb.copy_from_slice(&model.inertias);
-    for i in (1..model.njoints()).rev() {
-        let j = &model.joints[i];
-        let (iv, nv) = (j.idx_v, j.nv());
-        if j.parent > 0 {
-            let y = data.ycrb[i].transformed(&data.li_m_i[i]);
-            data.ycrb[j.parent] += y;
-        }
-        for k in 0..nv {
-            // F = Ycrb S_k, carried up the support chain.
-            let mut f = data.ycrb[i].mul_motion(&subspace_column(&j.kind, k));
-            let mut col = [0.0; 6];
-            project_force(&j.kind, &f, &mut col[..nv]);
-            for r in 0..nv {
-                data.mass_matrix[(iv + r, iv + k)] = col[r];
-            }
-            let mut anc = i;
-            while model.joints[anc].parent > 0 {
-                f = data.li_m_i[anc].act_force(&f);
-                anc = model.joints[anc].parent;
-                let ja = &model.joints[anc];
-                project_force(&ja.kind, &f, &mut col[..ja.nv()]);
-                for r in 0..ja.nv() {
-                    data.mass_matrix[(ja.idx_v + r, iv + k)] = col[r];
-                    data.mass_matrix[(iv + k, ja.idx_v + r)] = col[r];
-                }
-            }
-        }
-    }
+    fill_joint_jacobians(model, data);
+    crba_after_jacobians(model, data);
     &data.mass_matrix
 }
 
+/// World-frame CRBA on the world placements and joint Jacobians; leaves the
+/// world composite inertias in `data.ycrb` (`ycrb[0]` is the whole robot).
+fn crba_after_jacobians(model: &Model, data: &mut Data) {
+    data.ycrb[0] = model.inertias[0];
+    for i in 1..model.njoints() {
+        data.ycrb[i] = model.inertias[i].transformed(&data.o_m_i[i]);
+    }
+    let n = data.mass_matrix.nrows();
+    let jw = data.j_world.as_slice();
+    let m = data.mass_matrix.as_mut_slice();
+    let col = |k: usize| -> Motion {
+        let c = &jw[6 * k..6 * k + 6];
+        Motion { linear: Vector3::new(c[0], c[1], c[2]), angular: Vector3::new(c[3], c[4], c[5]) }
+    };
+    for i in (1..model.njoints()).rev() {
+        let j = &model.joints[i];
+        let y = data.ycrb[i];
+        for k in j.idx_v..j.idx_v + j.nv() {
+            let f = y.mul_motion(&col(k));
+            // Every dof on the path from k to the root (k itself first).
+            let mut r = k;
+            while r != NO_PARENT {
+                let value = col(r).dot_force(&f);
+                m[r + n * k] = value;
+                m[k + n * r] = value;
+                r = model.dof_parent[r];
+            }
+        }
+        data.ycrb[j.parent] += y;
+    }
+}
 /// Articulated-body algorithm: `q̈ = M⁻¹ (τ − b − g)`, into `data.ddq`.
 pub fn aba<'d>(
     model: &Model,
@@ -435,13 +529,60 @@ fn solve_ltdl(model: &Model, l: &DMatrix<f64>, b: &mut DVector<f64>) {
 /// Joint Jacobian columns in the world frame (`data.j_world`), after forward kinematics at `q`.
 pub fn compute_joint_jacobians(model: &Model, data: &mut Data, q: &[f64]) {
     forward_kinematics(model, data, q);
+    fill_joint_jacobians(model, data);
+}
+
+/// `data.j_world` from the world placements: column `k` is the world twist
+/// `(p × R s, R s)` of the joint's unit motion `s`.
+fn fill_joint_jacobians(model: &Model, data: &mut Data) {
+    let jw = data.j_world.as_mut_slice();
+    let mut put = |k: usize, lin: &Vector3<f64>, ang: &Vector3<f64>| {
+        jw[6 * k..6 * k + 6].copy_from_slice(&[lin.x, lin.y, lin.z, ang.x, ang.y, ang.z]);
+    };
     for i in 1..model.njoints() {
         let j = &model.joints[i];
-        for k in 0..j.nv() {
-            let col = data.o_m_i[i].act_motion(&subspace_column(&j.kind, k));
-            data.j_world.set_column(j.idx_v + k, &col.to_vector());
+        let (r, p) = (&data.o_m_i[i].rotation, &data.o_m_i[i].translation);
+        match &j.kind {
+            JointKind::FreeFlyer => {
+                for k in 0..3 {
+                    let rk = r.column(k).into_owned();
+                    put(j.idx_v + k, &rk, &Vector3::zeros());
+                    put(j.idx_v + 3 + k, &p.cross(&rk), &rk);
+                }
+            }
+            JointKind::Revolute { axis } => {
+                let w = rotate_axis(r, data.axes[i], axis);
+                put(j.idx_v, &p.cross(&w), &w);
+            }
+            JointKind::Prismatic { axis } => {
+                put(j.idx_v, &rotate_axis(r, data.axes[i], axis), &Vector3::zeros());
+            }
         }
     }
+}
+
+/// Everything a whole-body controller reads each tick, from one
+/// forward-kinematics pass: the mass matrix (both triangles, as [`crba`]),
+/// `b + g` (`data.nle`, as [`nonlinear_effects`]), the world joint Jacobians
+/// (`data.j_world`, as [`compute_joint_jacobians`]), the body twists
+/// (`data.v`), the CoM (`data.com`) and its Jacobian (`data.com_jacobian`, as
+/// [`com_jacobian`]). Frame Jacobians follow with [`frame_jacobian`].
+///
+/// Sharing the pass saves two of the three kinematics passes the separate
+/// calls make, and the CoM Jacobian comes from the world composite inertias
+/// of CRBA (subtree mass and first moment) instead of a pass of its own, as
+/// Pinocchio's `computeAllTerms` does.
+pub fn compute_all_terms(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) {
+    forward_kinematics(model, data, q);
+    rnea_after_kinematics(model, data, Some(v), None);
+    data.nle.copy_from(&data.tau);
+    fill_joint_jacobians(model, data);
+    crba_after_jacobians(model, data);
+    for i in 0..model.njoints() {
+        data.subtree_mass[i] = data.ycrb[i].mass;
+        data.subtree_moment[i] = data.ycrb[i].first_moment;
+    }
+    com_jacobian_from_subtrees(model, data);
 }
 
 /// World-aligned Jacobian of a frame (`[linear of the frame origin; angular]`,
@@ -522,19 +663,29 @@ pub fn center_of_mass(model: &Model, data: &mut Data) -> Vector3<f64> {
 /// CoM Jacobian (3×nv, world) into `data.com_jacobian`, after [`compute_joint_jacobians`].
 pub fn com_jacobian<'d>(model: &Model, data: &'d mut Data) -> &'d Matrix3xX<f64> {
     center_of_mass(model, data);
+    com_jacobian_from_subtrees(model, data);
+    &data.com_jacobian
+}
+
+/// `data.com` and `data.com_jacobian` from the subtree masses and world first
+/// moments: a joint moving with world twist `(v, ω)` moves its subtree's
+/// centre of mass at `v + ω × c`, weighted by the subtree's mass share.
+fn com_jacobian_from_subtrees(model: &Model, data: &mut Data) {
     let total = data.subtree_mass[0];
     let inv = if total > 0.0 { 1.0 / total } else { 0.0 };
+    data.com = data.subtree_moment[0] * inv;
+    let jw = data.j_world.as_slice();
+    let jc = data.com_jacobian.as_mut_slice();
     for i in 1..model.njoints() {
         let j = &model.joints[i];
-        let (m, h) = (data.subtree_mass[i], data.subtree_moment[i]);
+        let (m, h) = (data.subtree_mass[i] * inv, data.subtree_moment[i] * inv);
         for k in j.idx_v..j.idx_v + j.nv() {
-            let col = data.j_world.column(k);
-            let w = Vector3::new(col[3], col[4], col[5]);
-            let lin = (Vector3::new(col[0], col[1], col[2]) * m + w.cross(&h)) * inv;
-            data.com_jacobian.set_column(k, &lin);
+            let c = &jw[6 * k..6 * k + 6];
+            let w = Vector3::new(c[3], c[4], c[5]);
+            let lin = Vector3::new(c[0], c[1], c[2]) * m + w.cross(&h);
+            jc[3 * k..3 * k + 3].copy_from_slice(lin.as_slice());
         }
     }
-    &data.com_jacobian
 }
 
 /// CoM velocity `J_com v` (`data.com_velocity`), after [`com_jacobian`].
@@ -560,4 +711,87 @@ pub fn potential_energy(model: &Model, data: &mut Data, q: &[f64]) -> f64 {
     forward_kinematics(model, data, q);
     let com = center_of_mass(model, data);
     -data.subtree_mass[0] * model.gravity.dot(&com)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::configuration::random_configuration;
+    use crate::urdf::model_from_urdf_str;
+
+    /// A tree with unaligned and negative axes and a prismatic joint, so that
+    /// the general paths are covered alongside Hume's axis-aligned joints.
+    const TREE: &str = r#"<robot name="t">
+      <link name="base"><inertial><mass value="3"/><origin xyz="0.1 0 0.05"/>
+        <inertia ixx="0.1" ixy="0.01" ixz="0" iyy="0.2" iyz="0.02" izz="0.3"/></inertial></link>
+      <joint name="a" type="revolute"><parent link="base"/><child link="l1"/>
+        <origin xyz="0.1 0.2 0" rpy="0.3 -0.2 0.5"/><axis xyz="0.6 0 0.8"/>
+        <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+      <link name="l1"><inertial><mass value="1"/><origin xyz="0 0.1 0"/>
+        <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.03"/></inertial></link>
+      <joint name="b" type="prismatic"><parent link="l1"/><child link="l2"/>
+        <origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
+        <limit lower="-0.5" upper="0.5" effort="1" velocity="1"/></joint>
+      <link name="l2"><inertial><mass value="0.5"/><origin xyz="0 0 0.1"/>
+        <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+      <joint name="c" type="continuous"><parent link="base"/><child link="l3"/>
+        <origin xyz="-0.2 0 0" rpy="0 0.4 0"/><axis xyz="0 -1 0"/></joint>
+      <link name="l3"><inertial><mass value="0.7"/><origin xyz="0 0 -0.2"/>
+        <inertia ixx="0.02" ixy="0" ixz="0" iyy="0.02" iyz="0" izz="0.01"/></inertial></link>
+      <joint name="d" type="revolute"><parent link="l3"/><child link="l4"/>
+        <origin xyz="0 0 -0.4"/><axis xyz="1 0 0"/>
+        <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+      <link name="l4"><inertial><mass value="0.4"/><origin xyz="0 0 -0.1"/>
+        <inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+    </robot>"#;
+
+    fn models() -> Vec<Model> {
+        let hume = include_str!("../../deploy/robots/hume/hume.urdf");
+        vec![
+            model_from_urdf_str(hume, "hume.urdf").unwrap(),
+            model_from_urdf_str(TREE, "tree.urdf").unwrap(),
+        ]
+    }
+
+    fn close(a: &[f64], b: &[f64]) -> bool {
+        a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= 1e-12 * (1.0 + y.abs()))
+    }
+
+    #[test]
+    fn compute_all_terms_matches_the_separate_routines() {
+        for model in models() {
+            let mut seed = 17u64;
+            let mut sample = move || {
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            };
+            for _ in 0..20 {
+                let q = random_configuration(&model, &mut sample);
+                let v: Vec<f64> = (0..model.nv).map(|_| 2.0 * sample() - 1.0).collect();
+                let mut sep = Data::new(&model);
+                crba(&model, &mut sep, &q);
+                nonlinear_effects(&model, &mut sep, &q, &v);
+                compute_joint_jacobians(&model, &mut sep, &q);
+                com_jacobian(&model, &mut sep);
+                let mut all = Data::new(&model);
+                compute_all_terms(&model, &mut all, &q, &v);
+                assert!(close(all.mass_matrix.as_slice(), sep.mass_matrix.as_slice()));
+                assert!(close(all.nle.as_slice(), sep.nle.as_slice()));
+                assert!(close(all.j_world.as_slice(), sep.j_world.as_slice()));
+                assert!(close(all.com.as_slice(), sep.com.as_slice()));
+                assert!(close(all.com_jacobian.as_slice(), sep.com_jacobian.as_slice()));
+            }
+        }
+    }
+
+    #[test]
+    fn axis_classes_follow_the_joint_axes() {
+        let tree = &models()[1];
+        let classes: Vec<Axis> = tree.joints.iter().map(|j| Axis::of(&j.kind)).collect();
+        let by_name = |n: &str| classes[tree.joint_id(n).unwrap()];
+        assert_eq!(by_name("a"), Axis::General);
+        assert_eq!(by_name("b"), Axis::Z);
+        assert_eq!(by_name("c"), Axis::General);
+        assert_eq!(by_name("d"), Axis::X);
+    }
 }

@@ -307,16 +307,31 @@ impl Inertia {
     }
 
     /// The same body expressed in the parent frame of placement `x`.
+    ///
+    /// Written out with the identity `[a]×[b]× = b aᵀ − (a·b) I`, so only the
+    /// six distinct entries of the symmetric result are formed and
+    /// `R I Rᵀ` costs one full product plus a half one: this transport runs
+    /// once per body in CRBA and in every world-frame pass.
     #[inline]
     pub fn transformed(&self, x: &Se3) -> Inertia {
-        let h = x.rotation * self.first_moment;
+        let r = &x.rotation;
+        let h = r * self.first_moment;
         let p = &x.translation;
-        let (sp, sh) = (skew(p), skew(&h));
-        let rot = x.rotation * self.rotational * x.rotation.transpose();
+        let m = self.mass;
+        let ri = r * self.rotational;
+        // rot = (R I) Rᵀ, symmetric: row a of RI dotted with row b of R.
+        let rr = |a: usize, b: usize| {
+            ri[(a, 0)] * r[(b, 0)] + ri[(a, 1)] * r[(b, 1)] + ri[(a, 2)] * r[(b, 2)]
+        };
+        // I' = R I Rᵀ − (p hᵀ + h pᵀ) + 2 (h·p) I − m (p pᵀ − (p·p) I)
+        let diag = 2.0 * h.dot(p) + m * p.norm_squared();
+        let e = |a: usize, b: usize| rr(a, b) - (p[a] * h[b] + h[a] * p[b]) - m * p[a] * p[b];
+        let (xx, yy, zz) = (e(0, 0) + diag, e(1, 1) + diag, e(2, 2) + diag);
+        let (xy, xz, yz) = (e(0, 1), e(0, 2), e(1, 2));
         Inertia {
-            mass: self.mass,
-            first_moment: h + p * self.mass,
-            rotational: rot - sh * sp - sp * sh - sp * sp * self.mass,
+            mass: m,
+            first_moment: h + p * m,
+            rotational: Matrix3::new(xx, xy, xz, xy, yy, yz, xz, yz, zz),
         }
     }
 
