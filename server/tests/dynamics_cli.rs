@@ -100,7 +100,11 @@ fn bad_input_is_a_clear_error() {
         &good(serde_json::json!({"v": vec![0.0; 11]})),
         "state 0: v: expected 12 entries, got 11",
     );
-    fails_with(&args, &good(serde_json::json!({"a": vec![0.0; 3]})), "a: expected 12 entries, got 3");
+    fails_with(
+        &args,
+        &good(serde_json::json!({"a": vec![0.0; 3]})),
+        "a: expected 12 entries, got 3",
+    );
     fails_with(&args, &good(serde_json::json!({"q": vec![0.0; 13]})), "quaternion");
     fails_with(&args, "[{\"q\": [1e999], \"v\": []}]", "number out of range");
     fails_with(&args, &good(serde_json::json!({"typo": 1})), "unknown field `typo`");
