@@ -49,6 +49,9 @@ pub trait WholeBodyController: Send + std::fmt::Debug {
     /// The registry name of this controller.
     fn name(&self) -> &'static str;
 
+    /// Its parameters, every default filled in (for status and introspection).
+    fn params(&self) -> serde_json::Value;
+
     /// Off the real-time thread: bind to the robot, size buffers, check the
     /// parameters against it (e.g. a posture within the joint limits).
     fn configure(&mut self, robot: &Robot) -> Result<(), ControlError>;

@@ -12,9 +12,13 @@ use pointfoot_model::config::Robot;
 use pointfoot_model::{Data, dynamics as d};
 use serde::{Deserialize, Serialize};
 
+use pointfoot_plugins::PluginError;
+use pointfoot_plugins::params::{ParamKind, ParamSpec, PluginParams};
+
 use crate::controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
 use crate::estimator::Estimate;
 
+/// Parameters; the posture is per leg (abduction, hip, knee), the same for both legs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JointImpedanceParams {
@@ -24,9 +28,12 @@ pub struct JointImpedanceParams {
     pub kd: f64,
     /// Duration of the move to the nominal posture, s.
     pub rise_time: f64,
-    /// Nominal posture in actuator order, rad. Empty: Hume's standing posture
-    /// (abduction 0, hip −25°, knee 55°) repeated for each leg.
-    pub posture: Vec<f64>,
+    /// Nominal abduction angle, rad.
+    pub abduction: f64,
+    /// Nominal hip flexion, rad (Hume stands at about −25°).
+    pub hip: f64,
+    /// Nominal knee angle, rad (Hume stands at about 55°).
+    pub knee: f64,
     /// Add the gravity torques of the legs.
     pub gravity_compensation: bool,
 }
@@ -37,30 +44,48 @@ impl Default for JointImpedanceParams {
             kp: 200.0,
             kd: 10.0,
             rise_time: 2.0,
-            posture: Vec::new(),
+            abduction: 0.0,
+            hip: (-25f64).to_radians(),
+            knee: 55f64.to_radians(),
             gravity_compensation: true,
         }
     }
 }
 
+impl PluginParams for JointImpedanceParams {
+    const SPECS: &'static [ParamSpec] = &[
+        ParamSpec::new("kp", ParamKind::Number, "position gain (N·m/rad)").range(0.0, 1e4),
+        ParamSpec::new("kd", ParamKind::Number, "velocity gain (N·m·s/rad)").range(0.0, 1e3),
+        ParamSpec::new("rise_time", ParamKind::Number, "duration of the move to the posture (s)")
+            .positive_range(0.0, 60.0),
+        ParamSpec::new("abduction", ParamKind::Number, "nominal abduction (rad)").range(-6.3, 6.3),
+        ParamSpec::new("hip", ParamKind::Number, "nominal hip flexion (rad)").range(-6.3, 6.3),
+        ParamSpec::new("knee", ParamKind::Number, "nominal knee (rad)").range(-6.3, 6.3),
+        ParamSpec::new("gravity_compensation", ParamKind::Bool, "add the legs' gravity torques"),
+    ];
+}
+
 impl JointImpedanceParams {
     fn check(&self) -> Result<(), ControlError> {
-        let bad =
-            |field: &str, reason: String| Err(ControlError::Param { field: field.into(), reason });
-        for (field, v, min_exclusive) in
-            [("kp", self.kp, false), ("kd", self.kd, false), ("rise_time", self.rise_time, true)]
-        {
-            if !v.is_finite() || v < 0.0 || (min_exclusive && v == 0.0) {
-                let need = if min_exclusive { "> 0" } else { "≥ 0" };
-                return bad(field, format!("{v} must be finite and {need}"));
+        for spec in Self::SPECS {
+            let value = serde_json::to_value(self).ok().and_then(|v| v.get(spec.name).cloned());
+            if let Some(v) = value {
+                spec.check(NAME, &v).map_err(|e| match e {
+                    PluginError::InvalidParam { field, reason, .. } => {
+                        ControlError::Param { field, reason }
+                    }
+                    other => {
+                        ControlError::Param { field: spec.name.into(), reason: other.to_string() }
+                    }
+                })?;
             }
-        }
-        if let Some((k, v)) = self.posture.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return bad(&format!("posture[{k}]"), format!("{v} is not finite"));
         }
         Ok(())
     }
 }
+
+pub const NAME: &str = "joint_impedance";
+pub const SUMMARY: &str = "joint impedance with gravity compensation: rise to a posture along a minimum-jerk profile, then hold";
 
 #[derive(Debug)]
 pub struct JointImpedance {
@@ -98,35 +123,30 @@ fn min_jerk(t: f64) -> (f64, f64) {
 
 impl WholeBodyController for JointImpedance {
     fn name(&self) -> &'static str {
-        "joint_impedance"
+        NAME
+    }
+
+    fn params(&self) -> serde_json::Value {
+        serde_json::to_value(&self.params).unwrap_or_default()
     }
 
     fn configure(&mut self, robot: &Robot) -> Result<(), ControlError> {
         let n = robot.config.actuators.len();
-        let posture = if self.params.posture.is_empty() {
-            if n != 6 {
-                return Err(ControlError::Param {
-                    field: "posture".into(),
-                    reason: format!("no default posture for {n} actuators; give one per actuator"),
-                });
-            }
-            let leg = [0.0, (-25f64).to_radians(), 55f64.to_radians()];
-            [leg, leg].concat()
-        } else {
-            self.params.posture.clone()
-        };
-        if posture.len() != n {
+        if n != 6 {
             return Err(ControlError::Param {
                 field: "posture".into(),
-                reason: format!("{} entries for {n} actuators", posture.len()),
+                reason: format!("a per-leg posture needs 3 actuators per leg, the robot has {n}"),
             });
         }
-        for (k, (p, a)) in posture.iter().zip(&robot.config.actuators).enumerate() {
+        let p = &self.params;
+        let posture = [p.abduction, p.hip, p.knee].repeat(2);
+        for (k, (q, a)) in posture.iter().zip(&robot.config.actuators).enumerate() {
             let [lo, hi] = a.position_limits;
-            if !(lo..=hi).contains(p) {
+            if !(lo..=hi).contains(q) {
+                let field = ["abduction", "hip", "knee"][k % 3];
                 return Err(ControlError::Param {
-                    field: format!("posture[{k}]"),
-                    reason: format!("{p} rad is outside the limits [{lo}, {hi}] of {}", a.joint),
+                    field: field.into(),
+                    reason: format!("{q} rad is outside the limits [{lo}, {hi}] of {}", a.joint),
                 });
             }
         }

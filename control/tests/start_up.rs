@@ -170,21 +170,20 @@ fn start_up_reaches_the_posture_only_with_gravity_compensation() {
 fn bad_parameters_name_the_field() {
     let e =
         JointImpedance::new(JointImpedanceParams { kp: -1.0, ..Default::default() }).unwrap_err();
-    assert_eq!(e.to_string(), "kp: -1 must be finite and ≥ 0");
+    assert_eq!(e.to_string(), "kp: -1 is outside [0, 10000]");
     let e = JointImpedance::new(JointImpedanceParams { rise_time: 0.0, ..Default::default() })
         .unwrap_err();
-    assert_eq!(e.to_string(), "rise_time: 0 must be finite and > 0");
-    let mut c = JointImpedance::new(JointImpedanceParams {
-        posture: vec![0.0, 0.0, 4.0, 0.0, 0.0, 0.0],
-        ..Default::default()
-    })
-    .unwrap();
-    let e = c.configure(&hume()).unwrap_err();
-    assert!(matches!(&e, ControlError::Param { field, .. } if field == "posture[2]"), "{e}");
+    assert_eq!(e.to_string(), "rise_time: 0 is outside (0, 60]");
     let mut c =
-        JointImpedance::new(JointImpedanceParams { posture: vec![0.0; 5], ..Default::default() })
-            .unwrap();
-    assert_eq!(c.configure(&hume()).unwrap_err().to_string(), "posture: 5 entries for 6 actuators");
+        JointImpedance::new(JointImpedanceParams { knee: 3.5, ..Default::default() }).unwrap();
+    let e = c.configure(&hume()).unwrap_err();
+    assert_eq!(
+        e.to_string(),
+        "knee: 3.5 rad is outside the limits [-0.349066, 3.490659] of r_knee"
+    );
+    let e = JointImpedance::new(JointImpedanceParams { hip: f64::NAN, ..Default::default() })
+        .unwrap_err();
+    assert!(e.to_string().starts_with("hip: "), "{e}");
     let mut cmd = JointCommand::zeros(6);
     let est = Estimator::new(hume());
     let mut c = JointImpedance::new(JointImpedanceParams::default()).unwrap();

@@ -164,10 +164,12 @@ fn swaps_apply_at_a_tick_boundary_without_a_torque_jump() {
     }
     // A controller that cannot configure is refused and the old one keeps running.
     let bad =
-        JointImpedance::new(JointImpedanceParams { posture: vec![0.0; 5], ..Default::default() })
-            .unwrap();
+        JointImpedance::new(JointImpedanceParams { knee: 3.5, ..Default::default() }).unwrap();
     let err = handle.swap_controller(Box::new(bad), Duration::from_secs(1)).unwrap_err();
-    assert_eq!(err.to_string(), "refused: posture: 5 entries for 6 actuators");
+    assert_eq!(
+        err.to_string(),
+        "refused: knee: 3.5 rad is outside the limits [-0.349066, 3.490659] of r_knee"
+    );
     assert_eq!(handle.status().swaps_applied, 20);
     assert_eq!(handle.status().mode, LoopMode::Active);
     handle.stop();

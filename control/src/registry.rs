@@ -1,0 +1,84 @@
+//! The whole-body controller slot of the plugin registry: adding a
+//! controller is one file and one line here.
+
+use pointfoot_plugins::PluginError;
+use pointfoot_plugins::params::{parse_params, schema_for};
+use pointfoot_plugins::registry::{PluginEntry, Registry};
+use serde_json::Value;
+
+use crate::controller::{ControlError, WholeBodyController};
+use crate::{damping, joint_impedance};
+
+pub static CONTROLLERS: Registry<dyn WholeBodyController> = Registry::new("controller", &ENTRIES);
+
+fn param_error(plugin: &'static str, e: ControlError) -> PluginError {
+    match e {
+        ControlError::Param { field, reason } => {
+            PluginError::InvalidParam { plugin, field, reason }
+        }
+        other => PluginError::InvalidParam {
+            plugin,
+            field: "(parameters)".into(),
+            reason: other.to_string(),
+        },
+    }
+}
+
+static ENTRIES: [PluginEntry<dyn WholeBodyController>; 2] = [
+    PluginEntry {
+        name: joint_impedance::NAME,
+        summary: joint_impedance::SUMMARY,
+        schema: || {
+            schema_for::<joint_impedance::JointImpedanceParams>(
+                joint_impedance::NAME,
+                joint_impedance::SUMMARY,
+            )
+        },
+        build: |v: &Value| {
+            let p = parse_params(joint_impedance::NAME, v)?;
+            let c = joint_impedance::JointImpedance::new(p)
+                .map_err(|e| param_error(joint_impedance::NAME, e))?;
+            Ok(Box::new(c) as Box<dyn WholeBodyController>)
+        },
+    },
+    PluginEntry {
+        name: damping::NAME,
+        summary: damping::SUMMARY,
+        schema: || schema_for::<damping::DampingParams>(damping::NAME, damping::SUMMARY),
+        build: |v: &Value| {
+            let p = parse_params(damping::NAME, v)?;
+            Ok(Box::new(damping::Damping::new(p)) as Box<dyn WholeBodyController>)
+        },
+    },
+];
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pointfoot_plugins::registry::PluginSpec;
+    use serde_json::json;
+
+    #[test]
+    fn builds_by_name_and_rejects_bad_parameters() {
+        let c = CONTROLLERS
+            .build(&PluginSpec::with_params("joint_impedance", json!({"kp": 150.0})))
+            .unwrap();
+        assert_eq!(c.name(), "joint_impedance");
+        assert_eq!(c.params()["kp"], 150.0);
+        assert_eq!(c.params()["kd"], 10.0);
+        let e = CONTROLLERS
+            .build(&PluginSpec::with_params("joint_impedance", json!({"kp": -1.0})))
+            .unwrap_err();
+        assert!(e.to_string().contains("parameter `kp`"), "{e}");
+        let e =
+            CONTROLLERS.build(&PluginSpec::with_params("damping", json!({"kv": 1.0}))).unwrap_err();
+        assert!(e.to_string().contains("unknown parameter `kv`"), "{e}");
+        let e = CONTROLLERS.build(&PluginSpec::new("pid")).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "unknown controller kind `pid` (known: joint_impedance, damping)"
+        );
+        let d = CONTROLLERS.describe();
+        assert_eq!(d[0].params["properties"]["kp"]["default"], 200.0);
+    }
+}
