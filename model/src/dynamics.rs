@@ -50,12 +50,11 @@ pub struct Data {
     ia: Vec<Matrix6<f64>>,
     pa: Vec<Force>,
     c: Vec<Motion>,
-    u: Vec<Matrix6<f64>>,
-    d_inv: Vec<Matrix6<f64>>,
+    u: Vec<Vector6<f64>>,
+    d_inv: Vec<f64>,
     u_bias: Vec<Vector6<f64>>,
     // Sparse L^T D L factor of the mass matrix.
     ltdl: DMatrix<f64>,
-    col: DVector<f64>,
     /// Axis class of each joint, fixed by the model (see [`Axis`]).
     axes: Vec<Axis>,
 }
@@ -87,11 +86,10 @@ impl Data {
             ia: vec![Matrix6::zeros(); nj],
             pa: vec![Force::zero(); nj],
             c: vec![Motion::zero(); nj],
-            u: vec![Matrix6::zeros(); nj],
-            d_inv: vec![Matrix6::zeros(); nj],
+            u: vec![Vector6::zeros(); nj],
+            d_inv: vec![0.0; nj],
             u_bias: vec![Vector6::zeros(); nj],
             ltdl: DMatrix::zeros(nv, nv),
-            col: DVector::zeros(nv),
             axes: model.joints.iter().map(|j| Axis::of(&j.kind)).collect(),
         }
     }
@@ -396,45 +394,50 @@ pub fn aba<'d>(
     }
     for i in (1..model.njoints()).rev() {
         let j = &model.joints[i];
-        let (iv, nv) = (j.idx_v, j.nv());
+        let iv = j.idx_v;
         let ia = data.ia[i];
         let pa = data.pa[i].to_vector();
-        match j.kind {
+        // Articulated inertia and bias seen through the joint:
+        // Iᵃ = Iᴬ − U D⁻¹ Uᵀ,  pᵃ = pᴬ + Iᵃ c + U D⁻¹ u.
+        let (ia_a, pa_a) = match &j.kind {
             JointKind::FreeFlyer => {
-                data.u[i] = ia;
-                data.d_inv[i] = ia.cholesky().map(|c| c.inverse()).unwrap_or_else(Matrix6::zeros);
-                let mut ub = Vector6::zeros();
-                for r in 0..6 {
-                    ub[r] = tau[iv + r] - pa[r];
-                }
-                data.u_bias[i] = ub;
+                // U = D = Iᴬ: keep D⁻¹ u (one Cholesky solve, no inverse);
+                // then Iᵃ = 0 and pᵃ = pᴬ + u = τ.
+                let mut ub = Vector6::from_column_slice(&tau[iv..iv + 6]);
+                let ok = match ia.cholesky() {
+                    Some(ch) => {
+                        ub -= pa;
+                        ch.solve_mut(&mut ub);
+                        true
+                    }
+                    None => false,
+                };
+                data.u_bias[i] = if ok { ub } else { Vector6::zeros() };
+                data.d_inv[i] = if ok { 1.0 } else { 0.0 };
+                (Matrix6::zeros(), Vector6::from_column_slice(&tau[iv..iv + 6]))
             }
-            _ => {
+            JointKind::Revolute { .. } | JointKind::Prismatic { .. } => {
+                // S is a unit column: an axis-aligned revolute joint reads U = Iᴬ S off Iᴬ.
                 let s = subspace_column(&j.kind, 0).to_vector();
-                let u = ia * s;
+                let u = match (&j.kind, data.axes[i]) {
+                    (JointKind::Revolute { .. }, Axis::X) => ia.column(3).into_owned(),
+                    (JointKind::Revolute { .. }, Axis::Y) => ia.column(4).into_owned(),
+                    (JointKind::Revolute { .. }, Axis::Z) => ia.column(5).into_owned(),
+                    _ => ia * s,
+                };
                 let d = s.dot(&u);
-                data.u[i].set_column(0, &u);
-                data.d_inv[i][(0, 0)] = if d > 0.0 { 1.0 / d } else { 0.0 };
-                data.u_bias[i][0] = tau[iv] - s.dot(&pa);
+                let dinv = if d > 0.0 { 1.0 / d } else { 0.0 };
+                let ub = tau[iv] - s.dot(&pa);
+                data.u[i] = u;
+                data.d_inv[i] = dinv;
+                data.u_bias[i][0] = ub;
+                let ia_a = ia - u * (u.transpose() * dinv);
+                let pa_a = pa + u * (dinv * ub) + ia_a * data.c[i].to_vector();
+                (ia_a, pa_a)
             }
-        }
+        };
         if j.parent > 0 {
-            // Articulated inertia and bias seen through the joint.
-            // Iᵃ = Iᴬ − U D⁻¹ Uᵀ,  pᵃ = pᴬ + Iᵃ c + U D⁻¹ u.
-            let (mut ia_a, mut pa_a) = (ia, pa);
-            for r in 0..nv {
-                for s in 0..nv {
-                    let dinv = data.d_inv[i][(r, s)];
-                    let ur = data.u[i].column(r).into_owned();
-                    let us = data.u[i].column(s).into_owned();
-                    ia_a -= ur * us.transpose() * dinv;
-                    pa_a += ur * (dinv * data.u_bias[i][s]);
-                }
-            }
-            pa_a += ia_a * data.c[i].to_vector();
-            let x = data.li_m_i[i].inverse_motion_matrix();
-            let xt = x.transpose();
-            data.ia[j.parent] += xt * ia_a * x;
+            data.ia[j.parent] += data.li_m_i[i].transport_inertia_matrix(&ia_a);
             let pf = data.li_m_i[i].act_force(&Force::from_vector(&pa_a));
             data.pa[j.parent] += pf;
         }
@@ -446,12 +449,15 @@ pub fn aba<'d>(
         let ai = data.li_m_i[i].act_inv_motion(&data.a[j.parent]) + data.c[i];
         let aiv = ai.to_vector();
         let mut qdd = [0.0; 6];
-        for r in 0..nv {
-            let mut acc = 0.0;
-            for s in 0..nv {
-                acc += data.d_inv[i][(r, s)] * (data.u_bias[i][s] - data.u[i].column(s).dot(&aiv));
+        match j.kind {
+            // q̈ = D⁻¹ (u − Uᵀ a) = (Iᴬ)⁻¹ u − a (or 0 for a singular base inertia).
+            JointKind::FreeFlyer if data.d_inv[i] > 0.0 => {
+                for r in 0..6 {
+                    qdd[r] = data.u_bias[i][r] - aiv[r];
+                }
             }
-            qdd[r] = acc;
+            JointKind::FreeFlyer => {}
+            _ => qdd[0] = data.d_inv[i] * (data.u_bias[i][0] - data.u[i].dot(&aiv)),
         }
         data.ddq.as_mut_slice()[iv..iv + nv].copy_from_slice(&qdd[..nv]);
         data.a[i] = ai + motion_subspace(&j.kind, &qdd[..nv]);
@@ -464,14 +470,35 @@ pub fn aba<'d>(
 pub fn minv<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64> {
     crba(model, data, q);
     factor_ltdl(model, data);
-    let nv = model.nv;
-    for c in 0..nv {
-        data.col.fill(0.0);
-        data.col[c] = 1.0;
-        solve_ltdl(model, &data.ltdl, &mut data.col);
-        data.minv.set_column(c, &data.col);
-    }
+    invert_from_ltdl(model, data);
     &data.minv
+}
+
+/// `M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ` column by column, using the symmetry of the result.
+///
+/// Column `c` solves `M x = e_c`. The first substitution (`L⁻ᵀ e_c`) is zero
+/// below `c` and 1 at `c`, so only `x[c..]` needs the last one, and the
+/// entries `x[i]`, `i < c`, it reads are `M⁻¹[i, c] = M⁻¹[c, i]`, already
+/// written by the earlier columns:
+/// about `nv² · depth / 2` multiply-adds in all instead of `nv` full solves.
+fn invert_from_ltdl(model: &Model, data: &mut Data) {
+    let n = model.nv;
+    let lambda = &model.dof_parent;
+    let l = data.ltdl.as_slice();
+    let mi = data.minv.as_mut_slice();
+    for c in 0..n {
+        for k in c..n {
+            let mut acc = if k == c { 1.0 / l[c + n * c] } else { 0.0 };
+            let mut i = lambda[k];
+            while i != NO_PARENT {
+                // Rows i < c of this column were mirrored in from column i.
+                acc -= l[k + n * i] * mi[i + n * c];
+                i = lambda[i];
+            }
+            mi[k + n * c] = acc;
+            mi[c + n * k] = acc;
+        }
+    }
 }
 
 /// Solves `M x = b` in place with the factor from the last [`minv`] or [`factor_mass_matrix`].
@@ -484,21 +511,25 @@ pub fn factor_mass_matrix(model: &Model, data: &mut Data) {
     factor_ltdl(model, data);
 }
 
+/// Featherstone's `Lᵀ D L` factorisation on the tree sparsity, in place in
+/// `data.ltdl` (column-major: `L[k, i]` for each ancestor dof `i` of `k` below
+/// the diagonal, `D` on it).
 fn factor_ltdl(model: &Model, data: &mut Data) {
-    let h = &mut data.ltdl;
-    h.copy_from(&data.mass_matrix);
+    let n = model.nv;
+    data.ltdl.copy_from(&data.mass_matrix);
+    let h = data.ltdl.as_mut_slice();
     let lambda = &model.dof_parent;
-    for k in (0..model.nv).rev() {
-        let dk = h[(k, k)];
+    for k in (0..n).rev() {
+        let dk = h[k + n * k];
         let mut i = lambda[k];
         while i != NO_PARENT {
-            let a = h[(k, i)] / dk;
+            let a = h[k + n * i] / dk;
             let mut j = i;
             while j != NO_PARENT {
-                h[(i, j)] -= a * h[(k, j)];
+                h[i + n * j] -= a * h[k + n * j];
                 j = lambda[j];
             }
-            h[(k, i)] = a;
+            h[k + n * i] = a;
             i = lambda[i];
         }
     }
@@ -781,6 +812,29 @@ mod tests {
                 assert!(close(all.com.as_slice(), sep.com.as_slice()));
                 assert!(close(all.com_jacobian.as_slice(), sep.com_jacobian.as_slice()));
             }
+        }
+    }
+
+    #[test]
+    fn minv_inverts_the_mass_matrix_and_aba_solves_with_it() {
+        for model in models() {
+            let mut data = Data::new(&model);
+            let q = random_configuration(&model, {
+                let mut k = 0.0;
+                move || {
+                    k += 0.377;
+                    k % 1.0
+                }
+            });
+            let v: Vec<f64> = (0..model.nv).map(|k| (k as f64 * 0.7).sin()).collect();
+            let tau: Vec<f64> = (0..model.nv).map(|k| (k as f64 * 1.3).cos()).collect();
+            let mi = minv(&model, &mut data, &q).clone();
+            let m = data.mass_matrix.clone();
+            let eye = DMatrix::<f64>::identity(model.nv, model.nv);
+            assert!(close((&mi * &m).as_slice(), eye.as_slice()));
+            let b = nonlinear_effects(&model, &mut data, &q, &v).clone();
+            let expected = &mi * (DVector::from_column_slice(&tau) - b);
+            assert!(close(aba(&model, &mut data, &q, &v, &tau).as_slice(), expected.as_slice()));
         }
     }
 

@@ -123,6 +123,35 @@ impl Se3 {
     }
 }
 
+impl Se3 {
+    /// A symmetric 6×6 inertia-like matrix (an articulated-body inertia) of
+    /// the child frame, seen from the parent frame: `Xᵀ I X` with
+    /// `X =` [`Se3::inverse_motion_matrix`].
+    ///
+    /// Done by 3×3 blocks `[A B; Bᵀ D]`: rotate each block (`R A Rᵀ`, …), then
+    /// shift by `P = [p]×`, `B ← B − A P`, `D ← D − Bᵀ P + P B` (the new `B`),
+    /// roughly half the work of the two dense 6×6 products.
+    pub fn transport_inertia_matrix(&self, ia: &Matrix6<f64>) -> Matrix6<f64> {
+        let r = &self.rotation;
+        let rt = r.transpose();
+        let a = ia.fixed_view::<3, 3>(0, 0);
+        let b = ia.fixed_view::<3, 3>(0, 3);
+        let d = ia.fixed_view::<3, 3>(3, 3);
+        let a1 = r * a * rt;
+        let b1 = r * b * rt;
+        let d1 = r * d * rt;
+        let p = skew(&self.translation);
+        let b2 = b1 - a1 * p;
+        let d2 = d1 - b1.transpose() * p + p * b2;
+        let mut out = Matrix6::zeros();
+        out.fixed_view_mut::<3, 3>(0, 0).copy_from(&a1);
+        out.fixed_view_mut::<3, 3>(0, 3).copy_from(&b2);
+        out.fixed_view_mut::<3, 3>(3, 0).copy_from(&b2.transpose());
+        out.fixed_view_mut::<3, 3>(3, 3).copy_from(&d2);
+        out
+    }
+}
+
 /// A spatial motion vector (twist or spatial acceleration).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Motion {
@@ -416,6 +445,25 @@ mod tests {
         let xm = x.inverse_motion_matrix();
         let expected = xm.transpose() * i.matrix() * xm;
         assert_relative_eq!(i.transformed(&x).matrix(), expected, epsilon = 1e-12);
+    }
+
+    #[test]
+    fn articulated_inertia_transport_matches_the_dense_products() {
+        let i = Inertia::from_com(
+            1.5,
+            Vector3::new(-0.1, 0.2, 0.05),
+            Matrix3::new(0.2, 0.02, 0.01, 0.02, 0.3, 0.04, 0.01, 0.04, 0.15),
+        );
+        // An articulated inertia: the rigid one minus a rank-one term.
+        let u = i.matrix() * Vector6::new(0.0, 0.0, 0.0, 0.3, -0.8, 0.52);
+        let ia = i.matrix() - u * u.transpose() / (2.0 * u.norm());
+        let x = Se3::from_xyz_rpy([0.3, -0.1, 0.7], [0.4, -0.2, 1.1]);
+        let xm = x.inverse_motion_matrix();
+        assert_relative_eq!(
+            x.transport_inertia_matrix(&ia),
+            xm.transpose() * ia * xm,
+            epsilon = 1e-12
+        );
     }
 
     #[test]
