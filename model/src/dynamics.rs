@@ -18,7 +18,7 @@ const NO_PARENT: usize = usize::MAX;
 pub struct Data {
     /// Placement of joint `i` in its parent joint's frame, at the current `q`.
     pub li_m_i: Vec<Se3>,
-    /// Placement of joint `i` in the world.
+    /// Placement of joint `i` in the world (`o_m_i[0]`, the universe, stays the identity).
     pub o_m_i: Vec<Se3>,
     /// Placement of every frame in the world (after [`update_frame_placements`]).
     pub o_m_f: Vec<Se3>,
@@ -234,7 +234,8 @@ pub fn forward_kinematics(model: &Model, data: &mut Data, q: &[f64]) {
         let j = &model.joints[i];
         let m = joint_placement(j, data.axes[i], &q[j.idx_q..j.idx_q + j.nq()]);
         data.li_m_i[i] = m;
-        data.o_m_i[i] = data.o_m_i[j.parent].compose(&m);
+        // The universe's placement `o_m_i[0]` is the identity: skip that product.
+        data.o_m_i[i] = if j.parent == 0 { m } else { data.o_m_i[j.parent].compose(&m) };
     }
 }
 
