@@ -1,4 +1,8 @@
-//! The control server: the real-time loop and (to come) its HTTP and Zenoh
-//! APIs. The `pointfoot` binary's subcommands live in `main.rs` and `cli/`.
+//! The control server: the real-time loop, the non-real-time application
+//! state behind the APIs, and the HTTP API. The `pointfoot` binary's
+//! subcommands live in `main.rs` and `cli/`.
 
+pub mod api;
+pub mod app;
+pub mod http;
 pub mod rt;

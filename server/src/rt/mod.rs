@@ -10,6 +10,7 @@
 //! the caller's side.
 
 pub mod hardware;
+pub mod mock;
 pub mod stats;
 
 use std::sync::Arc;

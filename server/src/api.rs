@@ -1,0 +1,295 @@
+//! The server's API types: the JSON bodies of the HTTP routes and of the
+//! Zenoh queryables (the same types serve both). Inputs validate themselves
+//! and name the offending field.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use utoipa::ToSchema;
+
+/// Every error body: `{error, detail, field?}`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ErrorBody {
+    /// A short machine-readable kind: `bad_request`, `invalid_field`, `unknown_plugin`, `refused`, `conflict`, `unauthorized`, ...
+    pub error: String,
+    /// What went wrong, for a person.
+    pub detail: String,
+    /// The offending field (a JSON path such as `params.kp`), when there is one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub field: Option<String>,
+}
+
+/// A plugin named with its parameters, the same form as in `pointfoot plan` requests.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PluginSpecBody {
+    pub kind: String,
+    /// Omitted parameters take their documented defaults.
+    #[serde(default)]
+    #[schema(value_type = Object)]
+    pub params: Value,
+}
+
+/// One available plugin of a slot.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct PluginInfo {
+    pub name: String,
+    pub summary: String,
+    /// JSON schema of the parameters, with their defaults.
+    #[schema(value_type = Object)]
+    pub params: Value,
+}
+
+/// A plugin slot: what is active and what could be.
+#[derive(Debug, Clone, PartialEq, Serialize, ToSchema)]
+pub struct SlotView {
+    pub slot: String,
+    pub active: PluginSpecBody,
+    pub available: Vec<PluginInfo>,
+}
+
+/// The outcome of a plugin swap.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct SwapResult {
+    /// `applied`: the new plugin is active.
+    pub result: String,
+    pub slot: String,
+    pub active: PluginSpecBody,
+}
+
+/// A goal for the footstep planner's bias (BRIEF §2.5): a point, a point
+/// moving at a constant velocity, or timed waypoints (linear in between, the
+/// last one held).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Goal {
+    /// Goal position [x, y], m, world frame (with `waypoints`: unused, may be omitted).
+    #[serde(default)]
+    pub point: Option<[f64; 2]>,
+    /// Velocity of the goal [vx, vy], m/s, from the time it is set.
+    #[serde(default)]
+    pub velocity: Option<[f64; 2]>,
+    /// Timed waypoints, times in seconds from the time the goal is set, increasing.
+    #[serde(default)]
+    pub waypoints: Option<Vec<Waypoint>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct Waypoint {
+    pub t: f64,
+    pub point: [f64; 2],
+}
+
+/// A field that failed validation.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FieldError {
+    pub field: String,
+    pub reason: String,
+}
+
+fn finite(field: &str, v: &[f64]) -> Result<(), FieldError> {
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(FieldError {
+            field: format!("{field}[{i}]"),
+            reason: "must be a finite number".into(),
+        }),
+        None => Ok(()),
+    }
+}
+
+impl Goal {
+    pub fn validate(&self) -> Result<(), FieldError> {
+        match (&self.point, &self.waypoints) {
+            (None, None) => {
+                return Err(FieldError {
+                    field: "point".into(),
+                    reason: "give a point or waypoints".into(),
+                });
+            }
+            (Some(_), Some(_)) => {
+                return Err(FieldError {
+                    field: "waypoints".into(),
+                    reason: "give either a point (with an optional velocity) or waypoints".into(),
+                });
+            }
+            _ => {}
+        }
+        if let Some(p) = &self.point {
+            finite("point", p)?;
+        }
+        if let Some(v) = &self.velocity {
+            if self.point.is_none() {
+                return Err(FieldError {
+                    field: "velocity".into(),
+                    reason: "a velocity needs a point".into(),
+                });
+            }
+            finite("velocity", v)?;
+            if v.iter().any(|x| x.abs() > 2.0) {
+                return Err(FieldError {
+                    field: "velocity".into(),
+                    reason: "each component must be within ±2 m/s".into(),
+                });
+            }
+        }
+        if let Some(w) = &self.waypoints {
+            if w.is_empty() {
+                return Err(FieldError {
+                    field: "waypoints".into(),
+                    reason: "at least one waypoint".into(),
+                });
+            }
+            if w.len() > 10_000 {
+                return Err(FieldError {
+                    field: "waypoints".into(),
+                    reason: "at most 10000 waypoints".into(),
+                });
+            }
+            let mut last = f64::NEG_INFINITY;
+            for (i, p) in w.iter().enumerate() {
+                finite(&format!("waypoints[{i}].point"), &p.point)?;
+                if !p.t.is_finite() || p.t < 0.0 || p.t <= last {
+                    return Err(FieldError {
+                        field: format!("waypoints[{i}].t"),
+                        reason: "times must be finite, ≥ 0 and increasing".into(),
+                    });
+                }
+                last = p.t;
+            }
+        }
+        Ok(())
+    }
+
+    /// Where the goal is `t` seconds after it was set.
+    pub fn position_at(&self, t: f64) -> [f64; 2] {
+        if let Some(w) = &self.waypoints {
+            let first = &w[0];
+            if t <= first.t {
+                return first.point;
+            }
+            for pair in w.windows(2) {
+                let (a, b) = (&pair[0], &pair[1]);
+                if t <= b.t {
+                    let s = (t - a.t) / (b.t - a.t);
+                    return [
+                        a.point[0] + s * (b.point[0] - a.point[0]),
+                        a.point[1] + s * (b.point[1] - a.point[1]),
+                    ];
+                }
+            }
+            return w[w.len() - 1].point;
+        }
+        let p = self.point.unwrap_or([0.0, 0.0]);
+        let v = self.velocity.unwrap_or([0.0, 0.0]);
+        [p[0] + v[0] * t, p[1] + v[1] * t]
+    }
+}
+
+/// The walking parameters (BRIEF §2.6, §3).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct WalkParams {
+    /// Time to velocity reversal after the switch [t′x, t′y], s.
+    pub t_reversal: [f64; 2],
+    /// Swing (lift + land) duration, s.
+    pub swing_duration: f64,
+    /// Dual-support (transition) duration, s.
+    pub transition_duration: f64,
+    /// Fraction of the lift phase at which planning starts.
+    pub planning_start: f64,
+    /// Swing foot apex height, m.
+    pub swing_height: f64,
+    /// Goal bias κ (negative; BRIEF §2.5).
+    pub goal_gain: f64,
+}
+
+impl Default for WalkParams {
+    fn default() -> Self {
+        WalkParams {
+            t_reversal: [0.2, 0.18],
+            swing_duration: 0.33,
+            transition_duration: 0.05,
+            planning_start: 0.65,
+            swing_height: 0.06,
+            goal_gain: -0.2,
+        }
+    }
+}
+
+impl WalkParams {
+    pub fn validate(&self) -> Result<(), FieldError> {
+        let range = |field: &str, v: f64, lo: f64, hi: f64| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err(FieldError {
+                    field: field.into(),
+                    reason: format!("{v} is outside [{lo}, {hi}]"),
+                })
+            }
+        };
+        range("t_reversal[0]", self.t_reversal[0], 0.01, 2.0)?;
+        range("t_reversal[1]", self.t_reversal[1], 0.01, 2.0)?;
+        range("swing_duration", self.swing_duration, 0.1, 2.0)?;
+        range("transition_duration", self.transition_duration, 0.0, 1.0)?;
+        range("planning_start", self.planning_start, 0.0, 0.95)?;
+        range("swing_height", self.swing_height, 0.0, 0.3)?;
+        range("goal_gain", self.goal_gain, -1.0, 0.0)
+    }
+}
+
+/// Walking on or off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct ModeBody {
+    pub walking: bool,
+}
+
+/// Engage or release the e-stop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct EstopBody {
+    pub engaged: bool,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn goals_validate_and_move() {
+        let g = Goal { point: Some([1.0, 2.0]), velocity: Some([0.1, 0.0]), waypoints: None };
+        g.validate().unwrap();
+        assert_eq!(g.position_at(10.0), [2.0, 2.0]);
+        let w = Goal {
+            point: None,
+            velocity: None,
+            waypoints: Some(vec![
+                Waypoint { t: 1.0, point: [0.0, 0.0] },
+                Waypoint { t: 3.0, point: [2.0, -2.0] },
+            ]),
+        };
+        w.validate().unwrap();
+        assert_eq!(w.position_at(0.0), [0.0, 0.0]);
+        assert_eq!(w.position_at(2.0), [1.0, -1.0]);
+        assert_eq!(w.position_at(9.0), [2.0, -2.0]);
+        let bad = Goal {
+            point: None,
+            velocity: None,
+            waypoints: Some(vec![
+                Waypoint { t: 1.0, point: [0.0, 0.0] },
+                Waypoint { t: 1.0, point: [1.0, 0.0] },
+            ]),
+        };
+        assert_eq!(bad.validate().unwrap_err().field, "waypoints[1].t");
+        let nan = Goal { point: Some([f64::NAN, 0.0]), velocity: None, waypoints: None };
+        assert_eq!(nan.validate().unwrap_err().field, "point[0]");
+    }
+
+    #[test]
+    fn walk_params_ranges() {
+        WalkParams::default().validate().unwrap();
+        let p = WalkParams { swing_duration: 5.0, ..Default::default() };
+        assert_eq!(p.validate().unwrap_err().field, "swing_duration");
+    }
+}

@@ -1,0 +1,319 @@
+//! The HTTP API (axum), versioned under `/api/v1`, with `/metrics`
+//! (Prometheus text) and `/openapi.json` generated from the types.
+//!
+//! Every error is JSON `{error, detail, field?}` with its 4xx/5xx code.
+//! Bodies are limited in size; with an API token configured, every mutating
+//! route (PUT, POST, DELETE) needs `Authorization: Bearer TOKEN`.
+
+use std::convert::Infallible;
+use std::sync::Arc;
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use axum::body::Bytes;
+use axum::extract::{FromRequest, Path, Query, Request, State};
+use axum::http::{HeaderMap, Method, StatusCode, header};
+use axum::middleware::{self, Next};
+use axum::response::sse::{Event, KeepAlive, Sse};
+use axum::response::{IntoResponse, Response};
+use axum::routing::get;
+use axum::{Json, Router};
+use serde::Deserialize;
+use serde::de::DeserializeOwned;
+use utoipa::OpenApi;
+
+use crate::api::{
+    ErrorBody, EstopBody, Goal, ModeBody, PluginSpecBody, SlotView, SwapResult, WalkParams,
+};
+use crate::app::{ApiError, App, StatusResponse};
+
+/// Largest request body accepted, bytes.
+pub const BODY_LIMIT: usize = 64 * 1024;
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        let code = StatusCode::from_u16(self.status).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
+        (code, Json(self.body)).into_response()
+    }
+}
+
+/// A JSON body whose errors name the field (`serde_path_to_error`) and come back as [`ErrorBody`].
+#[derive(Debug)]
+pub struct ApiJson<T>(pub T);
+
+impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for ApiJson<T> {
+    type Rejection = ApiError;
+
+    async fn from_request(req: Request, state: &S) -> Result<Self, ApiError> {
+        let json_type = req
+            .headers()
+            .get(header::CONTENT_TYPE)
+            .and_then(|v| v.to_str().ok())
+            .is_some_and(|v| v.starts_with("application/json"));
+        if !json_type {
+            return Err(ApiError::new(
+                415,
+                "unsupported_media_type",
+                "the body must be application/json",
+                None,
+            ));
+        }
+        let bytes = Bytes::from_request(req, state).await.map_err(|e| {
+            let status = e.status().as_u16();
+            let kind = if status == 413 { "payload_too_large" } else { "bad_request" };
+            ApiError::new(
+                status,
+                kind,
+                format!("{} (limit {BODY_LIMIT} bytes)", e.body_text()),
+                None,
+            )
+        })?;
+        parse_json(&bytes).map(ApiJson)
+    }
+}
+
+/// Parses JSON, naming the failing field: syntax errors are 400, shape errors 422.
+pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
+    let de = &mut serde_json::Deserializer::from_slice(bytes);
+    serde_path_to_error::deserialize(de).map_err(|e| {
+        let path = e.path().to_string();
+        let inner = e.into_inner();
+        let field = (path != ".").then_some(path);
+        if inner.is_syntax() || inner.is_eof() {
+            ApiError::new(400, "bad_request", format!("malformed JSON: {inner}"), None)
+        } else {
+            ApiError::new(422, "invalid_field", inner.to_string(), field)
+        }
+    })
+}
+
+async fn require_token(
+    State(app): State<Arc<App>>,
+    headers: HeaderMap,
+    req: Request,
+    next: Next,
+) -> Response {
+    app.counters.http_requests.fetch_add(1, Ordering::Relaxed);
+    let mutating = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
+    if let (true, Some(token)) = (mutating, app.token.as_deref()) {
+        let given = headers
+            .get(header::AUTHORIZATION)
+            .and_then(|v| v.to_str().ok())
+            .and_then(|v| v.strip_prefix("Bearer "));
+        if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
+            return ApiError::new(
+                401,
+                "unauthorized",
+                "this route needs `Authorization: Bearer <token>`",
+                None,
+            )
+            .into_response();
+        }
+    }
+    next.run(req).await
+}
+
+fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
+}
+
+/// The whole router over a shared [`App`].
+pub fn router(app: Arc<App>) -> Router {
+    Router::new()
+        .route("/api/v1/status", get(status))
+        .route("/api/v1/plugins", get(plugins))
+        .route("/api/v1/plugins/{slot}", get(plugin_slot).put(swap_plugin))
+        .route("/api/v1/goal", get(get_goal).put(put_goal).delete(delete_goal))
+        .route("/api/v1/params", get(get_params).put(put_params))
+        .route("/api/v1/mode", get(get_mode).put(put_mode))
+        .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
+        .route("/api/v1/telemetry", get(telemetry))
+        .route("/metrics", get(metrics))
+        .route("/openapi.json", get(openapi))
+        .fallback(|| async {
+            ApiError::new(404, "not_found", "no such route (see /openapi.json)", None)
+        })
+        .layer(middleware::from_fn_with_state(app.clone(), require_token))
+        .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
+        .with_state(app)
+}
+
+async fn blocking<T: Send + 'static>(
+    f: impl FnOnce() -> T + Send + 'static,
+) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(f)
+        .await
+        .map_err(|e| ApiError::new(500, "internal", e.to_string(), None))
+}
+
+#[utoipa::path(get, path = "/api/v1/status", responses((status = 200, body = StatusResponse)))]
+async fn status(State(app): State<Arc<App>>) -> Json<StatusResponse> {
+    Json(app.status())
+}
+
+#[utoipa::path(get, path = "/api/v1/plugins", responses((status = 200, body = [SlotView])))]
+async fn plugins(State(app): State<Arc<App>>) -> Json<Vec<SlotView>> {
+    Json(app.slots())
+}
+
+#[utoipa::path(get, path = "/api/v1/plugins/{slot}", params(("slot" = String, Path, description = "surface, planner or controller")),
+    responses((status = 200, body = SlotView), (status = 404, body = ErrorBody)))]
+async fn plugin_slot(
+    State(app): State<Arc<App>>,
+    Path(slot): Path<String>,
+) -> Result<Json<SlotView>, ApiError> {
+    app.slot(&slot).map(Json)
+}
+
+#[utoipa::path(put, path = "/api/v1/plugins/{slot}", params(("slot" = String, Path, description = "surface, planner or controller")),
+    request_body = PluginSpecBody,
+    responses((status = 200, body = SwapResult), (status = 404, body = ErrorBody), (status = 422, body = ErrorBody), (status = 401, body = ErrorBody)))]
+async fn swap_plugin(
+    State(app): State<Arc<App>>,
+    Path(slot): Path<String>,
+    ApiJson(spec): ApiJson<PluginSpecBody>,
+) -> Result<Json<SwapResult>, ApiError> {
+    blocking(move || app.swap(&slot, spec)).await?.map(Json)
+}
+
+#[utoipa::path(get, path = "/api/v1/goal", responses((status = 200, body = Goal), (status = 404, body = ErrorBody)))]
+async fn get_goal(State(app): State<Arc<App>>) -> Result<Json<Goal>, ApiError> {
+    app.goal().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no goal is set", None))
+}
+
+#[utoipa::path(put, path = "/api/v1/goal", request_body = Goal, responses((status = 200, body = Goal), (status = 422, body = ErrorBody)))]
+async fn put_goal(
+    State(app): State<Arc<App>>,
+    ApiJson(goal): ApiJson<Goal>,
+) -> Result<Json<Goal>, ApiError> {
+    app.set_goal(goal).map(Json)
+}
+
+#[utoipa::path(delete, path = "/api/v1/goal", responses((status = 204)))]
+async fn delete_goal(State(app): State<Arc<App>>) -> StatusCode {
+    app.clear_goal();
+    StatusCode::NO_CONTENT
+}
+
+#[utoipa::path(get, path = "/api/v1/params", responses((status = 200, body = WalkParams)))]
+async fn get_params(State(app): State<Arc<App>>) -> Json<WalkParams> {
+    Json(app.params())
+}
+
+#[utoipa::path(put, path = "/api/v1/params", request_body = WalkParams, responses((status = 200, body = WalkParams), (status = 422, body = ErrorBody)))]
+async fn put_params(
+    State(app): State<Arc<App>>,
+    ApiJson(p): ApiJson<WalkParams>,
+) -> Result<Json<WalkParams>, ApiError> {
+    app.set_params(p).map(Json)
+}
+
+#[utoipa::path(get, path = "/api/v1/mode", responses((status = 200, body = ModeBody)))]
+async fn get_mode() -> Json<ModeBody> {
+    Json(ModeBody { walking: false })
+}
+
+#[utoipa::path(put, path = "/api/v1/mode", request_body = ModeBody, responses((status = 200, body = ModeBody), (status = 409, body = ErrorBody)))]
+async fn put_mode(
+    State(app): State<Arc<App>>,
+    ApiJson(m): ApiJson<ModeBody>,
+) -> Result<Json<ModeBody>, ApiError> {
+    app.set_walking(m.walking)?;
+    Ok(Json(m))
+}
+
+#[utoipa::path(get, path = "/api/v1/estop", responses((status = 200, body = EstopBody)))]
+async fn get_estop(State(app): State<Arc<App>>) -> Json<EstopBody> {
+    Json(EstopBody { engaged: app.estop_engaged() })
+}
+
+#[utoipa::path(put, path = "/api/v1/estop", request_body = EstopBody, responses((status = 200, body = EstopBody), (status = 503, body = ErrorBody)))]
+async fn put_estop(
+    State(app): State<Arc<App>>,
+    ApiJson(b): ApiJson<EstopBody>,
+) -> Result<Json<EstopBody>, ApiError> {
+    let engaged = b.engaged;
+    blocking(move || app.set_estop(engaged)).await??;
+    Ok(Json(EstopBody { engaged }))
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TelemetryQuery {
+    /// Events per second, 1..=200 (default 20).
+    rate_hz: Option<f64>,
+}
+
+#[utoipa::path(get, path = "/api/v1/telemetry", params(("rate_hz" = Option<f64>, Query, description = "events per second, 1 to 200 (default 20)")),
+    responses((status = 200, description = "server-sent events, one status JSON per event")))]
+async fn telemetry(
+    State(app): State<Arc<App>>,
+    query: Result<Query<TelemetryQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Sse<impl futures_core::Stream<Item = Result<Event, Infallible>>>, ApiError> {
+    let Query(q) = query
+        .map_err(|e| ApiError::new(400, "bad_request", e.body_text(), Some("rate_hz".into())))?;
+    let rate = q.rate_hz.unwrap_or(20.0);
+    if !(1.0..=200.0).contains(&rate) {
+        return Err(ApiError::field("rate_hz", format!("{rate} is outside [1, 200]")));
+    }
+    let period = Duration::from_secs_f64(1.0 / rate);
+    let stream = async_stream(app, period);
+    Ok(Sse::new(stream).keep_alive(KeepAlive::default()))
+}
+
+fn async_stream(
+    app: Arc<App>,
+    period: Duration,
+) -> impl futures_core::Stream<Item = Result<Event, Infallible>> {
+    let mut interval = tokio::time::interval(period);
+    interval.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    futures_util::stream::unfold((app, interval), |(app, mut interval)| async move {
+        interval.tick().await;
+        let body = serde_json::to_string(&app.status()).unwrap_or_default();
+        Some((Ok(Event::default().event("status").data(body)), (app, interval)))
+    })
+}
+
+async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], app.metrics())
+}
+
+#[derive(Debug, OpenApi)]
+#[openapi(
+    info(
+        title = "Pointfoot control server",
+        description = "Goals, status, plugin swaps and e-stop for a point-foot biped."
+    ),
+    paths(
+        status,
+        plugins,
+        plugin_slot,
+        swap_plugin,
+        get_goal,
+        put_goal,
+        delete_goal,
+        get_params,
+        put_params,
+        get_mode,
+        put_mode,
+        get_estop,
+        put_estop,
+        telemetry
+    ),
+    components(schemas(
+        ErrorBody,
+        PluginSpecBody,
+        SlotView,
+        SwapResult,
+        Goal,
+        WalkParams,
+        ModeBody,
+        EstopBody,
+        StatusResponse
+    ))
+)]
+pub struct ApiDoc;
+
+async fn openapi() -> impl IntoResponse {
+    Json(ApiDoc::openapi())
+}

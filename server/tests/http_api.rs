@@ -1,0 +1,327 @@
+//! The HTTP API on the router itself (no socket), over a running control
+//! loop with the mock robot: every route, its errors, auth and limits; bad
+//! input never changes state.
+
+use std::sync::{Arc, Mutex};
+
+use axum::body::Body;
+use axum::http::{Request, StatusCode};
+use pointfoot_control::{JointImpedance, JointImpedanceParams};
+use pointfoot_model::config::Robot;
+use pointfoot_server::api::PluginSpecBody;
+use pointfoot_server::app::{App, EstopSink, LinkMonitor};
+use pointfoot_server::http::{BODY_LIMIT, router};
+use pointfoot_server::rt::mock::HeldLegs;
+use pointfoot_server::rt::{self, LoopConfig};
+use serde_json::{Value, json};
+use tower::ServiceExt;
+
+fn hume() -> Robot {
+    Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
+}
+
+#[derive(Default)]
+struct RecordingEstop {
+    calls: Mutex<Vec<bool>>,
+}
+impl EstopSink for RecordingEstop {
+    fn estop(&self, engaged: bool) -> Result<(), String> {
+        self.calls.lock().unwrap().push(engaged);
+        Ok(())
+    }
+}
+
+struct AlwaysAlive;
+impl LinkMonitor for AlwaysAlive {
+    fn alive(&self) -> bool {
+        true
+    }
+    fn describe(&self) -> Value {
+        json!({"kind": "mock", "timing": "lockstep"})
+    }
+}
+
+fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingEstop>) {
+    let robot = hume();
+    let (hw, _, _) = HeldLegs::new(robot.clone());
+    let ctrl = JointImpedance::new(JointImpedanceParams::default()).unwrap();
+    let handle =
+        rt::spawn(robot.clone(), Box::new(hw), Box::new(ctrl), LoopConfig::default()).unwrap();
+    let estop = Arc::new(RecordingEstop::default());
+    let app = App::new(
+        robot,
+        handle,
+        PluginSpecBody { kind: "joint_impedance".into(), params: json!({}) },
+        PluginSpecBody { kind: "flat".into(), params: json!({"z0": 0.85}) },
+        PluginSpecBody { kind: "newton".into(), params: json!({}) },
+        estop.clone(),
+        Arc::new(AlwaysAlive),
+        token.map(str::to_owned),
+    )
+    .unwrap();
+    (Arc::new(app), estop)
+}
+
+struct Reply {
+    status: StatusCode,
+    body: Value,
+    text: String,
+}
+
+async fn call(
+    app: &Arc<App>,
+    method: &str,
+    uri: &str,
+    body: Option<&str>,
+    token: Option<&str>,
+) -> Reply {
+    let mut req = Request::builder().method(method).uri(uri);
+    if body.is_some() {
+        req = req.header("content-type", "application/json");
+    }
+    if let Some(t) = token {
+        req = req.header("authorization", format!("Bearer {t}"));
+    }
+    let req = req.body(body.map_or_else(Body::empty, |b| Body::from(b.to_owned()))).unwrap();
+    let resp = router(app.clone()).oneshot(req).await.unwrap();
+    let status = resp.status();
+    let bytes = axum::body::to_bytes(resp.into_body(), 1 << 24).await.unwrap();
+    let text = String::from_utf8_lossy(&bytes).into_owned();
+    Reply { status, body: serde_json::from_str(&text).unwrap_or(Value::Null), text }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn status_plugins_and_swaps() {
+    let (app, _) = app(None);
+    let r = call(&app, "GET", "/api/v1/status", None, None).await;
+    assert_eq!(r.status, 200);
+    for key in ["mode", "phase", "ticks", "plugins", "robot", "bridge"] {
+        assert!(r.body.get(key).is_some(), "status lacks {key}: {}", r.text);
+    }
+    assert_eq!(r.body["bridge"]["alive"], true);
+    assert_eq!(r.body["robot"]["joint_names"][0], "r_abduction");
+
+    let r = call(&app, "GET", "/api/v1/plugins", None, None).await;
+    assert_eq!(r.status, 200);
+    let slots: Vec<&str> =
+        r.body.as_array().unwrap().iter().map(|s| s["slot"].as_str().unwrap()).collect();
+    assert_eq!(slots, ["surface", "planner", "controller"]);
+
+    let r = call(&app, "GET", "/api/v1/plugins/planner", None, None).await;
+    assert_eq!(r.body["active"]["kind"], "newton");
+    let names: Vec<&str> = r.body["available"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| p["name"].as_str().unwrap())
+        .collect();
+    assert!(names.contains(&"qp") && names.contains(&"bisection"), "{names:?}");
+
+    let r =
+        call(&app, "PUT", "/api/v1/plugins/planner", Some(r#"{"kind": "bisection"}"#), None).await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(r.body["result"], "applied");
+    // Omitted parameters come back with their defaults.
+    assert!(r.body["active"]["params"].as_object().is_some_and(|m| !m.is_empty()), "{}", r.text);
+
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/plugins/surface",
+        Some(r#"{"kind": "plane", "params": {"z0": 0.85, "slope_x": 0.1}}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(r.body["active"]["params"]["slope_x"], 0.1);
+
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/plugins/controller",
+        Some(r#"{"kind": "damping", "params": {"kd": 3.0}}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(app.loop_status().controller, "damping");
+    let r = call(&app, "GET", "/api/v1/status", None, None).await;
+    assert!(
+        r.body["plugins"].as_array().unwrap().iter().any(|p| p["kind"] == "controller:damping"),
+        "{}",
+        r.text
+    );
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn bad_input_is_a_4xx_and_changes_nothing() {
+    let (app, _) = app(None);
+    let before = call(&app, "GET", "/api/v1/plugins", None, None).await.body;
+    let cases: &[(&str, &str, &str, u16, Option<&str>)] = &[
+        ("PUT", "/api/v1/plugins/planner", "{\"kind\": ", 400, None),
+        ("PUT", "/api/v1/plugins/planner", r#"{"kind": "simplex"}"#, 404, Some("kind")),
+        ("PUT", "/api/v1/plugins/warp", r#"{"kind": "newton"}"#, 404, Some("slot")),
+        (
+            "PUT",
+            "/api/v1/plugins/planner",
+            r#"{"kind": "newton", "params": {"tolerence": 1e-6}}"#,
+            422,
+            Some("params.tolerence"),
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/surface",
+            r#"{"kind": "flat", "params": {"z0": 1e9}}"#,
+            422,
+            Some("params.z0"),
+        ),
+        ("PUT", "/api/v1/plugins/surface", r#"{"kind": "flat", "params": {"z0": NaN}}"#, 400, None),
+        ("PUT", "/api/v1/plugins/surface", r#"{"kind": "flat", "extra": 1}"#, 422, None),
+        (
+            "PUT",
+            "/api/v1/plugins/controller",
+            r#"{"kind": "joint_impedance", "params": {"knee": 3.5}}"#,
+            422,
+            Some("params"),
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/controller",
+            r#"{"kind": "damping", "params": {"kd": "high"}}"#,
+            422,
+            Some("params.kd"),
+        ),
+        ("PUT", "/api/v1/goal", r#"{"point": [1.0]}"#, 422, Some("point")),
+        (
+            "PUT",
+            "/api/v1/goal",
+            r#"{"waypoints": [{"t": 2, "point": [0, 0]}, {"t": 1, "point": [1, 1]}]}"#,
+            422,
+            Some("waypoints[1].t"),
+        ),
+        ("PUT", "/api/v1/params", r#"{"swing_duration": 9.0}"#, 422, Some("swing_duration")),
+        ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2]}"#, 422, Some("t_reversal")),
+        ("PUT", "/api/v1/mode", r#"{"walking": true}"#, 409, Some("walking")),
+        ("GET", "/api/v1/telemetry?rate_hz=1000", "", 422, Some("rate_hz")),
+        ("GET", "/api/v1/nowhere", "", 404, None),
+    ];
+    for &(method, uri, body, code, field) in cases {
+        let r = call(&app, method, uri, (!body.is_empty()).then_some(body), None).await;
+        assert_eq!(r.status.as_u16(), code, "{method} {uri} {body}: {}", r.text);
+        assert!(r.body["error"].is_string() && r.body["detail"].is_string(), "{uri}: {}", r.text);
+        if let Some(f) = field {
+            let got = r.body["field"].as_str().unwrap_or("");
+            assert!(got.starts_with(f), "{uri} {body}: field {got:?}, wanted {f:?}: {}", r.text);
+        }
+    }
+    // Oversized body and wrong media type.
+    let huge = format!(
+        "{{\"kind\": \"flat\", \"params\": {{\"z0\": 0.8}}, \"pad\": \"{}\"}}",
+        "x".repeat(BODY_LIMIT)
+    );
+    let r = call(&app, "PUT", "/api/v1/plugins/surface", Some(&huge), None).await;
+    assert_eq!(r.status, 413, "{}", r.text);
+    let req = Request::builder()
+        .method("PUT")
+        .uri("/api/v1/goal")
+        .header("content-type", "text/plain")
+        .body(Body::from("{\"point\": [0, 0]}"))
+        .unwrap();
+    assert_eq!(router(app.clone()).oneshot(req).await.unwrap().status(), 415);
+    let after = call(&app, "GET", "/api/v1/plugins", None, None).await.body;
+    assert_eq!(before, after, "a bad request changed the plugins");
+    assert_eq!(call(&app, "GET", "/api/v1/goal", None, None).await.status, 404);
+    assert_eq!(app.loop_status().controller, "joint_impedance");
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn goal_params_mode_estop_metrics_openapi() {
+    let (app, estop) = app(None);
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/goal",
+        Some(r#"{"point": [1.0, -0.5], "velocity": [0.1, 0.0]}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(
+        call(&app, "GET", "/api/v1/goal", None, None).await.body["point"],
+        json!([1.0, -0.5])
+    );
+    assert_eq!(call(&app, "DELETE", "/api/v1/goal", None, None).await.status, 204);
+    assert_eq!(call(&app, "GET", "/api/v1/goal", None, None).await.status, 404);
+
+    let r =
+        call(&app, "PUT", "/api/v1/params", Some(r#"{"t_reversal": [0.21, 0.19]}"#), None).await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(
+        call(&app, "GET", "/api/v1/params", None, None).await.body["t_reversal"],
+        json!([0.21, 0.19])
+    );
+
+    assert_eq!(
+        call(&app, "PUT", "/api/v1/mode", Some(r#"{"walking": false}"#), None).await.status,
+        200
+    );
+    let r = call(&app, "POST", "/api/v1/estop", Some(r#"{"engaged": true}"#), None).await;
+    assert_eq!(r.status, 200);
+    assert_eq!(*estop.calls.lock().unwrap(), [true]);
+    assert_eq!(call(&app, "GET", "/api/v1/estop", None, None).await.body["engaged"], true);
+
+    let r = call(&app, "GET", "/metrics", None, None).await;
+    for name in [
+        "pointfoot_ticks_total",
+        "pointfoot_deadline_misses_total",
+        "pointfoot_tick_compute_p99_seconds",
+        "pointfoot_safe_mode",
+    ] {
+        assert!(
+            r.text.contains(&format!("\n{name} "))
+                || r.text.starts_with(&format!("{name} "))
+                || r.text.contains(&format!("# TYPE {name} ")),
+            "metrics lack {name}"
+        );
+    }
+    let r = call(&app, "GET", "/openapi.json", None, None).await;
+    let paths = r.body["paths"].as_object().unwrap();
+    for p in [
+        "/api/v1/status",
+        "/api/v1/plugins/{slot}",
+        "/api/v1/goal",
+        "/api/v1/estop",
+        "/api/v1/telemetry",
+    ] {
+        assert!(paths.contains_key(p), "openapi lacks {p}");
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_token_guards_every_mutating_route() {
+    let (app, estop) = app(Some("s3cret"));
+    for (method, uri, body) in [
+        ("PUT", "/api/v1/plugins/planner", r#"{"kind": "qp"}"#),
+        ("PUT", "/api/v1/goal", r#"{"point": [0, 0]}"#),
+        ("DELETE", "/api/v1/goal", ""),
+        ("PUT", "/api/v1/params", "{}"),
+        ("PUT", "/api/v1/mode", r#"{"walking": false}"#),
+        ("POST", "/api/v1/estop", r#"{"engaged": true}"#),
+    ] {
+        let b = (!body.is_empty()).then_some(body);
+        assert_eq!(
+            call(&app, method, uri, b, None).await.status,
+            401,
+            "{method} {uri} without a token"
+        );
+        assert_eq!(
+            call(&app, method, uri, b, Some("guess")).await.status,
+            401,
+            "{method} {uri} with a wrong token"
+        );
+        let ok = call(&app, method, uri, b, Some("s3cret")).await;
+        assert!(ok.status.is_success(), "{method} {uri} with the token: {}", ok.text);
+    }
+    assert_eq!(call(&app, "GET", "/api/v1/status", None, None).await.status, 200);
+    assert_eq!(*estop.calls.lock().unwrap(), [true]);
+}
