@@ -19,12 +19,15 @@ struct Cli {
 enum Command {
     /// Rigid-body dynamics of a URDF at given states (mass matrix, RNEA, ABA, Jacobians, CoM), as JSON lines.
     Dynamics(cli::dynamics::DynamicsArgs),
+    /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
+    Simulate(cli::simulate::SimulateArgs),
 }
 
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Dynamics(args) => cli::dynamics::run(args),
+        Command::Simulate(args) => cli::simulate::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,
