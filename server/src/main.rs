@@ -23,6 +23,8 @@ enum Command {
     Plan(cli::plan::PlanArgs),
     /// Step-to-step walking simulation of the PIP alone with a planner plugin in the loop, from a TOML scenario.
     Pipwalk(cli::pipwalk::PipwalkArgs),
+    /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
+    Simulate(cli::simulate::SimulateArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -31,6 +33,7 @@ fn main() -> std::process::ExitCode {
         Command::Dynamics(args) => cli::dynamics::run(args),
         Command::Plan(args) => cli::plan::run(args),
         Command::Pipwalk(args) => cli::pipwalk::run(args),
+        Command::Simulate(args) => cli::simulate::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

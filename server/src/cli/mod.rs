@@ -3,3 +3,4 @@
 pub mod dynamics;
 pub mod pipwalk;
 pub mod plan;
+pub mod simulate;
