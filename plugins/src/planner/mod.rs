@@ -113,6 +113,10 @@ pub struct FootstepPlan {
     pub failure: Option<PlanFailure>,
     /// Goal-bias offset added after the root search (zero without a goal).
     pub goal_offset: [f64; 2],
+    /// [ẋ(t′x), ẏ(t′y)] at the solver's own answer before the goal offset and
+    /// clamping: how well the search itself did (equals `residual` when
+    /// neither applies).
+    pub root_residual: [f64; 2],
 }
 
 /// A request no planner can answer at all.
@@ -486,15 +490,22 @@ impl<'a> Problem<'a> {
         if clamped && failure.is_none() {
             failure = Some(PlanFailure::Unreachable);
         }
-        let residual = match residual(p) {
+        let residual_at = residual;
+        let residual = match residual_at(p) {
             Ok(r) => r,
             Err(_) => {
                 failure = Some(PlanFailure::InfeasibleSurface);
                 [f64::INFINITY, f64::INFINITY]
             }
         };
+        let root_residual = if p == root {
+            residual
+        } else {
+            residual_at(root).unwrap_or([f64::INFINITY, f64::INFINITY])
+        };
         // Never let a NaN leave a planner: an infeasible residual is reported as ∞.
-        let residual = residual.map(|r| if r.is_nan() { f64::INFINITY } else { r });
+        let clean = |v: [f64; 2]| v.map(|r| if r.is_nan() { f64::INFINITY } else { r });
+        let (residual, root_residual) = (clean(residual), clean(root_residual));
         FootstepPlan {
             footstep: self.foot(p),
             switch_state: self.switch_state,
@@ -503,6 +514,7 @@ impl<'a> Problem<'a> {
             converged: failure.is_none(),
             failure,
             goal_offset: offset,
+            root_residual,
         }
     }
 }

@@ -176,6 +176,7 @@ struct StepRecord {
     predicted_switch: PipState,
     com_z: f64,
     residual: [f64; 2],
+    root_residual: [f64; 2],
     iterations: u32,
     converged: bool,
     failure: Option<String>,
@@ -319,6 +320,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
             predicted_switch: plan.switch_state,
             com_z: surface.height(out.switch_state.x, out.switch_state.y),
             residual: plan.residual,
+            root_residual: plan.root_residual,
             iterations: plan.iterations,
             converged: plan.converged,
             failure: plan.failure.map(|f| format!("{f:?}").to_lowercase()),
@@ -409,7 +411,7 @@ fn summarize(
     let mut times: Vec<f64> = records.iter().map(|r| r.plan_us).collect();
     times.sort_by(f64::total_cmp);
     let mut res: Vec<f64> =
-        records.iter().map(|r| r.residual[0].abs().max(r.residual[1].abs())).collect();
+        records.iter().map(|r| r.root_residual[0].abs().max(r.root_residual[1].abs())).collect();
     res.sort_by(f64::total_cmp);
     let n = records.len().max(1) as f64;
     // Per-step multiplier of the switch velocity, v_{k+1}/v_k, over the first
@@ -464,7 +466,7 @@ fn summarize(
             "p99": json_or_null(percentile(&times, 0.99)),
             "max": json_or_null(max(&times)),
         },
-        "residual_abs": {"p50": json_or_null(percentile(&res, 0.5)), "p99": json_or_null(percentile(&res, 0.99)), "max": json_or_null(max(&res))},
+        "root_residual_abs": {"p50": json_or_null(percentile(&res, 0.5)), "p99": json_or_null(percentile(&res, 0.99)), "max": json_or_null(max(&res))},
         "iterations_mean": records.iter().map(|r| r.iterations as f64).sum::<f64>() / n,
         "converged_fraction": records.iter().filter(|r| r.converged).count() as f64 / n,
         "unreachable_steps": unreachable,
@@ -477,13 +479,13 @@ fn write_trace(path: &Path, records: &[StepRecord]) -> Result<()> {
     let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
     let text = if is_csv {
         let mut s = String::from(
-            "step,t,stance_x,stance_y,stance_z,foot_x,foot_y,foot_z,planned_x,planned_y,x,xd,y,yd,com_z,pred_x,pred_xd,pred_y,pred_yd,residual_x,residual_y,iterations,converged,failure,plan_us\n",
+            "step,t,stance_x,stance_y,stance_z,foot_x,foot_y,foot_z,planned_x,planned_y,x,xd,y,yd,com_z,pred_x,pred_xd,pred_y,pred_yd,residual_x,residual_y,root_residual_x,root_residual_y,iterations,converged,failure,plan_us\n",
         );
         for r in records {
             let w = &r.switch_state;
             let p = &r.predicted_switch;
             s.push_str(&format!(
-                "{},{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{},{},{},{:.2}\n",
+                "{},{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{},{},{:.2}\n",
                 r.step,
                 r.t,
                 r.stance[0],
@@ -505,6 +507,8 @@ fn write_trace(path: &Path, records: &[StepRecord]) -> Result<()> {
                 p.yd,
                 r.residual[0],
                 r.residual[1],
+                r.root_residual[0],
+                r.root_residual[1],
                 r.iterations,
                 r.converged,
                 r.failure.as_deref().unwrap_or(""),
@@ -629,6 +633,7 @@ fn plot(
         }
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;

@@ -129,6 +129,7 @@ pub fn answer(parsed: &Parsed, with_trajectory: bool, repeat: u32) -> Result<Val
         "converged": plan.converged,
         "failure": plan.failure,
         "goal_offset": plan.goal_offset,
+        "root_residual": plan.root_residual.map(|r| if r.is_finite() { json!(r) } else { Value::Null }),
         "t_reversal": t_reversal,
         "solve_time_us": solve_time_us,
     });
