@@ -12,7 +12,9 @@
 //! a reachable root it converges to the same root as `newton`; when the root
 //! is unreachable it stops at the reachable step of least weighted reversal
 //! error, which beats clamping the Newton root (experiment e). `p_pref` is the
-//! LIPM guess. Clarabel allocates per solve (it has no warm start, PITFALLS).
+//! LIPM guess. A step whose unconstrained minimizer is feasible is taken in
+//! closed form; Clarabel solves the steps with an active constraint (it
+//! allocates per solve and has no warm start, PITFALLS).
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus};
@@ -134,6 +136,25 @@ impl Qp {
         let h11 = w[0] * j[0][1] * j[0][1] + w[1] * j[1][1] * j[1][1] + reg;
         let g0 = w[0] * j[0][0] * r[0] + w[1] * j[1][0] * r[1] + self.params.rho * (p[0] - pref[0]);
         let g1 = w[0] * j[0][1] * r[0] + w[1] * j[1][1] * r[1] + self.params.rho * (p[1] - pref[1]);
+        // The unconstrained minimizer first: when it satisfies every
+        // constraint it is the QP's solution, exact to rounding (Clarabel's
+        // interior-point answer is only accurate to ~1e-8). Otherwise a
+        // constraint is active and Clarabel solves the QP.
+        let det = h00 * h11 - h01 * h01;
+        if det > 1e-300 {
+            let d = [-(h11 * g0 - h01 * g1) / det, -(-h01 * g0 + h00 * g1) / det];
+            let [bx, by] = pr.bounds;
+            let (x, y) = (p[0] + d[0], p[1] + d[1]);
+            if d[0].abs() < radius
+                && d[1].abs() < radius
+                && x > bx[0]
+                && x < bx[1]
+                && y > by[0]
+                && y < by[1]
+            {
+                return Some(d);
+            }
+        }
         let pm = CscMatrix::new(
             2,
             2,
@@ -228,7 +249,7 @@ impl FootstepPlanner for Qp {
                 // Stationary: the constrained minimum of the merit.
                 break self.stationary_verdict(&pr, p, r);
             }
-            let trial = pr.clamp([p[0] + d[0], p[1] + d[1]]);
+            let trial = snap_to_bounds(&pr, [p[0] + d[0], p[1] + d[1]]);
             let predicted_r =
                 [r[0] + j[0][0] * d[0] + j[0][1] * d[1], r[1] + j[1][0] * d[0] + j[1][1] * d[1]];
             let predicted = m - self.merit(predicted_r, trial, pref);
@@ -256,6 +277,20 @@ impl FootstepPlanner for Qp {
     }
 }
 
+/// Clamp to the box and put coordinates within 1e-8 m of a bound on it:
+/// Clarabel's interior-point answer stops just short of active constraints.
+fn snap_to_bounds(pr: &Problem, p: [f64; 2]) -> [f64; 2] {
+    let mut q = pr.clamp(p);
+    for (v, b) in q.iter_mut().zip(pr.bounds.iter()) {
+        for &edge in b {
+            if (*v - edge).abs() < 1e-8 {
+                *v = edge;
+            }
+        }
+    }
+    q
+}
+
 impl Qp {
     /// At a stationary point: converged if the residual is within tolerance
     /// (or ρ > 0 trades it off on purpose), unreachable if the box binds.
@@ -263,7 +298,8 @@ impl Qp {
         if norm_inf(r) <= pr.tolerance || self.params.rho > 0.0 {
             return None;
         }
-        let e = 1e-9;
+        // Interior-point solutions approach an active bound only to ~1e-8 m.
+        let e = 1e-6;
         let [bx, by] = pr.bounds;
         let on_boundary =
             p[0] <= bx[0] + e || p[0] >= bx[1] - e || p[1] <= by[0] + e || p[1] >= by[1] - e;

@@ -31,7 +31,7 @@ pub struct PipwalkArgs {
     #[arg(long)]
     pub steps: Option<u64>,
     /// Override the planner's [t'x, t'y] as `TX,TY`.
-    #[arg(long, value_delimiter = ',', num_args = 2)]
+    #[arg(long, value_delimiter = ',')]
     pub t_reversal: Option<Vec<f64>>,
     /// Override the planner kind (its parameters are kept).
     #[arg(long)]
@@ -218,6 +218,9 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
         sc.planner.kind = kind.clone();
     }
     if let Some(t) = &args.t_reversal {
+        if t.len() != 2 {
+            bail!("--t-reversal takes two values TX,TY, got {}", t.len());
+        }
         let params = match &mut sc.planner.params {
             Value::Object(m) => m,
             v => {
@@ -410,16 +413,23 @@ fn summarize(
     let tail = records.len().saturating_sub(1000);
     let mut times: Vec<f64> = records.iter().map(|r| r.plan_us).collect();
     times.sort_by(f64::total_cmp);
-    let mut res: Vec<f64> =
-        records.iter().map(|r| r.root_residual[0].abs().max(r.root_residual[1].abs())).collect();
+    // Reversal error of the search itself, over the steps whose root was
+    // reachable (an unreachable root has a non-zero residual by definition).
+    let mut res: Vec<f64> = records
+        .iter()
+        .filter(|r| r.failure.as_deref() != Some("unreachable"))
+        .map(|r| r.root_residual[0].abs().max(r.root_residual[1].abs()))
+        .collect();
     res.sort_by(f64::total_cmp);
     let n = records.len().max(1) as f64;
     // Per-step multiplier of the switch velocity, v_{k+1}/v_k, over the first
-    // steps before any clamping (experiment b compares it with the eigenvalues).
+    // 20 steps whose plan was not clamped (the velocity at the end of step
+    // k + 1 depends on the foot planned during step k); experiment (b)
+    // compares it with the eigenvalues of the step-to-step map.
     let ratio = |axis: usize| -> Value {
         let mut r: Vec<f64> = records
             .windows(2)
-            .take_while(|w| w[0].failure.is_none() && w[1].failure.is_none())
+            .filter(|w| w[0].failure.is_none())
             .take(20)
             .filter_map(|w| {
                 let (a, b) = if axis == 0 {
@@ -458,6 +468,8 @@ fn summarize(
         },
         "final_com": [state.x, state.y, surface.height(state.x, state.y)],
         "final_stance": stance,
+        "final_step_length": records.last().map(|r| (r.footstep[0] - r.stance[0]).abs()),
+        "final_step_width": records.last().map(|r| (r.footstep[1] - r.stance[1]).abs()),
         "final_goal_distance": goal_distance,
         "com_z": {"min": json_or_null(min(&zs)), "max": json_or_null(max(&zs))},
         "planner_time_us": {
