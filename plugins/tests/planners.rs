@@ -167,14 +167,16 @@ fn qp_agrees_with_newton_at_reachable_roots() {
     }
 }
 
-/// Unreachable root (experiment e): qp's reversal error is below that of the
-/// clamped Newton root, and both report `unreachable`.
+/// Unreachable root (experiment e, docs/examples/e-unreachable-*.json): the
+/// lateral root is out of reach. Clamping the Newton root leaves the x
+/// reversal error that the coupling causes; qp re-solves x on the boundary.
+/// Measured: |ẋ(t′x)| 1.03e-2 → 6.5e-5 m/s, and a lower total error.
 #[test]
 fn qp_beats_clamped_newton_when_root_is_unreachable() {
     let com = surface("waves", json!({"amplitude": 0.05, "kx": 4.0, "ky": 3.0, "phase_y": 0.3}));
     let ground = surface("flat", json!({"z0": 0.0}));
-    let mut req = request(PipState::new(0.05, 0.9, 0.0, 0.35), [0.0, -0.1, 0.0], Side::Left);
-    req.limits = Some(StepLimits { step_x: [-0.3, 0.25], step_y: [0.08, 0.6] });
+    let mut req = request(PipState::new(0.05, 0.4, 0.0, 0.35), [0.0, -0.1, 0.0], Side::Left);
+    req.limits = Some(StepLimits { step_x: [-0.6, 0.6], step_y: [0.08, 0.2] });
     let newton = planner("newton", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
     let qp = planner("qp", json!({})).plan(&req, com.as_ref(), ground.as_ref()).unwrap();
     assert_eq!(newton.failure, Some(PlanFailure::Unreachable));
@@ -187,9 +189,12 @@ fn qp_beats_clamped_newton_when_root_is_unreachable() {
         newton.residual
     );
     assert!(
-        qp.footstep[0] - req.stance[0] <= 0.25 + 1e-9
-            && qp.footstep[1] - req.stance[1] <= 0.6 + 1e-9
+        qp.residual[0].abs() * 100.0 < newton.residual[0].abs(),
+        "qp {:?} newton {:?}",
+        qp.residual,
+        newton.residual
     );
+    assert!((qp.footstep[1] - req.stance[1] - 0.2).abs() < 1e-9, "lateral limit active");
 }
 
 /// Decoupled bisection is biased on a coupled surface (paper §V) and says so.
