@@ -104,6 +104,15 @@ pub fn lipm_step_eigenvalue(omega: f64, step_time: f64, t_reversal: f64) -> f64 
     -(omega * (step_time - t_reversal)).sinh() / (omega * t_reversal).sinh()
 }
 
+/// The linearized step-to-step map.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepMap {
+    /// ∂z_{k+1}/∂z_k with z = (x − px, ẋ, y − py, ẏ) at a switch.
+    pub jacobian: Matrix4<f64>,
+    /// Its eigenvalues as (re, im).
+    pub eigenvalues: [(f64, f64); 4],
+}
+
 /// Jacobian of the step-to-step map at a switch, in coordinates relative to
 /// the stance foot z = (x − px, ẋ, y − py, ẏ), by central differences, and its
 /// eigenvalues (re, im). The planner must not be clamping at this state.
@@ -115,7 +124,7 @@ pub fn step_map_linearization(
     relative: [f64; 4],
     swing_side: Side,
     timing: &WalkTiming,
-) -> Result<(Matrix4<f64>, [(f64, f64); 4]), WalkError> {
+) -> Result<StepMap, WalkError> {
     let map = |z: [f64; 4]| -> Result<[f64; 4], WalkError> {
         let start = PipState::new(stance[0] + z[0], z[1], stance[1] + z[2], z[3]);
         let out = walk_step(
@@ -151,5 +160,5 @@ pub fn step_map_linearization(
     for (i, e) in ev.iter().enumerate() {
         out[i] = (e.re, e.im);
     }
-    Ok((jac, out))
+    Ok(StepMap { jacobian: jac, eigenvalues: out })
 }

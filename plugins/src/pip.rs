@@ -70,7 +70,7 @@ pub fn multiplier(surface: &dyn HeightSurface, foot: &[f64; 3], s: &PipState) ->
     let dx = s.x - foot[0];
     let dy = s.y - foot[1];
     let denominator = p.h - foot[2] - p.hx * dx - p.hy * dy;
-    if !(denominator >= MIN_DENOMINATOR) {
+    if denominator.is_nan() || denominator < MIN_DENOMINATOR {
         return Err(denominator);
     }
     let q = p.hxx * s.xd * s.xd + 2.0 * p.hxy * s.xd * s.yd + p.hyy * s.yd * s.yd;

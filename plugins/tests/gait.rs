@@ -25,7 +25,7 @@ fn step_map_eigenvalues_match_closed_form_on_flat() {
             "newton",
             json!({"t_reversal": [tx, ty], "dt": 0.001, "step_y": [-2.0, 2.0], "step_x": [-2.0, 2.0]}),
         );
-        let (_, ev) = step_map_linearization(
+        let ev = step_map_linearization(
             p.as_ref(),
             com.as_ref(),
             ground.as_ref(),
@@ -34,7 +34,8 @@ fn step_map_eigenvalues_match_closed_form_on_flat() {
             Side::Left,
             &TIMING,
         )
-        .unwrap();
+        .unwrap()
+        .eigenvalues;
         let mut got: Vec<f64> = ev.iter().map(|e| e.0).collect();
         got.sort_by(|a, b| a.abs().total_cmp(&b.abs()));
         let mut want = vec![lipm_step_eigenvalue(w, 0.33, tx), lipm_step_eigenvalue(w, 0.33, ty)];

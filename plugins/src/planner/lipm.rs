@@ -60,7 +60,7 @@ impl FootstepPlanner for Lipm {
         let s = request.state;
         let p0 = request.stance;
         let dz0 = z0 - p0[2];
-        if !(dz0 > crate::pip::MIN_DENOMINATOR) {
+        if dz0.is_nan() || dz0 <= crate::pip::MIN_DENOMINATOR {
             return Err(PlanError::Switching(PipError::Infeasible { time: 0.0, denominator: dz0 }));
         }
         let w0 = (GRAVITY / dz0).sqrt();

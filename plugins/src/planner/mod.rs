@@ -432,7 +432,7 @@ impl<'a> Problem<'a> {
         let mut p = [s.x, s.y];
         for _ in 0..12 {
             let dz = self.surface.height(p[0], p[1]) - self.terrain.height(p[0], p[1]);
-            if !(dz > pip::MIN_DENOMINATOR) {
+            if dz.is_nan() || dz <= pip::MIN_DENOMINATOR {
                 return [s.x, s.y];
             }
             let w = (pip::GRAVITY / dz).sqrt();
@@ -498,7 +498,7 @@ impl<'a> Problem<'a> {
                 [f64::INFINITY, f64::INFINITY]
             }
         };
-        let root_residual = if p == root {
+        let root_residual = if !clamped && goal.is_none() {
             residual
         } else {
             residual_at(root).unwrap_or([f64::INFINITY, f64::INFINITY])

@@ -99,7 +99,7 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
             return Root { p, iterations, failure: Some(PlanFailure::InfeasibleSurface) };
         };
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
-        if !(det.abs() > 1e-14) {
+        if det.is_nan() || det.abs() <= 1e-14 {
             return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
         }
         let mut d =

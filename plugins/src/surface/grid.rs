@@ -152,7 +152,7 @@ impl HeightSurface for Grid {
     }
     fn flat_height(&self) -> Option<f64> {
         let z = self.heights[0][0];
-        self.heights.iter().flatten().all(|&h| h == z).then_some(z)
+        self.heights.iter().flatten().all(|&h| h.to_bits() == z.to_bits()).then_some(z)
     }
 }
 

@@ -65,7 +65,7 @@ impl PluginParams for Platform {
 
     fn check(&self, plugin: &'static str) -> Result<(), PluginError> {
         let n = self.direction[0].hypot(self.direction[1]);
-        if !(n > 1e-12) {
+        if n.is_nan() || n <= 1e-12 {
             return Err(PluginError::invalid(plugin, "direction", "must not be the zero vector"));
         }
         Ok(())

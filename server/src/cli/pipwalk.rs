@@ -331,7 +331,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
             goal,
         });
         let lean = (next.x - landing[0]).hypot(next.y - landing[1]);
-        if !(lean <= sc.max_lean) {
+        if lean.is_nan() || lean > sc.max_lean {
             fall = Some((
                 k,
                 format!(
@@ -385,9 +385,9 @@ fn linearize(
         lipm_step_eigenvalue(w, sc.step_time, t_rev[1]),
     ];
     match step_map_linearization(planner, surface, terrain, stance, rel, side, timing) {
-        Ok((_, ev)) => json!({
-            "eigenvalues": ev.iter().map(|e| json!([e.0, e.1])).collect::<Vec<_>>(),
-            "spectral_radius": ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max),
+        Ok(map) => json!({
+            "eigenvalues": map.eigenvalues.iter().map(|e| json!([e.0, e.1])).collect::<Vec<_>>(),
+            "spectral_radius": map.eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max),
             "lipm_prediction": predicted,
         }),
         Err(e) => json!({"error": e.to_string(), "lipm_prediction": predicted}),
