@@ -65,7 +65,11 @@ pub enum PipError {
 /// λ of BRIEF §1 at state `s` with the foot at `foot`, or the offending
 /// denominator when it is not positive.
 #[inline]
-pub fn multiplier(surface: &dyn HeightSurface, foot: &[f64; 3], s: &PipState) -> Result<f64, f64> {
+pub fn multiplier<S: HeightSurface + ?Sized>(
+    surface: &S,
+    foot: &[f64; 3],
+    s: &PipState,
+) -> Result<f64, f64> {
     let p = surface.eval(s.x, s.y);
     let dx = s.x - foot[0];
     let dy = s.y - foot[1];
@@ -79,8 +83,8 @@ pub fn multiplier(surface: &dyn HeightSurface, foot: &[f64; 3], s: &PipState) ->
 
 /// Time derivative of the state: [ẋ, ẍ, ẏ, ÿ].
 #[inline]
-pub fn derivative(
-    surface: &dyn HeightSurface,
+pub fn derivative<S: HeightSurface + ?Sized>(
+    surface: &S,
     foot: &[f64; 3],
     s: &PipState,
 ) -> Result<[f64; 4], f64> {
@@ -90,8 +94,8 @@ pub fn derivative(
 
 /// One classical RK4 step of length `h`.
 #[inline]
-pub fn rk4_step(
-    surface: &dyn HeightSurface,
+pub fn rk4_step<S: HeightSurface + ?Sized>(
+    surface: &S,
     foot: &[f64; 3],
     s: &PipState,
     h: f64,
@@ -116,8 +120,8 @@ pub fn step_count(duration: f64, dt: f64) -> usize {
 /// Integrate for `duration` seconds from `s0` (starting at time `t0`), with
 /// equal steps no longer than `dt`, calling `observe(t, &state)` after each
 /// step. The fixed horizon needs no event detection (BRIEF §2).
-pub fn integrate_observed(
-    surface: &dyn HeightSurface,
+pub fn integrate_observed<S: HeightSurface + ?Sized>(
+    surface: &S,
     foot: &[f64; 3],
     s0: &PipState,
     t0: f64,
@@ -143,7 +147,9 @@ pub fn integrate_observed(
     Ok(s)
 }
 
-/// [`integrate_observed`] without an observer.
+/// [`integrate_observed`] without an observer, monomorphized for the
+/// surface's concrete type through [`HeightSurface::pip_integrate`] so that
+/// `eval` inlines into the RK4 loop.
 #[inline]
 pub fn integrate(
     surface: &dyn HeightSurface,
@@ -152,7 +158,7 @@ pub fn integrate(
     duration: f64,
     dt: f64,
 ) -> Result<PipState, PipError> {
-    integrate_observed(surface, foot, s0, 0.0, duration, dt, |_, _| {})
+    surface.pip_integrate(foot, s0, duration, dt)
 }
 
 /// The switching state ◇ (BRIEF §2 step 1): the CoM state when the feet
@@ -169,11 +175,24 @@ pub fn switching_state(
 }
 
 /// The reversal residual F(p1) of BRIEF §2 step 2: [ẋ(t′x), ẏ(t′y)] after the
-/// switch with stance `foot`. Integrates once to the later of the two times,
-/// splitting the horizon at the earlier one so both are hit exactly.
+/// switch with stance `foot` (monomorphized per surface like [`integrate`]).
 #[inline]
 pub fn reversal_velocities(
     surface: &dyn HeightSurface,
+    foot: &[f64; 3],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[f64; 2], PipError> {
+    surface.pip_reversal_velocities(foot, switch, t_reversal, dt)
+}
+
+/// The kernel behind [`reversal_velocities`]: integrates once to the later of
+/// the two times, splitting the horizon at the earlier one so both are hit
+/// exactly.
+#[inline]
+pub fn reversal_velocities_generic<S: HeightSurface + ?Sized>(
+    surface: &S,
     foot: &[f64; 3],
     switch: &PipState,
     t_reversal: [f64; 2],

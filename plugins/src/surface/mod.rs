@@ -9,6 +9,7 @@ use serde_json::Value;
 
 use crate::error::PluginError;
 use crate::params::{PluginParams, parse_params, schema_for};
+use crate::pip::{self, PipError, PipState};
 use crate::registry::{PluginEntry, Registry};
 
 mod flat;
@@ -61,6 +62,32 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     fn flat_height(&self) -> Option<f64> {
         None
     }
+
+    /// PIP integration (see [`crate::pip::integrate`]). The default body is
+    /// compiled once per implementing type, so `eval` is a static, inlinable
+    /// call inside the RK4 loop even when the surface is held as `dyn`.
+    /// Implementations do not override it.
+    fn pip_integrate(
+        &self,
+        foot: &[f64; 3],
+        s0: &PipState,
+        duration: f64,
+        dt: f64,
+    ) -> Result<PipState, PipError> {
+        pip::integrate_observed(self, foot, s0, 0.0, duration, dt, |_, _| {})
+    }
+
+    /// The reversal residual (see [`crate::pip::reversal_velocities`]),
+    /// monomorphized like [`HeightSurface::pip_integrate`].
+    fn pip_reversal_velocities(
+        &self,
+        foot: &[f64; 3],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[f64; 2], PipError> {
+        pip::reversal_velocities_generic(self, foot, switch, t_reversal, dt)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
@@ -70,6 +97,24 @@ impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
     fn flat_height(&self) -> Option<f64> {
         (**self).flat_height()
     }
+    fn pip_integrate(
+        &self,
+        foot: &[f64; 3],
+        s0: &PipState,
+        duration: f64,
+        dt: f64,
+    ) -> Result<PipState, PipError> {
+        (**self).pip_integrate(foot, s0, duration, dt)
+    }
+    fn pip_reversal_velocities(
+        &self,
+        foot: &[f64; 3],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[f64; 2], PipError> {
+        (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
@@ -78,6 +123,24 @@ impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
     }
     fn flat_height(&self) -> Option<f64> {
         (**self).flat_height()
+    }
+    fn pip_integrate(
+        &self,
+        foot: &[f64; 3],
+        s0: &PipState,
+        duration: f64,
+        dt: f64,
+    ) -> Result<PipState, PipError> {
+        (**self).pip_integrate(foot, s0, duration, dt)
+    }
+    fn pip_reversal_velocities(
+        &self,
+        foot: &[f64; 3],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[f64; 2], PipError> {
+        (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
     }
 }
 
