@@ -1,7 +1,9 @@
 //! `newton`: coupled 2×2 Newton on F(p1) = [ẋ(t′x), ẏ(t′y)] with a
 //! central-difference Jacobian and a backtracking line search (BRIEF §2
 //! step 3, paper §III "Newton's method search with numerical derivative
-//! approximations"). The root is sought unconstrained and then clamped to the
+//! approximations"). While the iteration contracts fast the Jacobian is kept
+//! for the next step (`reuse_jacobian`, a chord step: one integration instead
+//! of five); `reuse_jacobian = false` is plain Newton. The root is sought unconstrained and then clamped to the
 //! reachable box ("the planner chooses the closest reachable step").
 
 use serde::{Deserialize, Serialize};
@@ -24,11 +26,15 @@ pub struct NewtonParams {
     pub max_step: f64,
     /// Halvings of the step before the line search gives up.
     pub max_backtracks: u32,
+    /// Keep the Jacobian for the next iteration after a full step that cut
+    /// |F| at least tenfold (a chord step costs one integration instead of
+    /// five); a fresh one is taken as soon as a reused one fails to descend.
+    pub reuse_jacobian: bool,
 }
 
 impl Default for NewtonParams {
     fn default() -> Self {
-        Self { fd_step: 1e-6, max_step: 0.5, max_backtracks: 20 }
+        Self { fd_step: 1e-6, max_step: 0.5, max_backtracks: 20, reuse_jacobian: true }
     }
 }
 
@@ -40,6 +46,11 @@ impl PluginParams for NewtonParams {
             .positive_range(0.0, 10.0),
         ParamSpec::new("max_backtracks", ParamKind::Integer, "line-search halvings")
             .range(0.0, 60.0),
+        ParamSpec::new(
+            "reuse_jacobian",
+            ParamKind::Bool,
+            "keep the Jacobian after a full step that cut |F| tenfold (chord step); refresh when it stops descending",
+        ),
     ];
 }
 
@@ -88,6 +99,7 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
         }
     };
     let mut iterations = 0;
+    let mut reuse: Option<[[f64; 2]; 2]> = None;
     loop {
         if norm_inf(r) <= pr.tolerance {
             return Root { p, iterations, failure: None };
@@ -95,8 +107,15 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
         if iterations >= pr.max_iterations {
             return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
         }
-        let Ok(j) = pr.jacobian(p, params.fd_step) else {
-            return Root { p, iterations, failure: Some(PlanFailure::InfeasibleSurface) };
+        let fresh = reuse.is_none();
+        let j = match reuse.take() {
+            Some(j) => j,
+            None => match pr.jacobian(p, params.fd_step) {
+                Ok(j) => j,
+                Err(_) => {
+                    return Root { p, iterations, failure: Some(PlanFailure::InfeasibleSurface) };
+                }
+            },
         };
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
         if det.is_nan() || det.abs() <= 1e-14 {
@@ -111,21 +130,26 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
         iterations += 1;
         let norm = r[0].hypot(r[1]);
         let mut alpha = 1.0;
-        let mut accepted = false;
-        for _ in 0..=params.max_backtracks {
+        let mut accepted = None;
+        for halvings in 0..=params.max_backtracks {
             let trial = [p[0] + alpha * d[0], p[1] + alpha * d[1]];
             if let Ok(rt) = pr.residual(trial)
                 && rt[0].hypot(rt[1]) < (1.0 - 1e-4 * alpha) * norm
             {
                 p = trial;
                 r = rt;
-                accepted = true;
+                accepted = Some(halvings);
                 break;
             }
             alpha *= 0.5;
         }
-        if !accepted {
-            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+        match accepted {
+            // A reused Jacobian that no longer gives descent: retry with a fresh one.
+            None if !fresh => continue,
+            None => return Root { p, iterations, failure: Some(PlanFailure::NotConverged) },
+            // Keep the Jacobian while Newton contracts fast (a full step cut |F| tenfold).
+            Some(0) if params.reuse_jacobian && r[0].hypot(r[1]) <= 0.1 * norm => reuse = Some(j),
+            Some(_) => {}
         }
     }
 }
@@ -147,5 +171,43 @@ impl FootstepPlanner for Newton {
         let pr = Problem::new(&self.common, request, surface, terrain)?;
         let root = newton_root(&pr, pr.lipm_guess(), &self.params);
         Ok(pr.finish(&self.common, request.goal, root.p, root.iterations, root.failure))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pip::PipState;
+    use crate::planner::Side;
+    use crate::surface::{Flat, Platform};
+
+    /// Chord steps change the cost, not the answer: the root matches plain
+    /// Newton within 1e-8 m on the C¹ platform (both stop at |F| ≤ 1e-8 m/s,
+    /// and |∂F/∂p| ≈ 2.5 /s, so their answers may differ by ~4e-9 m).
+    #[test]
+    fn jacobian_reuse_finds_the_same_root() {
+        let surface = Platform::new(0.85, 0.07, [1.0, 0.0], 0.0, 0.3, 0.6).unwrap();
+        let ground = Flat { z0: 0.0 };
+        let req = PlanRequest {
+            state: PipState::new(0.02, 0.35, -0.04, 0.18),
+            stance: [0.0, -0.1, 0.0],
+            time_to_switch: 0.12,
+            t_reversal: Some([0.2, 0.17]),
+            swing_side: Side::Left,
+            limits: None,
+            goal: None,
+        };
+        let chord = Newton::default();
+        let plain = Newton {
+            params: NewtonParams { reuse_jacobian: false, ..NewtonParams::default() },
+            ..chord
+        };
+        let a = chord.plan(&req, &surface, &ground).unwrap();
+        let b = plain.plan(&req, &surface, &ground).unwrap();
+        assert!(a.converged && b.converged);
+        assert!(
+            (a.footstep[0] - b.footstep[0]).abs() < 1e-8
+                && (a.footstep[1] - b.footstep[1]).abs() < 1e-8
+        );
     }
 }
