@@ -1,7 +1,7 @@
 """Side-by-side timing of the `newton` planner: `pointfoot plan --repeat`
 (Rust) against a Python reference of the same algorithm (numpy RK4 +
-central-difference Newton with a backtracking line search), on the same
-requests, in the same run. Prints a markdown table with the ratio.
+central-difference Newton with a backtracking line search and the same
+Jacobian reuse rule), on the same requests, in the same run. Prints a markdown table with the ratio.
 
 Usage: POINTFOOT_BIN=target/release/pointfoot python bench/planner/compare.py [--rust-runs N] [--py-runs N]
 Needs numpy and scipy only.
@@ -99,26 +99,37 @@ def newton_plan(spec, req):
             break
     r = residual(surf, switch, p, trev)
     it = 0
+    reuse = None
     while np.max(np.abs(r)) > TOL and it < 50:
-        J = np.empty((2, 2))
-        for c in range(2):
-            e = np.zeros(2)
-            e[c] = FD
-            J[:, c] = (residual(surf, switch, p + e, trev) - residual(surf, switch, p - e, trev)) / (2 * FD)
+        fresh = reuse is None
+        if fresh:
+            J = np.empty((2, 2))
+            for c in range(2):
+                e = np.zeros(2)
+                e[c] = FD
+                J[:, c] = (residual(surf, switch, p + e, trev) - residual(surf, switch, p - e, trev)) / (2 * FD)
+        else:
+            J, reuse = reuse, None
         d = -np.linalg.solve(J, r)
         big = np.max(np.abs(d))
         if big > MAX_STEP:
             d *= MAX_STEP / big
         it += 1
         alpha, norm = 1.0, np.linalg.norm(r)
-        for _ in range(21):
+        accepted = None
+        for halvings in range(21):
             rt = residual(surf, switch, p + alpha * d, trev)
             if np.linalg.norm(rt) < (1 - 1e-4 * alpha) * norm:
-                p, r = p + alpha * d, rt
+                p, r, accepted = p + alpha * d, rt, halvings
                 break
             alpha *= 0.5
-        else:
-            break
+        if accepted is None:
+            if fresh:
+                break
+            continue
+        # Keep the Jacobian while Newton contracts fast (as newton.rs does).
+        if accepted == 0 and np.linalg.norm(r) <= 0.1 * norm:
+            reuse = J
     return p, it
 
 
