@@ -709,3 +709,44 @@ fn plot(
     root.present()?;
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every scenario in docs/experiments parses, validates and builds its plugins.
+    #[test]
+    fn experiment_scenarios_are_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/experiments");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let sc: Scenario = toml::from_str(&std::fs::read_to_string(&path).unwrap())
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                sc.validate().unwrap();
+                SURFACES.build(&sc.surface).unwrap();
+                SURFACES.build(&sc.terrain).unwrap();
+                PLANNERS.build(&sc.planner).unwrap();
+                n += 1;
+            }
+        }
+        assert!(n >= 5, "found {n} scenarios");
+    }
+
+    #[test]
+    fn unknown_scenario_keys_are_rejected() {
+        let text = "steps = 3\nstep_tme = 0.3\n[initial]\nstate = {x=0.0, xd=0.0, y=0.0, yd=0.0}\nstance=[0.0,0.0]\nswing_side=\"left\"\n[surface]\nkind=\"flat\"\n[planner]\nkind=\"newton\"\n";
+        let e = toml::from_str::<Scenario>(text).unwrap_err().to_string();
+        assert!(e.contains("step_tme"), "{e}");
+    }
+
+    #[test]
+    fn goal_moves_then_stops() {
+        let g = Goal { start: [1.0, 0.0], velocity: [0.5, 0.1], duration: 2.0 };
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(close(g.at(1.0), [1.5, 0.1]));
+        assert!(close(g.at(10.0), [2.0, 0.2]));
+    }
+}

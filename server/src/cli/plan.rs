@@ -203,3 +203,62 @@ pub fn run(args: PlanArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn request() -> Value {
+        json!({
+            "surface": {"kind": "flat", "params": {"z0": 0.85}},
+            "planner": {"kind": "newton"},
+            "state": {"x": 0.0, "xd": 0.3, "y": 0.0, "yd": 0.1},
+            "stance": [0.0, -0.1, 0.0],
+            "time_to_switch": 0.1,
+            "t_reversal": [0.2, 0.2],
+            "swing_side": "left"
+        })
+    }
+
+    /// The answer on flat ground is the LIPM closed form (BRIEF §2), 1e-6 m.
+    #[test]
+    fn flat_answer_is_the_closed_form() {
+        let out = answer(&parse_request(&request()).unwrap(), true, 3).unwrap();
+        let w = (9.81f64 / 0.85).sqrt();
+        let (c, s) = ((w * 0.1f64).cosh(), (w * 0.1f64).sinh());
+        let (xs, xds) = (0.3 / w * s, 0.3 * c);
+        let (ys, yds) = (-0.1 + 0.1 * c + 0.1 / w * s, w * 0.1 * s + 0.1 * c);
+        let t = (w * 0.2f64).tanh();
+        let fx = out["footstep"][0].as_f64().unwrap();
+        let fy = out["footstep"][1].as_f64().unwrap();
+        assert!((fx - (xs + xds / (w * t))).abs() < 1e-6, "{fx}");
+        assert!((fy - (ys + yds / (w * t))).abs() < 1e-6, "{fy}");
+        assert_eq!(out["converged"], json!(true));
+        assert_eq!(out["timing"]["runs"], json!(3));
+        let before = out["trajectory"]["before"].as_array().unwrap();
+        assert!((before.last().unwrap()["t"].as_f64().unwrap() - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn errors_name_the_field() {
+        let cases = [
+            ("state", json!({"x": 0.0}), "`state`"),
+            ("stance", json!([0.0, 1.0]), "`stance`"),
+            ("time_to_switch", json!("soon"), "`time_to_switch`"),
+            ("swing_side", json!("both"), "`swing_side`"),
+            ("goal", json!([1.0]), "`goal`"),
+            ("limits", json!({"step_x": [0.0, 1.0]}), "`limits`"),
+            ("terrain", json!({"kind": "lava"}), "`terrain`"),
+        ];
+        for (key, value, want) in cases {
+            let mut r = request();
+            r[key] = value;
+            let e = parse_request(&r).err().map(|e| format!("{e:#}")).unwrap_or_default();
+            assert!(e.contains(want), "{key}: {e}");
+        }
+        let mut r = request();
+        r.as_object_mut().unwrap().remove("swing_side");
+        let e = parse_request(&r).err().map(|e| format!("{e:#}")).unwrap_or_default();
+        assert!(e.contains("`swing_side` is missing"), "{e}");
+    }
+}
