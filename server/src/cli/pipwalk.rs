@@ -160,6 +160,22 @@ impl Scenario {
                 bail!("scenario field `{field}` {why}");
             }
         }
+        if let Some(i) =
+            self.push.iter().position(|p| !(p.dv[0].is_finite() && p.dv[1].is_finite()))
+        {
+            bail!("scenario field `push[{i}].dv` must be finite");
+        }
+        if let Some(g) = &self.goal
+            && !(g.start.iter().chain(g.velocity.iter()).all(|v| v.is_finite())
+                && g.duration >= 0.0)
+        {
+            bail!(
+                "scenario field `goal` needs finite `start` and `velocity` and a non-negative `duration`"
+            );
+        }
+        if !self.initial.stance.iter().all(|v| v.is_finite()) {
+            bail!("scenario field `initial.stance` must be finite");
+        }
         Ok(())
     }
 }
