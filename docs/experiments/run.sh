@@ -11,6 +11,16 @@ mkdir -p "$F"
 # (a) flat ground, 10 000 steps
 $B pipwalk $E/a-flat.toml --plot $F/a-flat > $F/a-flat.json
 
+# (a') the same walk with foot-placement noise
+for ty in 0.17 0.2; do
+  for n in 0.002 0.005 0.01; do
+    for seed in 1 2 3; do
+      $B pipwalk $E/a-flat-noise.toml --t-reversal 0.2,$ty --noise $n --seed $seed > $F/a-noise-ty$ty-n$n-s$seed.json
+    done
+  done
+done
+$B pipwalk $E/a-flat-noise.toml --plot $F/a-flat-noise > $F/a-flat-noise.json
+
 # (b) t' sensitivity with the step-to-step map linearized at the start
 for t in 0.10 0.14 0.16 0.165 0.17 0.20 0.25 0.30; do
   $B pipwalk $E/b-sensitivity.toml --t-reversal $t,$t --linearize > $F/b-t$t.json

@@ -14,6 +14,15 @@ def load(name):
 a = load("a-flat")
 print("(a)", json.dumps({k: a[k] for k in ["steps", "fell", "max_step_length", "max_step_width", "last_1000", "final_goal_distance", "unreachable_steps", "root_residual_abs", "planner_time_us"]}, indent=1))
 
+print("\n(a') steps until the fall (10000 = no fall), seeds 1, 2, 3")
+for ty in ["0.17", "0.2"]:
+    for n in ["0.002", "0.005", "0.01"]:
+        cells = []
+        for seed in [1, 2, 3]:
+            d = load(f"a-noise-ty{ty}-n{n}-s{seed}")
+            cells.append(f"{d['steps']} ({d['fall_reason'].split(' exceeds')[0]})" if d["fell"] else "10000 (no fall)")
+        print(f"| {ty} | {n} | " + "; ".join(cells) + " |")
+
 print("\n(b)\n| t' (s) | steps | fell | max step length (m) | final step length / width (m) | clamped steps | measured v(k+1)/v(k) x, y | eigenvalues of the linearized map | closed form -sinh(w(T-t'))/sinh(wt') |")
 print("| --- | --- | --- | --- | --- | --- | --- | --- | --- |")
 for t in ["0.10", "0.14", "0.16", "0.165", "0.17", "0.20", "0.25", "0.30"]:

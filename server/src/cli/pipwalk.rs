@@ -33,6 +33,12 @@ pub struct PipwalkArgs {
     /// Override the planner's [t'x, t'y] as `TX,TY`.
     #[arg(long, value_delimiter = ',')]
     pub t_reversal: Option<Vec<f64>>,
+    /// Override the foot-placement noise (standard deviation per axis, m).
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// Override the random seed of the noise.
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Override the planner kind (its parameters are kept).
     #[arg(long)]
     pub planner: Option<String>,
@@ -230,6 +236,12 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     if let Some(n) = args.steps {
         sc.steps = n;
     }
+    if let Some(sigma) = args.noise {
+        sc.noise.foot_placement = sigma;
+    }
+    if let Some(seed) = args.seed {
+        sc.seed = seed;
+    }
     if let Some(kind) = &args.planner {
         sc.planner.kind = kind.clone();
     }
@@ -273,13 +285,15 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     };
 
     let mut records: Vec<StepRecord> = Vec::with_capacity(sc.steps.min(1_000_000) as usize);
-    let mut samples: Vec<Sample> = Vec::new();
-    let plot_from = sc.steps.saturating_sub(args.plot_steps as u64);
+    // CoM samples of the last `plot_steps` steps only (a ring of steps), so
+    // a walk that falls early still plots its final steps.
+    let mut recent: std::collections::VecDeque<Vec<Sample>> = std::collections::VecDeque::new();
     let mut fall: Option<(u64, String)> = None;
     let mut t = 0.0;
     for k in 0..sc.steps {
         let goal = sc.goal.as_ref().map(|g| g.at(t));
-        let keep = args.plot.is_some() && k >= plot_from;
+        let keep = args.plot.is_some() && args.plot_steps > 0;
+        let mut samples: Vec<Sample> = Vec::new();
         if keep {
             samples.push((k, t, state, surface.height(state.x, state.y)));
         }
@@ -299,6 +313,12 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
                 }
             },
         );
+        if keep {
+            recent.push_back(samples);
+            if recent.len() > args.plot_steps {
+                recent.pop_front();
+            }
+        }
         let out = match outcome {
             Ok(o) => o,
             Err(WalkError::Plan(e)) => {
@@ -366,6 +386,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     if let Some(path) = &args.trace {
         write_trace(path, &records)?;
     }
+    let samples: Vec<Sample> = recent.into_iter().flatten().collect();
     if let Some(prefix) = &args.plot {
         plot(
             prefix,
