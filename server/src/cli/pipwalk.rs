@@ -31,8 +31,14 @@ pub struct PipwalkArgs {
     #[arg(long)]
     pub steps: Option<u64>,
     /// Override the planner's [t'x, t'y] as `TX,TY`.
-    #[arg(long, value_delimiter = ',', num_args = 2)]
+    #[arg(long, value_delimiter = ',')]
     pub t_reversal: Option<Vec<f64>>,
+    /// Override the foot-placement noise (standard deviation per axis, m).
+    #[arg(long)]
+    pub noise: Option<f64>,
+    /// Override the random seed of the noise.
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Override the planner kind (its parameters are kept).
     #[arg(long)]
     pub planner: Option<String>,
@@ -160,6 +166,22 @@ impl Scenario {
                 bail!("scenario field `{field}` {why}");
             }
         }
+        if let Some(i) =
+            self.push.iter().position(|p| !(p.dv[0].is_finite() && p.dv[1].is_finite()))
+        {
+            bail!("scenario field `push[{i}].dv` must be finite");
+        }
+        if let Some(g) = &self.goal
+            && !(g.start.iter().chain(g.velocity.iter()).all(|v| v.is_finite())
+                && g.duration >= 0.0)
+        {
+            bail!(
+                "scenario field `goal` needs finite `start` and `velocity` and a non-negative `duration`"
+            );
+        }
+        if !self.initial.stance.iter().all(|v| v.is_finite()) {
+            bail!("scenario field `initial.stance` must be finite");
+        }
         Ok(())
     }
 }
@@ -176,6 +198,7 @@ struct StepRecord {
     predicted_switch: PipState,
     com_z: f64,
     residual: [f64; 2],
+    root_residual: [f64; 2],
     iterations: u32,
     converged: bool,
     failure: Option<String>,
@@ -213,10 +236,19 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     if let Some(n) = args.steps {
         sc.steps = n;
     }
+    if let Some(sigma) = args.noise {
+        sc.noise.foot_placement = sigma;
+    }
+    if let Some(seed) = args.seed {
+        sc.seed = seed;
+    }
     if let Some(kind) = &args.planner {
         sc.planner.kind = kind.clone();
     }
     if let Some(t) = &args.t_reversal {
+        if t.len() != 2 {
+            bail!("--t-reversal takes two values TX,TY, got {}", t.len());
+        }
         let params = match &mut sc.planner.params {
             Value::Object(m) => m,
             v => {
@@ -253,13 +285,15 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     };
 
     let mut records: Vec<StepRecord> = Vec::with_capacity(sc.steps.min(1_000_000) as usize);
-    let mut samples: Vec<Sample> = Vec::new();
-    let plot_from = sc.steps.saturating_sub(args.plot_steps as u64);
+    // CoM samples of the last `plot_steps` steps only (a ring of steps), so
+    // a walk that falls early still plots its final steps.
+    let mut recent: std::collections::VecDeque<Vec<Sample>> = std::collections::VecDeque::new();
     let mut fall: Option<(u64, String)> = None;
     let mut t = 0.0;
     for k in 0..sc.steps {
         let goal = sc.goal.as_ref().map(|g| g.at(t));
-        let keep = args.plot.is_some() && k >= plot_from;
+        let keep = args.plot.is_some() && args.plot_steps > 0;
+        let mut samples: Vec<Sample> = Vec::new();
         if keep {
             samples.push((k, t, state, surface.height(state.x, state.y)));
         }
@@ -279,6 +313,12 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
                 }
             },
         );
+        if keep {
+            recent.push_back(samples);
+            if recent.len() > args.plot_steps {
+                recent.pop_front();
+            }
+        }
         let out = match outcome {
             Ok(o) => o,
             Err(WalkError::Plan(e)) => {
@@ -319,6 +359,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
             predicted_switch: plan.switch_state,
             com_z: surface.height(out.switch_state.x, out.switch_state.y),
             residual: plan.residual,
+            root_residual: plan.root_residual,
             iterations: plan.iterations,
             converged: plan.converged,
             failure: plan.failure.map(|f| format!("{f:?}").to_lowercase()),
@@ -326,7 +367,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
             goal,
         });
         let lean = (next.x - landing[0]).hypot(next.y - landing[1]);
-        if !(lean <= sc.max_lean) {
+        if lean.is_nan() || lean > sc.max_lean {
             fall = Some((
                 k,
                 format!(
@@ -345,6 +386,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     if let Some(path) = &args.trace {
         write_trace(path, &records)?;
     }
+    let samples: Vec<Sample> = recent.into_iter().flatten().collect();
     if let Some(prefix) = &args.plot {
         plot(
             prefix,
@@ -380,9 +422,9 @@ fn linearize(
         lipm_step_eigenvalue(w, sc.step_time, t_rev[1]),
     ];
     match step_map_linearization(planner, surface, terrain, stance, rel, side, timing) {
-        Ok((_, ev)) => json!({
-            "eigenvalues": ev.iter().map(|e| json!([e.0, e.1])).collect::<Vec<_>>(),
-            "spectral_radius": ev.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max),
+        Ok(map) => json!({
+            "eigenvalues": map.eigenvalues.iter().map(|e| json!([e.0, e.1])).collect::<Vec<_>>(),
+            "spectral_radius": map.eigenvalues.iter().map(|e| e.0.hypot(e.1)).fold(0.0, f64::max),
             "lipm_prediction": predicted,
         }),
         Err(e) => json!({"error": e.to_string(), "lipm_prediction": predicted}),
@@ -408,16 +450,23 @@ fn summarize(
     let tail = records.len().saturating_sub(1000);
     let mut times: Vec<f64> = records.iter().map(|r| r.plan_us).collect();
     times.sort_by(f64::total_cmp);
-    let mut res: Vec<f64> =
-        records.iter().map(|r| r.residual[0].abs().max(r.residual[1].abs())).collect();
+    // Reversal error of the search itself, over the steps whose root was
+    // reachable (an unreachable root has a non-zero residual by definition).
+    let mut res: Vec<f64> = records
+        .iter()
+        .filter(|r| r.failure.as_deref() != Some("unreachable"))
+        .map(|r| r.root_residual[0].abs().max(r.root_residual[1].abs()))
+        .collect();
     res.sort_by(f64::total_cmp);
     let n = records.len().max(1) as f64;
     // Per-step multiplier of the switch velocity, v_{k+1}/v_k, over the first
-    // steps before any clamping (experiment b compares it with the eigenvalues).
+    // 20 steps whose plan was not clamped (the velocity at the end of step
+    // k + 1 depends on the foot planned during step k); experiment (b)
+    // compares it with the eigenvalues of the step-to-step map.
     let ratio = |axis: usize| -> Value {
         let mut r: Vec<f64> = records
             .windows(2)
-            .take_while(|w| w[0].failure.is_none() && w[1].failure.is_none())
+            .filter(|w| w[0].failure.is_none())
             .take(20)
             .filter_map(|w| {
                 let (a, b) = if axis == 0 {
@@ -456,6 +505,8 @@ fn summarize(
         },
         "final_com": [state.x, state.y, surface.height(state.x, state.y)],
         "final_stance": stance,
+        "final_step_length": records.last().map(|r| (r.footstep[0] - r.stance[0]).abs()),
+        "final_step_width": records.last().map(|r| (r.footstep[1] - r.stance[1]).abs()),
         "final_goal_distance": goal_distance,
         "com_z": {"min": json_or_null(min(&zs)), "max": json_or_null(max(&zs))},
         "planner_time_us": {
@@ -464,7 +515,7 @@ fn summarize(
             "p99": json_or_null(percentile(&times, 0.99)),
             "max": json_or_null(max(&times)),
         },
-        "residual_abs": {"p50": json_or_null(percentile(&res, 0.5)), "p99": json_or_null(percentile(&res, 0.99)), "max": json_or_null(max(&res))},
+        "root_residual_abs": {"p50": json_or_null(percentile(&res, 0.5)), "p99": json_or_null(percentile(&res, 0.99)), "max": json_or_null(max(&res))},
         "iterations_mean": records.iter().map(|r| r.iterations as f64).sum::<f64>() / n,
         "converged_fraction": records.iter().filter(|r| r.converged).count() as f64 / n,
         "unreachable_steps": unreachable,
@@ -477,13 +528,13 @@ fn write_trace(path: &Path, records: &[StepRecord]) -> Result<()> {
     let is_csv = path.extension().is_some_and(|e| e.eq_ignore_ascii_case("csv"));
     let text = if is_csv {
         let mut s = String::from(
-            "step,t,stance_x,stance_y,stance_z,foot_x,foot_y,foot_z,planned_x,planned_y,x,xd,y,yd,com_z,pred_x,pred_xd,pred_y,pred_yd,residual_x,residual_y,iterations,converged,failure,plan_us\n",
+            "step,t,stance_x,stance_y,stance_z,foot_x,foot_y,foot_z,planned_x,planned_y,x,xd,y,yd,com_z,pred_x,pred_xd,pred_y,pred_yd,residual_x,residual_y,root_residual_x,root_residual_y,iterations,converged,failure,plan_us\n",
         );
         for r in records {
             let w = &r.switch_state;
             let p = &r.predicted_switch;
             s.push_str(&format!(
-                "{},{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{},{},{},{:.2}\n",
+                "{},{:.6},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{:e},{},{},{},{:.2}\n",
                 r.step,
                 r.t,
                 r.stance[0],
@@ -505,6 +556,8 @@ fn write_trace(path: &Path, records: &[StepRecord]) -> Result<()> {
                 p.yd,
                 r.residual[0],
                 r.residual[1],
+                r.root_residual[0],
+                r.root_residual[1],
                 r.iterations,
                 r.converged,
                 r.failure.as_deref().unwrap_or(""),
@@ -629,6 +682,7 @@ fn plot(
         }
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;
@@ -691,4 +745,45 @@ fn plot(
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     root.present()?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every scenario in docs/experiments parses, validates and builds its plugins.
+    #[test]
+    fn experiment_scenarios_are_valid() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/experiments");
+        let mut n = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let sc: Scenario = toml::from_str(&std::fs::read_to_string(&path).unwrap())
+                    .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+                sc.validate().unwrap();
+                SURFACES.build(&sc.surface).unwrap();
+                SURFACES.build(&sc.terrain).unwrap();
+                PLANNERS.build(&sc.planner).unwrap();
+                n += 1;
+            }
+        }
+        assert!(n >= 5, "found {n} scenarios");
+    }
+
+    #[test]
+    fn unknown_scenario_keys_are_rejected() {
+        let text = "steps = 3\nstep_tme = 0.3\n[initial]\nstate = {x=0.0, xd=0.0, y=0.0, yd=0.0}\nstance=[0.0,0.0]\nswing_side=\"left\"\n[surface]\nkind=\"flat\"\n[planner]\nkind=\"newton\"\n";
+        let e = toml::from_str::<Scenario>(text).unwrap_err().to_string();
+        assert!(e.contains("step_tme"), "{e}");
+    }
+
+    #[test]
+    fn goal_moves_then_stops() {
+        let g = Goal { start: [1.0, 0.0], velocity: [0.5, 0.1], duration: 2.0 };
+        let close =
+            |a: [f64; 2], b: [f64; 2]| (a[0] - b[0]).abs() < 1e-12 && (a[1] - b[1]).abs() < 1e-12;
+        assert!(close(g.at(1.0), [1.5, 0.1]));
+        assert!(close(g.at(10.0), [2.0, 0.2]));
+    }
 }
