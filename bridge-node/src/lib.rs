@@ -1,1 +1,332 @@
-//! placeholder during build
+//! The simulated bridge as a Zenoh node. The physics runs on one plain
+//! thread that owns the [`Bridge`]; Zenoh callbacks only parse messages and
+//! hand them over a channel (the e-stop also flips an atomic, so it acts at
+//! the next period even if the channel is busy). Keys come from
+//! [`pointfoot_bridge::keys`], payloads from [`pointfoot_bridge::wire`].
+//!
+//! Every session this crate opens has multicast scouting off and only the
+//! endpoints of the [`NetworkConfig`]; see [`zenoh_config`].
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+use pointfoot_bridge::config::{BridgeConfig, HarnessMode, NetworkConfig, TimingMode};
+use pointfoot_bridge::keys::{Keys, valid_namespace};
+use pointfoot_bridge::wire::{CommandMsg, DisturbanceMsg, EstopMsg, HarnessMsg, check_version};
+use pointfoot_bridge::{Bridge, BridgeError};
+use zenoh::Wait;
+use zenoh::qos::{CongestionControl, Priority};
+
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum NodeError {
+    #[error(transparent)]
+    Bridge(#[from] BridgeError),
+    #[error("zenoh config {key}: {reason}")]
+    Config { key: String, reason: String },
+    #[error("zenoh: {0}")]
+    Zenoh(String),
+}
+
+fn zerr(e: impl std::fmt::Display) -> NodeError {
+    NodeError::Zenoh(e.to_string())
+}
+
+/// A Zenoh config from the plain network section: mode, explicit endpoints,
+/// multicast scouting off (never left at Zenoh's default).
+pub fn zenoh_config(net: &NetworkConfig) -> Result<zenoh::Config, NodeError> {
+    let mut c = zenoh::Config::default();
+    let mut set = |key: &str, value: String| {
+        c.insert_json5(key, &value).map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })
+    };
+    set("mode", format!("\"{}\"", net.mode))?;
+    set("scouting/multicast/enabled", "false".into())?;
+    set("scouting/gossip/enabled", "false".into())?;
+    set("listen/endpoints", serde_json::to_string(&net.listen).expect("strings serialize"))?;
+    set("connect/endpoints", serde_json::to_string(&net.connect).expect("strings serialize"))?;
+    // Keep trying to connect: the server may start after the bridge.
+    set("connect/timeout_ms", "-1".into())?;
+    set("connect/exit_on_failure", "false".into())?;
+    Ok(c)
+}
+
+/// What the callbacks hand to the physics thread.
+#[derive(Debug)]
+enum Inbound {
+    Command(CommandMsg),
+    Harness(HarnessMode),
+    Disturbance(DisturbanceMsg),
+}
+
+/// Counters a caller can read while the node runs.
+#[derive(Debug, Default)]
+pub struct NodeStats {
+    pub periods: AtomicU64,
+    pub rejected: AtomicU64,
+    /// Real-time mode: periods that started late (the loop was behind the clock).
+    pub overruns: AtomicU64,
+}
+
+/// A running node; dropping it (or [`BridgeNode::stop`]) ends the loop and closes the session.
+#[derive(Debug)]
+pub struct BridgeNode {
+    stop: Arc<AtomicBool>,
+    thread: Option<JoinHandle<Result<(), NodeError>>>,
+    pub stats: Arc<NodeStats>,
+}
+
+impl BridgeNode {
+    /// Opens the session, declares keys and the liveliness token, and starts the loop.
+    pub fn start(bridge: Bridge, cfg: &BridgeConfig, namespace: &str) -> Result<BridgeNode, NodeError> {
+        if !valid_namespace(namespace) {
+            return Err(NodeError::Config { key: "network.namespace".into(), reason: format!("\"{namespace}\" is not a valid key prefix") });
+        }
+        let session = zenoh::open(zenoh_config(&cfg.network)?).wait().map_err(zerr)?;
+        let keys = Keys::new(namespace);
+        let stop = Arc::new(AtomicBool::new(false));
+        let stats = Arc::new(NodeStats::default());
+        let estop = Arc::new(AtomicBool::new(false));
+        let estop_changed = Arc::new(AtomicBool::new(false));
+        let (tx, rx) = mpsc::channel::<Inbound>();
+        let subs = declare_inputs(&session, &keys, &tx, &estop, &estop_changed, &stats)?;
+        let state_pub = session
+            .declare_publisher(keys.state.clone())
+            .priority(Priority::RealTime)
+            .express(true)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(zerr)?;
+        let truth_pub = session
+            .declare_publisher(keys.ground_truth.clone())
+            .priority(Priority::DataHigh)
+            .express(true)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(zerr)?;
+        let token = session.liveliness().declare_token(keys.bridge_alive.clone()).wait().map_err(zerr)?;
+        let timing = cfg.timing.mode;
+        let (stop2, stats2) = (stop.clone(), stats.clone());
+        let thread = std::thread::Builder::new()
+            .name("bridge-physics".into())
+            .spawn(move || {
+                let mut lp = Loop { bridge, rx, estop, estop_changed, stats: stats2, buf: Vec::with_capacity(4096) };
+                let result = match timing {
+                    TimingMode::Lockstep => lp.lockstep(&stop2, &state_pub, &truth_pub),
+                    TimingMode::Realtime => lp.realtime(&stop2, &state_pub, &truth_pub),
+                };
+                drop(token);
+                drop(subs);
+                session.close().wait().map_err(zerr)?;
+                result
+            })
+            .map_err(zerr)?;
+        Ok(BridgeNode { stop, thread: Some(thread), stats })
+    }
+
+    /// Ends the loop and waits for the session to close.
+    pub fn stop(mut self) -> Result<(), NodeError> {
+        self.shutdown()
+    }
+
+    fn shutdown(&mut self) -> Result<(), NodeError> {
+        self.stop.store(true, Ordering::SeqCst);
+        match self.thread.take() {
+            Some(t) => t.join().map_err(|_| NodeError::Zenoh("physics thread panicked".into()))?,
+            None => Ok(()),
+        }
+    }
+
+    /// Whether the loop has ended on its own (an error).
+    pub fn is_finished(&self) -> bool {
+        self.thread.as_ref().is_none_or(|t| t.is_finished())
+    }
+}
+
+impl Drop for BridgeNode {
+    fn drop(&mut self) {
+        let _ = self.shutdown();
+    }
+}
+
+type Subs = Vec<zenoh::pubsub::Subscriber<()>>;
+
+fn declare_inputs(
+    session: &zenoh::Session,
+    keys: &Keys,
+    tx: &Sender<Inbound>,
+    estop: &Arc<AtomicBool>,
+    estop_changed: &Arc<AtomicBool>,
+    stats: &Arc<NodeStats>,
+) -> Result<Subs, NodeError> {
+    let mut subs = Vec::new();
+    let reject = |stats: &Arc<NodeStats>| {
+        stats.rejected.fetch_add(1, Ordering::Relaxed);
+    };
+    {
+        let (tx, stats) = (tx.clone(), stats.clone());
+        subs.push(
+            session
+                .declare_subscriber(keys.command.clone())
+                .callback(move |s| match serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
+                    Ok(c) => {
+                        let _ = tx.send(Inbound::Command(c));
+                    }
+                    Err(_) => reject(&stats),
+                })
+                .wait()
+                .map_err(zerr)?,
+        );
+    }
+    {
+        let (estop, changed, stats) = (estop.clone(), estop_changed.clone(), stats.clone());
+        subs.push(
+            session
+                .declare_subscriber(keys.estop.clone())
+                .callback(move |s| match serde_json::from_slice::<EstopMsg>(&s.payload().to_bytes()) {
+                    Ok(m) if check_version(m.version).is_ok() => {
+                        estop.store(m.engaged, Ordering::SeqCst);
+                        changed.store(true, Ordering::SeqCst);
+                    }
+                    _ => reject(&stats),
+                })
+                .wait()
+                .map_err(zerr)?,
+        );
+    }
+    {
+        let (tx, stats) = (tx.clone(), stats.clone());
+        subs.push(
+            session
+                .declare_subscriber(keys.harness.clone())
+                .callback(move |s| match serde_json::from_slice::<HarnessMsg>(&s.payload().to_bytes()) {
+                    Ok(m) if check_version(m.version).is_ok() => {
+                        let _ = tx.send(Inbound::Harness(m.mode));
+                    }
+                    _ => reject(&stats),
+                })
+                .wait()
+                .map_err(zerr)?,
+        );
+    }
+    {
+        let (tx, stats) = (tx.clone(), stats.clone());
+        subs.push(
+            session
+                .declare_subscriber(keys.disturbance.clone())
+                .callback(move |s| match serde_json::from_slice::<DisturbanceMsg>(&s.payload().to_bytes()) {
+                    Ok(m) if check_version(m.version).is_ok() => {
+                        let _ = tx.send(Inbound::Disturbance(m));
+                    }
+                    _ => reject(&stats),
+                })
+                .wait()
+                .map_err(zerr)?,
+        );
+    }
+    Ok(subs)
+}
+
+struct Loop {
+    bridge: Bridge,
+    rx: Receiver<Inbound>,
+    estop: Arc<AtomicBool>,
+    estop_changed: Arc<AtomicBool>,
+    stats: Arc<NodeStats>,
+    buf: Vec<u8>,
+}
+
+impl Loop {
+    fn poll_estop(&mut self) {
+        if self.estop_changed.swap(false, Ordering::SeqCst) {
+            self.bridge.set_estop(self.estop.load(Ordering::SeqCst));
+        }
+    }
+
+    /// Applies one inbound message; returns whether it was a command.
+    fn apply(&mut self, m: Inbound) -> bool {
+        let ok = match m {
+            Inbound::Command(c) => {
+                let ok = self.bridge.submit(&c).is_ok();
+                if !ok {
+                    self.stats.rejected.fetch_add(1, Ordering::Relaxed);
+                }
+                return ok;
+            }
+            Inbound::Harness(mode) => {
+                self.bridge.set_harness(mode);
+                true
+            }
+            Inbound::Disturbance(d) => self.bridge.disturb(&d.disturbance).is_ok(),
+        };
+        if !ok {
+            self.stats.rejected.fetch_add(1, Ordering::Relaxed);
+        }
+        false
+    }
+
+    fn advance_and_publish(&mut self, state_pub: &zenoh::pubsub::Publisher<'_>, truth_pub: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+        self.poll_estop();
+        let sample = self.bridge.advance();
+        if let Some(s) = sample {
+            self.buf.clear();
+            serde_json::to_writer(&mut self.buf, s).map_err(zerr)?;
+            state_pub.put(self.buf.clone()).wait().map_err(zerr)?;
+        }
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, self.bridge.ground_truth()).map_err(zerr)?;
+        truth_pub.put(self.buf.clone()).wait().map_err(zerr)?;
+        self.stats.periods.fetch_add(1, Ordering::Relaxed);
+        Ok(())
+    }
+
+    /// One period per valid command, as fast as the client answers.
+    fn lockstep(&mut self, stop: &AtomicBool, sp: &zenoh::pubsub::Publisher<'_>, tp: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+        while !stop.load(Ordering::SeqCst) {
+            match self.rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(m) => {
+                    if self.apply(m) {
+                        self.advance_and_publish(sp, tp)?;
+                    }
+                }
+                Err(RecvTimeoutError::Timeout) => self.poll_estop(),
+                Err(RecvTimeoutError::Disconnected) => break,
+            }
+        }
+        Ok(())
+    }
+
+    /// Paced to the wall clock at the control period.
+    fn realtime(&mut self, stop: &AtomicBool, sp: &zenoh::pubsub::Publisher<'_>, tp: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+        let period = Duration::from_secs_f64(self.bridge.period());
+        let mut next = Instant::now();
+        while !stop.load(Ordering::SeqCst) {
+            while let Ok(m) = self.rx.try_recv() {
+                self.apply(m);
+            }
+            self.advance_and_publish(sp, tp)?;
+            next += period;
+            let now = Instant::now();
+            if now < next {
+                std::thread::sleep(next - now);
+            } else {
+                self.stats.overruns.fetch_add(1, Ordering::Relaxed);
+                if now - next > 10 * period {
+                    next = now; // far behind: do not try to catch up in a burst
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The namespace a config asks for: its own, else the robot's name.
+pub fn namespace(cfg: &BridgeConfig, bridge: &Bridge) -> String {
+    if cfg.network.namespace.is_empty() {
+        bridge.simulator().robot().config.name.clone()
+    } else {
+        cfg.network.namespace.clone()
+    }
+}
