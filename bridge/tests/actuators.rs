@@ -264,3 +264,13 @@ fn bad_config_names_the_key() {
     let e = BridgeConfig::from_toml_str("[physics]\nbogus = 1\n", "b.toml").unwrap_err();
     assert!(e.to_string().contains("b.toml") && e.to_string().contains("bogus"), "{e}");
 }
+
+#[test]
+fn deploy_config_documents_exactly_the_defaults() {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/bridge.toml");
+    let mut cfg = BridgeConfig::from_file(&path).unwrap();
+    let mut default = BridgeConfig::default();
+    cfg.robot = "x".into();
+    default.robot = "x".into();
+    assert_eq!(cfg, default);
+}

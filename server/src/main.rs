@@ -21,6 +21,8 @@ enum Command {
     Dynamics(cli::dynamics::DynamicsArgs),
     /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
     Simulate(cli::simulate::SimulateArgs),
+    /// The simulated SEA hardware as a Zenoh node (lockstep or real time).
+    Bridge(cli::bridge::BridgeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -28,6 +30,7 @@ fn main() -> std::process::ExitCode {
     let result = match cli.command {
         Command::Dynamics(args) => cli::dynamics::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
+        Command::Bridge(args) => cli::bridge::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -60,7 +60,10 @@ def origin(el):
     return floats(o.get("xyz"), 3), floats(o.get("rpy"), 3)
 
 
-def urdf_to_mjcf(urdf_path, dt, integrator):
+def urdf_to_mjcf(urdf_path, dt, integrator, feet=None, foot_radius=0.0, actuated=None):
+    """MJCF of a URDF. With `feet`, those links get spheres and a ground plane
+    with contacts; with `actuated` ({joint: target}), position servos (kp 300, kv 8)."""
+    feet = feet or []
     tree = ET.parse(urdf_path).getroot()
     links = {l.get("name"): l for l in tree.findall("link")}
     joints = tree.findall("joint")
@@ -105,21 +108,29 @@ def urdf_to_mjcf(urdf_path, dt, integrator):
                 jx = f'<joint name="{jn}" type="slide" axis="{axis[0]} {axis[1]} {axis[2]}" limited="false"/>'
             else:
                 jx = ""
+            if child in feet:
+                parts.append(f'<body name="{child}" pos="{xyz[0]} {xyz[1]} {xyz[2]}"><geom type="sphere" size="{max(foot_radius, 1e-3)}" mass="0"/></body>')
+                continue
             if not jx and links[child].find("inertial") is None and child not in children:
                 continue  # massless fixed leaf (a frame): nothing to simulate
             parts.append(body(child, jx, xyz, rpy_to_quat(rpy)))
         parts.append("</body>")
         return "\n".join(parts)
 
+    servos = ""
+    if actuated:
+        servos = "<actuator>" + "".join(f'<position joint="{j}" kp="300" kv="8"/>' for j in actuated) + "</actuator>"
     return f"""<mujoco model="check">
   <compiler angle="radian" inertiafromgeom="false" autolimits="false"/>
   <option timestep="{dt}" gravity="0 0 -9.81" integrator="{integrator}">
-    <flag contact="disable" constraint="disable" energy="enable"/>
+    {'' if feet else '<flag contact="disable" constraint="disable" energy="enable"/>'}
   </option>
   <default><joint armature="0" damping="0" frictionloss="0"/></default>
   <worldbody>
+    {'<geom type="plane" size="5 5 0.1"/>' if feet else ''}
     {body(root, '<freejoint name="root"/>', [0, 0, 0], [1, 0, 0, 0])}
   </worldbody>
+  {servos}
 </mujoco>"""
 
 

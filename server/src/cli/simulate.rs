@@ -184,7 +184,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let mut next_segment = 0;
     let out = std::io::stdout();
     let mut out = BufWriter::new(out.lock());
-    let mut emit = |sim: &Simulator, out: &mut BufWriter<_>| -> anyhow::Result<()> {
+    let emit = |sim: &Simulator, out: &mut BufWriter<_>| -> anyhow::Result<()> {
         serde_json::to_writer(&mut *out, &serde_json::json!({"t": sim.time(), "q": sim.q(), "v": sim.v()}))?;
         out.write_all(b"\n")?;
         Ok(())
