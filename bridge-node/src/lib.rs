@@ -40,7 +40,8 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
 pub fn zenoh_config(net: &NetworkConfig) -> Result<zenoh::Config, NodeError> {
     let mut c = zenoh::Config::default();
     let mut set = |key: &str, value: String| {
-        c.insert_json5(key, &value).map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })
+        c.insert_json5(key, &value)
+            .map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })
     };
     set("mode", format!("\"{}\"", net.mode))?;
     set("scouting/multicast/enabled", "false".into())?;
@@ -80,9 +81,16 @@ pub struct BridgeNode {
 
 impl BridgeNode {
     /// Opens the session, declares keys and the liveliness token, and starts the loop.
-    pub fn start(bridge: Bridge, cfg: &BridgeConfig, namespace: &str) -> Result<BridgeNode, NodeError> {
+    pub fn start(
+        bridge: Bridge,
+        cfg: &BridgeConfig,
+        namespace: &str,
+    ) -> Result<BridgeNode, NodeError> {
         if !valid_namespace(namespace) {
-            return Err(NodeError::Config { key: "network.namespace".into(), reason: format!("\"{namespace}\" is not a valid key prefix") });
+            return Err(NodeError::Config {
+                key: "network.namespace".into(),
+                reason: format!("\"{namespace}\" is not a valid key prefix"),
+            });
         }
         let session = zenoh::open(zenoh_config(&cfg.network)?).wait().map_err(zerr)?;
         let keys = Keys::new(namespace);
@@ -106,13 +114,21 @@ impl BridgeNode {
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(zerr)?;
-        let token = session.liveliness().declare_token(keys.bridge_alive.clone()).wait().map_err(zerr)?;
+        let token =
+            session.liveliness().declare_token(keys.bridge_alive.clone()).wait().map_err(zerr)?;
         let timing = cfg.timing.mode;
         let (stop2, stats2) = (stop.clone(), stats.clone());
         let thread = std::thread::Builder::new()
             .name("bridge-physics".into())
             .spawn(move || {
-                let mut lp = Loop { bridge, rx, estop, estop_changed, stats: stats2, buf: Vec::with_capacity(4096) };
+                let mut lp = Loop {
+                    bridge,
+                    rx,
+                    estop,
+                    estop_changed,
+                    stats: stats2,
+                    buf: Vec::with_capacity(4096),
+                };
                 let result = match timing {
                     TimingMode::Lockstep => lp.lockstep(&stop2, &state_pub, &truth_pub),
                     TimingMode::Realtime => lp.realtime(&stop2, &state_pub, &truth_pub),
@@ -170,11 +186,13 @@ fn declare_inputs(
         subs.push(
             session
                 .declare_subscriber(keys.command.clone())
-                .callback(move |s| match serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
-                    Ok(c) => {
-                        let _ = tx.send(Inbound::Command(c));
+                .callback(move |s| {
+                    match serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
+                        Ok(c) => {
+                            let _ = tx.send(Inbound::Command(c));
+                        }
+                        Err(_) => reject(&stats),
                     }
-                    Err(_) => reject(&stats),
                 })
                 .wait()
                 .map_err(zerr)?,
@@ -185,12 +203,14 @@ fn declare_inputs(
         subs.push(
             session
                 .declare_subscriber(keys.estop.clone())
-                .callback(move |s| match serde_json::from_slice::<EstopMsg>(&s.payload().to_bytes()) {
-                    Ok(m) if check_version(m.version).is_ok() => {
-                        estop.store(m.engaged, Ordering::SeqCst);
-                        changed.store(true, Ordering::SeqCst);
+                .callback(move |s| {
+                    match serde_json::from_slice::<EstopMsg>(&s.payload().to_bytes()) {
+                        Ok(m) if check_version(m.version).is_ok() => {
+                            estop.store(m.engaged, Ordering::SeqCst);
+                            changed.store(true, Ordering::SeqCst);
+                        }
+                        _ => reject(&stats),
                     }
-                    _ => reject(&stats),
                 })
                 .wait()
                 .map_err(zerr)?,
@@ -201,11 +221,13 @@ fn declare_inputs(
         subs.push(
             session
                 .declare_subscriber(keys.harness.clone())
-                .callback(move |s| match serde_json::from_slice::<HarnessMsg>(&s.payload().to_bytes()) {
-                    Ok(m) if check_version(m.version).is_ok() => {
-                        let _ = tx.send(Inbound::Harness(m.mode));
+                .callback(move |s| {
+                    match serde_json::from_slice::<HarnessMsg>(&s.payload().to_bytes()) {
+                        Ok(m) if check_version(m.version).is_ok() => {
+                            let _ = tx.send(Inbound::Harness(m.mode));
+                        }
+                        _ => reject(&stats),
                     }
-                    _ => reject(&stats),
                 })
                 .wait()
                 .map_err(zerr)?,
@@ -216,11 +238,13 @@ fn declare_inputs(
         subs.push(
             session
                 .declare_subscriber(keys.disturbance.clone())
-                .callback(move |s| match serde_json::from_slice::<DisturbanceMsg>(&s.payload().to_bytes()) {
-                    Ok(m) if check_version(m.version).is_ok() => {
-                        let _ = tx.send(Inbound::Disturbance(m));
+                .callback(move |s| {
+                    match serde_json::from_slice::<DisturbanceMsg>(&s.payload().to_bytes()) {
+                        Ok(m) if check_version(m.version).is_ok() => {
+                            let _ = tx.send(Inbound::Disturbance(m));
+                        }
+                        _ => reject(&stats),
                     }
-                    _ => reject(&stats),
                 })
                 .wait()
                 .map_err(zerr)?,
@@ -267,7 +291,11 @@ impl Loop {
         false
     }
 
-    fn advance_and_publish(&mut self, state_pub: &zenoh::pubsub::Publisher<'_>, truth_pub: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+    fn advance_and_publish(
+        &mut self,
+        state_pub: &zenoh::pubsub::Publisher<'_>,
+        truth_pub: &zenoh::pubsub::Publisher<'_>,
+    ) -> Result<(), NodeError> {
         self.poll_estop();
         let sample = self.bridge.advance();
         if let Some(s) = sample {
@@ -283,7 +311,12 @@ impl Loop {
     }
 
     /// One period per valid command, as fast as the client answers.
-    fn lockstep(&mut self, stop: &AtomicBool, sp: &zenoh::pubsub::Publisher<'_>, tp: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+    fn lockstep(
+        &mut self,
+        stop: &AtomicBool,
+        sp: &zenoh::pubsub::Publisher<'_>,
+        tp: &zenoh::pubsub::Publisher<'_>,
+    ) -> Result<(), NodeError> {
         while !stop.load(Ordering::SeqCst) {
             match self.rx.recv_timeout(Duration::from_millis(50)) {
                 Ok(m) => {
@@ -299,7 +332,12 @@ impl Loop {
     }
 
     /// Paced to the wall clock at the control period.
-    fn realtime(&mut self, stop: &AtomicBool, sp: &zenoh::pubsub::Publisher<'_>, tp: &zenoh::pubsub::Publisher<'_>) -> Result<(), NodeError> {
+    fn realtime(
+        &mut self,
+        stop: &AtomicBool,
+        sp: &zenoh::pubsub::Publisher<'_>,
+        tp: &zenoh::pubsub::Publisher<'_>,
+    ) -> Result<(), NodeError> {
         let period = Duration::from_secs_f64(self.bridge.period());
         let mut next = Instant::now();
         while !stop.load(Ordering::SeqCst) {

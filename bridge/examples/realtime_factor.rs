@@ -4,11 +4,14 @@
 //!
 //! `cargo run --release -p pointfoot-bridge --example realtime_factor -- [SECONDS]`
 
+// Scenarios start from the defaults and change the few keys they are about.
+#![allow(clippy::field_reassign_with_default)]
+
 use std::time::Instant;
 
+use pointfoot_bridge::Bridge;
 use pointfoot_bridge::config::{BridgeConfig, HarnessMode};
 use pointfoot_bridge::wire::{CommandMsg, JointCommand};
-use pointfoot_bridge::Bridge;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seconds: f64 = std::env::args().nth(1).map(|s| s.parse()).transpose()?.unwrap_or(10.0);
@@ -23,7 +26,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cmd = CommandMsg {
         version: 1,
         seq: 1,
-        joints: nominal.iter().map(|&q| JointCommand { q, kp: 300.0, kd: 8.0, ..JointCommand::default() }).collect(),
+        joints: nominal
+            .iter()
+            .map(|&q| JointCommand { q, kp: 300.0, kd: 8.0, ..JointCommand::default() })
+            .collect(),
     };
     let periods = (seconds / bridge.period()).round() as u64;
     let steps = periods * (bridge.period() / cfg.physics.dt).round() as u64;

@@ -13,7 +13,9 @@ use crate::error::BridgeError;
 use crate::sea::JointTarget;
 use crate::sensors::Sensors;
 use crate::sim::Simulator;
-use crate::wire::{ActuatorMode, CommandMsg, Disturbance, FootTruth, GroundTruth, HardwareState, WIRE_VERSION};
+use crate::wire::{
+    ActuatorMode, CommandMsg, Disturbance, FootTruth, GroundTruth, HardwareState, WIRE_VERSION,
+};
 
 /// Longest sensor delay or command latency, control periods.
 pub const MAX_DELAY: usize = 64;
@@ -64,7 +66,12 @@ impl Bridge {
         let watchdog_periods = ((cfg.watchdog.timeout / period) - 1e-9).ceil().max(0.0) as u64;
         let initial_q = sim.q().to_vec();
         let pending = (0..=MAX_DELAY)
-            .map(|_| PendingCommand { due: 0, seq: 0, targets: vec![JointTarget::default(); na], used: false })
+            .map(|_| PendingCommand {
+                due: 0,
+                seq: 0,
+                targets: vec![JointTarget::default(); na],
+                used: false,
+            })
             .collect();
         let truth = GroundTruth {
             version: WIRE_VERSION,
@@ -121,7 +128,14 @@ impl Bridge {
         slot.seq = cmd.seq;
         slot.used = true;
         for (t, j) in slot.targets.iter_mut().zip(&cmd.joints) {
-            *t = JointTarget { tau: j.tau, q: j.q, qd: j.qd, kp: j.kp, kd: j.kd, schedule: j.schedule };
+            *t = JointTarget {
+                tau: j.tau,
+                q: j.q,
+                qd: j.qd,
+                kp: j.kp,
+                kd: j.kd,
+                schedule: j.schedule,
+            };
         }
         Ok(())
     }
@@ -142,21 +156,34 @@ impl Bridge {
     /// Applies a run-time disturbance or fault.
     pub fn disturb(&mut self, d: &Disturbance) -> Result<(), BridgeError> {
         match d {
-            Disturbance::Push { link, point, force, duration } => self.sim.push(link, *point, *force, *duration)?,
-            Disturbance::SensorDelay { periods } | Disturbance::CommandLatency { periods } if *periods > MAX_DELAY => {
-                return Err(BridgeError::message("periods", format!("{periods} exceeds {MAX_DELAY}")));
+            Disturbance::Push { link, point, force, duration } => {
+                self.sim.push(link, *point, *force, *duration)?
+            }
+            Disturbance::SensorDelay { periods } | Disturbance::CommandLatency { periods }
+                if *periods > MAX_DELAY =>
+            {
+                return Err(BridgeError::message(
+                    "periods",
+                    format!("{periods} exceeds {MAX_DELAY}"),
+                ));
             }
             Disturbance::SensorDelay { periods } => self.sensor_delay = *periods,
             Disturbance::CommandLatency { periods } => self.command_latency = *periods,
             Disturbance::DropProbability { probability } => {
                 if !(0.0..1.0).contains(probability) {
-                    return Err(BridgeError::message("probability", format!("{probability} must be in [0, 1)")));
+                    return Err(BridgeError::message(
+                        "probability",
+                        format!("{probability} must be in [0, 1)"),
+                    ));
                 }
                 self.drop_probability = *probability;
             }
             Disturbance::FrictionScale { scale } => {
                 if !(scale.is_finite() && *scale >= 0.0) {
-                    return Err(BridgeError::message("scale", format!("{scale} must be finite and ≥ 0")));
+                    return Err(BridgeError::message(
+                        "scale",
+                        format!("{scale} must be finite and ≥ 0"),
+                    ));
                 }
                 self.sim.terrain_mut().set_friction_scale(*scale);
             }

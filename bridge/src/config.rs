@@ -127,7 +127,11 @@ pub struct TerrainConfig {
 
 impl Default for TerrainConfig {
     fn default() -> Self {
-        Self { ground: GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] }, friction: 0.8, boxes: Vec::new() }
+        Self {
+            ground: GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] },
+            friction: 0.8,
+            boxes: Vec::new(),
+        }
     }
 }
 
@@ -439,10 +443,10 @@ impl BridgeConfig {
         let text = std::fs::read_to_string(path)
             .map_err(|e| BridgeError::Parse { file: file.clone(), reason: e.to_string() })?;
         let mut cfg = Self::from_toml_str(&text, &file)?;
-        if cfg.robot.is_relative() {
-            if let Some(dir) = path.parent() {
-                cfg.robot = dir.join(&cfg.robot);
-            }
+        if cfg.robot.is_relative()
+            && let Some(dir) = path.parent()
+        {
+            cfg.robot = dir.join(&cfg.robot);
         }
         Ok(cfg)
     }
@@ -459,14 +463,20 @@ impl BridgeConfig {
         let p = &self.physics;
         positive("physics.dt", p.dt)?;
         if p.dt > 0.002 {
-            return Err(BridgeError::config("physics.dt", format!("{} s is too coarse for the SEA springs (≤ 0.002)", p.dt)));
+            return Err(BridgeError::config(
+                "physics.dt",
+                format!("{} s is too coarse for the SEA springs (≤ 0.002)", p.dt),
+            ));
         }
         non_negative("physics.stop_stiffness", p.stop_stiffness)?;
         non_negative("physics.stop_damping", p.stop_damping)?;
         let c = &self.contact;
         positive("contact.stiffness", c.stiffness)?;
         if !(c.exponent.is_finite() && (1.0..=2.0).contains(&c.exponent)) {
-            return Err(BridgeError::config("contact.exponent", format!("{} must be in [1, 2]", c.exponent)));
+            return Err(BridgeError::config(
+                "contact.exponent",
+                format!("{} must be in [1, 2]", c.exponent),
+            ));
         }
         non_negative("contact.dissipation", c.dissipation)?;
         positive("contact.tangential_stiffness", c.tangential_stiffness)?;
@@ -477,7 +487,10 @@ impl BridgeConfig {
             GroundConfig::None => {}
             GroundConfig::Plane { height, slope } => {
                 if !(height.is_finite() && slope.iter().all(|s| s.is_finite())) {
-                    return Err(BridgeError::config("terrain.ground", "height and slope must be finite"));
+                    return Err(BridgeError::config(
+                        "terrain.ground",
+                        "height and slope must be finite",
+                    ));
                 }
             }
             GroundConfig::Heightmap { origin, spacing, heights } => {
@@ -487,7 +500,10 @@ impl BridgeConfig {
                 }
                 let cols = heights.first().map_or(0, Vec::len);
                 if heights.len() < 2 || cols < 2 {
-                    return Err(BridgeError::config("terrain.ground.heights", "needs at least 2×2 nodes"));
+                    return Err(BridgeError::config(
+                        "terrain.ground.heights",
+                        "needs at least 2×2 nodes",
+                    ));
                 }
                 for (i, row) in heights.iter().enumerate() {
                     if row.len() != cols || !row.iter().all(|h| h.is_finite()) {
@@ -504,7 +520,10 @@ impl BridgeConfig {
             positive(&format!("terrain.boxes[{i}].size[1]"), b.size[1])?;
             non_negative(&format!("terrain.boxes[{i}].friction"), b.friction)?;
             if !(b.height.is_finite() && b.center.iter().all(|x| x.is_finite())) {
-                return Err(BridgeError::config(format!("terrain.boxes[{i}]"), "center and height must be finite"));
+                return Err(BridgeError::config(
+                    format!("terrain.boxes[{i}]"),
+                    "center and height must be finite",
+                ));
             }
         }
         let a = &self.actuators;
@@ -513,7 +532,11 @@ impl BridgeConfig {
         if a.loop_rate < 5000.0 || (ratio - ratio.round()).abs() > 1e-6 || ratio.round() < 1.0 {
             return Err(BridgeError::config(
                 "actuators.loop_rate",
-                format!("{} Hz must be ≥ 5000 and divide the physics rate {} Hz", a.loop_rate, 1.0 / p.dt),
+                format!(
+                    "{} Hz must be ≥ 5000 and divide the physics rate {} Hz",
+                    a.loop_rate,
+                    1.0 / p.dt
+                ),
             ));
         }
         a.stance.validate("actuators.stance")?;
@@ -550,10 +573,17 @@ impl BridgeConfig {
         }
         let f = &self.faults;
         if !(0.0..1.0).contains(&f.drop_probability) {
-            return Err(BridgeError::config("faults.drop_probability", format!("{} must be in [0, 1)", f.drop_probability)));
+            return Err(BridgeError::config(
+                "faults.drop_probability",
+                format!("{} must be in [0, 1)", f.drop_probability),
+            ));
         }
-        if f.sensor_delay > crate::bridge::MAX_DELAY || f.command_latency > crate::bridge::MAX_DELAY {
-            return Err(BridgeError::config("faults", format!("delays are limited to {} periods", crate::bridge::MAX_DELAY)));
+        if f.sensor_delay > crate::bridge::MAX_DELAY || f.command_latency > crate::bridge::MAX_DELAY
+        {
+            return Err(BridgeError::config(
+                "faults",
+                format!("delays are limited to {} periods", crate::bridge::MAX_DELAY),
+            ));
         }
         positive("watchdog.timeout", self.watchdog.timeout)?;
         positive("timing.control_period", self.timing.control_period)?;
@@ -561,22 +591,34 @@ impl BridgeConfig {
         if (steps - steps.round()).abs() > 1e-6 || steps.round() < 1.0 {
             return Err(BridgeError::config(
                 "timing.control_period",
-                format!("{} s must be a whole number of physics steps ({} s)", self.timing.control_period, p.dt),
+                format!(
+                    "{} s must be a whole number of physics steps ({} s)",
+                    self.timing.control_period, p.dt
+                ),
             ));
         }
         let n = &self.network;
         if n.mode != "peer" && n.mode != "client" {
-            return Err(BridgeError::config("network.mode", format!("\"{}\" must be \"peer\" or \"client\"", n.mode)));
+            return Err(BridgeError::config(
+                "network.mode",
+                format!("\"{}\" must be \"peer\" or \"client\"", n.mode),
+            ));
         }
         for (i, e) in n.listen.iter().chain(&n.connect).enumerate() {
             if !e.contains('/') {
-                return Err(BridgeError::config(format!("network endpoint {i}"), format!("\"{e}\" is not a Zenoh endpoint (e.g. tcp/127.0.0.1:7448)")));
+                return Err(BridgeError::config(
+                    format!("network endpoint {i}"),
+                    format!("\"{e}\" is not a Zenoh endpoint (e.g. tcp/127.0.0.1:7448)"),
+                ));
             }
         }
         let q = self.initial.base_orientation;
         let norm = q.iter().map(|x| x * x).sum::<f64>().sqrt();
         if !(norm - 1.0).abs().lt(&1e-6) {
-            return Err(BridgeError::config("initial.base_orientation", format!("quaternion norm {norm} must be 1")));
+            return Err(BridgeError::config(
+                "initial.base_orientation",
+                format!("quaternion norm {norm} must be 1"),
+            ));
         }
         Ok(())
     }

@@ -100,7 +100,12 @@ mod tests {
     }
 
     fn geom(depth: f64) -> ContactGeometry {
-        ContactGeometry { depth, normal: Vector3::z(), point: Vector3::new(0.0, 0.0, -depth), friction: 0.5 }
+        ContactGeometry {
+            depth,
+            normal: Vector3::z(),
+            point: Vector3::new(0.0, 0.0, -depth),
+            friction: 0.5,
+        }
     }
 
     #[test]

@@ -48,6 +48,5 @@ impl Keys {
 
 /// A namespace must be one or more non-empty chunks without Zenoh wildcards or separators' abuse.
 pub fn valid_namespace(ns: &str) -> bool {
-    !ns.is_empty()
-        && ns.split('/').all(|c| !c.is_empty() && !c.contains(['*', '$', '?', '#']))
+    !ns.is_empty() && ns.split('/').all(|c| !c.is_empty() && !c.contains(['*', '$', '?', '#']))
 }

@@ -59,7 +59,10 @@ impl ResolvedGains {
         let (k, jm) = (a.sea.stiffness, a.sea.rotor_inertia);
         let b = a.sea.damping + self.motor_damping;
         let num = nalgebra::Complex::new(self.ki * k, (1.0 + self.kp) * k * omega);
-        let den = nalgebra::Complex::new(k * self.ki - b * omega * omega, k * (1.0 + self.kp) * omega - jm * omega.powi(3));
+        let den = nalgebra::Complex::new(
+            k * self.ki - b * omega * omega,
+            k * (1.0 + self.kp) * omega - jm * omega.powi(3),
+        );
         (num / den).norm()
     }
 
@@ -160,7 +163,14 @@ impl Sea {
     /// One tick of the embedded torque loop: a new motor torque from the
     /// desired torque and the measured spring torque (deflection sensing at
     /// `deflection_resolution`), held until the next tick.
-    pub fn control(&mut self, tau_desired: f64, schedule: GainSchedule, q_measured: f64, deflection_resolution: f64, dt_loop: f64) {
+    pub fn control(
+        &mut self,
+        tau_desired: f64,
+        schedule: GainSchedule,
+        q_measured: f64,
+        deflection_resolution: f64,
+        dt_loop: f64,
+    ) {
         let g = match schedule {
             GainSchedule::Stance => self.stance,
             GainSchedule::Swing => self.swing,
@@ -187,7 +197,8 @@ impl Sea {
     fn saturate(&self, tau: f64) -> f64 {
         let t = tau.clamp(-self.torque_limit, self.torque_limit);
         if t * self.omega > 0.0 {
-            let available = self.torque_limit * (1.0 - self.omega.abs() / self.velocity_limit).max(0.0);
+            let available =
+                self.torque_limit * (1.0 - self.omega.abs() / self.velocity_limit).max(0.0);
             t.clamp(-available, available)
         } else {
             t
@@ -200,7 +211,8 @@ impl Sea {
     pub fn step(&mut self, q: f64, qd: f64, dt: f64) -> f64 {
         let tau_s = self.spring(q, qd);
         let friction = self.friction * (self.omega / FRICTION_EPS).tanh();
-        let acc = (self.motor_torque - tau_s - self.damping * self.omega - friction) / self.rotor_inertia;
+        let acc =
+            (self.motor_torque - tau_s - self.damping * self.omega - friction) / self.rotor_inertia;
         self.omega += acc * dt;
         self.theta += self.omega * dt;
         self.spring_torque = tau_s;

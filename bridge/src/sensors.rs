@@ -88,8 +88,10 @@ impl Sensors {
         let classical = Vector3::new(a[0], a[1], a[2]) + w.cross(&vl);
         let specific = classical - orientation.inverse_transform_vector(&sim.model().gravity);
         for i in 0..3 {
-            out.imu.angular_velocity[i] = w[i] + self.gyro_bias[i] + self.noise(self.cfg.gyro_noise);
-            out.imu.linear_acceleration[i] = specific[i] + self.accel_bias[i] + self.noise(self.cfg.accel_noise);
+            out.imu.angular_velocity[i] =
+                w[i] + self.gyro_bias[i] + self.noise(self.cfg.gyro_noise);
+            out.imu.linear_acceleration[i] =
+                specific[i] + self.accel_bias[i] + self.noise(self.cfg.accel_noise);
         }
         for (side, foot) in sim.feet().iter().enumerate() {
             out.contact[side] = foot.truth.normal_force > self.cfg.contact_threshold;

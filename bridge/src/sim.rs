@@ -206,24 +206,44 @@ impl Simulator {
     }
 
     /// Starts a push on `link` (URDF link name) at `point` (link frame).
-    pub fn push(&mut self, link: &str, point: [f64; 3], force: [f64; 3], duration: f64) -> Result<(), BridgeError> {
-        let id = self
-            .robot
-            .model
-            .frame_id(link)
-            .ok_or_else(|| BridgeError::message("link", format!("no link \"{link}\" in the model")))?;
-        if !(duration.is_finite() && duration > 0.0 && point.iter().chain(&force).all(|x| x.is_finite())) {
-            return Err(BridgeError::message("push", "point, force and duration must be finite, duration > 0"));
+    pub fn push(
+        &mut self,
+        link: &str,
+        point: [f64; 3],
+        force: [f64; 3],
+        duration: f64,
+    ) -> Result<(), BridgeError> {
+        let id = self.robot.model.frame_id(link).ok_or_else(|| {
+            BridgeError::message("link", format!("no link \"{link}\" in the model"))
+        })?;
+        if !(duration.is_finite()
+            && duration > 0.0
+            && point.iter().chain(&force).all(|x| x.is_finite()))
+        {
+            return Err(BridgeError::message(
+                "push",
+                "point, force and duration must be finite, duration > 0",
+            ));
         }
         let frame = &self.robot.model.frames[id];
         let p = frame.placement.transform_point(&Vector3::from(point));
-        let slot = self
-            .pushes
-            .iter_mut()
-            .find(|p| p.is_none())
-            .ok_or_else(|| BridgeError::message("push", format!("at most {MAX_PUSHES} pushes at once")))?;
-        *slot = Some(Push { joint: frame.parent_joint, point: p, force: Vector3::from(force), remaining: duration });
+        let slot = self.pushes.iter_mut().find(|p| p.is_none()).ok_or_else(|| {
+            BridgeError::message("push", format!("at most {MAX_PUSHES} pushes at once"))
+        })?;
+        *slot = Some(Push {
+            joint: frame.parent_joint,
+            point: p,
+            force: Vector3::from(force),
+            remaining: duration,
+        });
         Ok(())
+    }
+
+    /// The desired torque the loop would take for actuator `k` at the current
+    /// state (targets, or damping), with the link encoder quantization.
+    pub fn desired_torque_now(&self, k: usize) -> f64 {
+        let (iq, iv) = (self.robot.q_index[k], self.robot.v_index[k]);
+        self.desired_torque(k, quantize(self.q[iq], self.link_resolution), self.v[iv])
     }
 
     /// Desired joint torque of actuator `k` at measured link state.
@@ -242,7 +262,7 @@ impl Simulator {
         let model = &self.robot.model;
         let na = self.seas.len();
         // Embedded torque loop at its own rate, against the link encoders.
-        if !self.ideal && self.steps % self.loop_every == 0 {
+        if !self.ideal && self.steps.is_multiple_of(self.loop_every) {
             let dt_loop = dt * self.loop_every as f64;
             for k in 0..na {
                 let (iq, iv) = (self.robot.q_index[k], self.robot.v_index[k]);
@@ -355,7 +375,14 @@ impl Simulator {
                     foot.truth.in_contact = f.normal_force > 0.0;
                     foot.truth.slipping = f.slipping;
                     foot.truth.penetration = g.depth;
-                    add_point_force(model, &self.data, frame.parent_joint, &g.point, &f.force, &mut self.tau);
+                    add_point_force(
+                        model,
+                        &self.data,
+                        frame.parent_joint,
+                        &g.point,
+                        &f.force,
+                        &mut self.tau,
+                    );
                 }
                 None => {
                     foot.contact.anchor = None;
@@ -382,13 +409,16 @@ impl Simulator {
             HarnessMode::Held => {
                 let anchor = Vector3::from(h.anchor);
                 let f = (anchor - p) * h.held_stiffness - v_world * h.held_damping;
-                let t = -log_so3(&r) * h.held_rotational_stiffness - w_world * h.held_rotational_damping;
+                let t = -log_so3(&r) * h.held_rotational_stiffness
+                    - w_world * h.held_rotational_damping;
                 (f, t)
             }
             HarnessMode::Rope => {
                 if p.z < h.rope_height {
                     self.fallen = true;
-                    let fz = (h.rope_stiffness * (h.rope_height - p.z) - h.rope_damping * v_world.z).max(0.0);
+                    let fz = (h.rope_stiffness * (h.rope_height - p.z)
+                        - h.rope_damping * v_world.z)
+                        .max(0.0);
                     (Vector3::new(0.0, 0.0, fz), Vector3::zeros())
                 } else {
                     (Vector3::zeros(), Vector3::zeros())
@@ -517,13 +547,22 @@ impl Simulator {
 
     /// Base orientation as a unit quaternion.
     pub fn base_orientation(&self) -> UnitQuaternion<f64> {
-        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(self.q[6], self.q[3], self.q[4], self.q[5]))
+        UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            self.q[6], self.q[3], self.q[4], self.q[5],
+        ))
     }
 }
 
 /// Adds `Jᵀ f` of a world force `f` at world point `p` on the body of `joint`.
 #[inline]
-fn add_point_force(model: &Model, data: &Data, joint: usize, p: &Vector3<f64>, f: &Vector3<f64>, tau: &mut [f64]) {
+fn add_point_force(
+    model: &Model,
+    data: &Data,
+    joint: usize,
+    p: &Vector3<f64>,
+    f: &Vector3<f64>,
+    tau: &mut [f64],
+) {
     for &i in &model.supports[joint] {
         let j = &model.joints[i];
         let x = &data.o_m_i[i];

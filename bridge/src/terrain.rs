@@ -54,7 +54,9 @@ impl Terrain {
     pub fn new(cfg: &TerrainConfig) -> Terrain {
         let ground = match &cfg.ground {
             GroundConfig::None => Ground::None,
-            GroundConfig::Plane { height, slope } => Ground::Plane { height: *height, slope: *slope },
+            GroundConfig::Plane { height, slope } => {
+                Ground::Plane { height: *height, slope: *slope }
+            }
             GroundConfig::Heightmap { origin, spacing, heights } => Ground::Heightmap {
                 origin: *origin,
                 spacing: *spacing,
@@ -78,7 +80,12 @@ impl Terrain {
 
     /// No ground and no boxes.
     pub fn none() -> Terrain {
-        Terrain { ground: Ground::None, ground_friction: 0.0, boxes: Vec::new(), friction_scale: 1.0 }
+        Terrain {
+            ground: Ground::None,
+            ground_friction: 0.0,
+            boxes: Vec::new(),
+            friction_scale: 1.0,
+        }
     }
 
     /// Scales every friction coefficient (1 restores the configured ones).
@@ -104,7 +111,10 @@ impl Terrain {
                 let (fu, fw) = (u - j as f64, w - i as f64);
                 let h = |r: usize, c: usize| heights[r * cols + c];
                 let (h00, h01, h10, h11) = (h(i, j), h(i, j + 1), h(i + 1, j), h(i + 1, j + 1));
-                let z = h00 * (1.0 - fu) * (1.0 - fw) + h01 * fu * (1.0 - fw) + h10 * (1.0 - fu) * fw + h11 * fu * fw;
+                let z = h00 * (1.0 - fu) * (1.0 - fw)
+                    + h01 * fu * (1.0 - fw)
+                    + h10 * (1.0 - fu) * fw
+                    + h11 * fu * fw;
                 let dx = ((h01 - h00) * (1.0 - fw) + (h11 - h10) * fw) / spacing;
                 let dy = ((h10 - h00) * (1.0 - fu) + (h11 - h01) * fu) / spacing;
                 Some((z, [dx, dy]))
@@ -126,24 +136,30 @@ impl Terrain {
     /// The deepest surface that a foot sphere (centre `c`, radius `r`) touches, if any.
     pub fn contact(&self, c: &Vector3<f64>, r: f64) -> Option<ContactGeometry> {
         let mut best: Option<ContactGeometry> = None;
-        let mut consider = |point_on: Vector3<f64>, normal: Vector3<f64>, friction: f64, max_depth: f64| {
-            let depth = r - normal.dot(&(c - point_on));
-            if depth > 0.0 && depth <= max_depth && best.is_none_or(|b| depth > b.depth) {
-                best = Some(ContactGeometry {
-                    depth,
-                    normal,
-                    point: c - normal * r,
-                    friction: friction * self.friction_scale,
-                });
-            }
-        };
+        let mut consider =
+            |point_on: Vector3<f64>, normal: Vector3<f64>, friction: f64, max_depth: f64| {
+                let depth = r - normal.dot(&(c - point_on));
+                if depth > 0.0 && depth <= max_depth && best.is_none_or(|b| depth > b.depth) {
+                    best = Some(ContactGeometry {
+                        depth,
+                        normal,
+                        point: c - normal * r,
+                        friction: friction * self.friction_scale,
+                    });
+                }
+            };
         if let Some((h, [gx, gy])) = self.ground_plane(c.x, c.y) {
             let normal = Vector3::new(-gx, -gy, 1.0).normalize();
             consider(Vector3::new(c.x, c.y, h), normal, self.ground_friction, f64::INFINITY);
         }
         for b in &self.boxes {
             if (b.lo[0]..=b.hi[0]).contains(&c.x) && (b.lo[1]..=b.hi[1]).contains(&c.y) {
-                consider(Vector3::new(c.x, c.y, b.height), Vector3::z(), b.friction, BOX_MAX_DEPTH + r);
+                consider(
+                    Vector3::new(c.x, c.y, b.height),
+                    Vector3::z(),
+                    b.friction,
+                    BOX_MAX_DEPTH + r,
+                );
             }
         }
         best
@@ -160,7 +176,12 @@ mod tests {
         let cfg = TerrainConfig {
             ground: GroundConfig::Plane { height: 0.1, slope: [0.5, 0.0] },
             friction: 0.7,
-            boxes: vec![BoxConfig { center: [5.0, 0.0], size: [1.0, 1.0], height: 3.0, friction: 0.3 }],
+            boxes: vec![BoxConfig {
+                center: [5.0, 0.0],
+                size: [1.0, 1.0],
+                height: 3.0,
+                friction: 0.3,
+            }],
         };
         let t = Terrain::new(&cfg);
         // Sphere of radius 0.1 whose centre lies 0.05 from the inclined plane along its normal.

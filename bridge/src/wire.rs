@@ -61,15 +61,24 @@ impl CommandMsg {
     /// Checks version, length and values against a robot with `actuators` joints.
     pub fn validate(&self, actuators: usize) -> Result<(), BridgeError> {
         if self.version != WIRE_VERSION {
-            return Err(BridgeError::message("version", format!("{} is not the bridge's wire version {WIRE_VERSION}", self.version)));
+            return Err(BridgeError::message(
+                "version",
+                format!("{} is not the bridge's wire version {WIRE_VERSION}", self.version),
+            ));
         }
         if self.joints.len() != actuators {
-            return Err(BridgeError::message("joints", format!("expected {actuators} entries, got {}", self.joints.len())));
+            return Err(BridgeError::message(
+                "joints",
+                format!("expected {actuators} entries, got {}", self.joints.len()),
+            ));
         }
         for (i, j) in self.joints.iter().enumerate() {
             for (f, v) in [("tau", j.tau), ("q", j.q), ("qd", j.qd), ("kp", j.kp), ("kd", j.kd)] {
                 if !v.is_finite() {
-                    return Err(BridgeError::message(format!("joints[{i}].{f}"), format!("{v} is not finite")));
+                    return Err(BridgeError::message(
+                        format!("joints[{i}].{f}"),
+                        format!("{v} is not finite"),
+                    ));
                 }
             }
             if j.kp < 0.0 || j.kd < 0.0 {
@@ -216,6 +225,9 @@ pub fn check_version(v: u32) -> Result<(), BridgeError> {
     if v == WIRE_VERSION {
         Ok(())
     } else {
-        Err(BridgeError::message("version", format!("{v} is not the bridge's wire version {WIRE_VERSION}")))
+        Err(BridgeError::message(
+            "version",
+            format!("{v} is not the bridge's wire version {WIRE_VERSION}"),
+        ))
     }
 }

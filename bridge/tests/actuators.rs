@@ -1,13 +1,16 @@
 //! SEA torque loop (step response against the linear closed-loop model,
 //! passivity), determinism, watchdog and e-stop.
 
+// Scenarios start from the defaults and change the few keys they are about.
+#![allow(clippy::field_reassign_with_default)]
+
 mod common;
 
 use common::*;
+use pointfoot_bridge::Bridge;
 use pointfoot_bridge::config::{BridgeConfig, HarnessMode};
 use pointfoot_bridge::sea::{ResolvedGains, Sea};
 use pointfoot_bridge::wire::{ActuatorMode, CommandMsg, Disturbance, GainSchedule, JointCommand};
-use pointfoot_bridge::Bridge;
 use pointfoot_model::config::Actuator;
 
 /// Rise time (10 → 90 %) and overshoot (fraction) of a step response sampled every `dt`.
@@ -75,17 +78,36 @@ fn sea_step_response_matches_the_linear_loop_and_documented_figures() {
             let mut frictionless = a.clone();
             frictionless.sea.friction = 0.0;
             // A small step (4 N·m) keeps the motor out of saturation, where the loop is linear.
-            let (rise_lin, os_lin) = step_metrics(&linear_step(&frictionless, &gains, 4.0), 4.0, 1e-4);
-            let (rise_sim, os_sim) = step_metrics(&simulated_step(&frictionless, schedule, 4.0), 4.0, 1e-4);
+            let (rise_lin, os_lin) =
+                step_metrics(&linear_step(&frictionless, &gains, 4.0), 4.0, 1e-4);
+            let (rise_sim, os_sim) =
+                step_metrics(&simulated_step(&frictionless, schedule, 4.0), 4.0, 1e-4);
             // Discrete loop vs continuous model: rise within 5 % (+ one sample), overshoot within 1 point.
-            assert!((rise_sim - rise_lin).abs() <= 0.05 * rise_lin + 1e-4, "{} {schedule:?}: rise {rise_sim} vs {rise_lin}", a.joint);
-            assert!((os_sim - os_lin).abs() <= 0.01, "{} {schedule:?}: overshoot {os_sim} vs {os_lin}", a.joint);
+            assert!(
+                (rise_sim - rise_lin).abs() <= 0.05 * rise_lin + 1e-4,
+                "{} {schedule:?}: rise {rise_sim} vs {rise_lin}",
+                a.joint
+            );
+            assert!(
+                (os_sim - os_lin).abs() <= 0.01,
+                "{} {schedule:?}: overshoot {os_sim} vs {os_lin}",
+                a.joint
+            );
             let (rise, os) = step_metrics(&simulated_step(a, schedule, 20.0), 20.0, 1e-4);
             println!(
                 "{:12} {schedule:?}: rise {:.2} ms (linear {:.2}), overshoot {:.1} % (linear {:.1}), bandwidth {:.1} Hz",
-                a.joint, rise * 1e3, rise_lin * 1e3, os * 100.0, os_lin * 100.0, gains.bandwidth_hz(a)
+                a.joint,
+                rise * 1e3,
+                rise_lin * 1e3,
+                os * 100.0,
+                os_lin * 100.0,
+                gains.bandwidth_hz(a)
             );
-            assert!(rise <= max_rise && os <= max_overshoot, "{} {schedule:?}: rise {rise}, overshoot {os}", a.joint);
+            assert!(
+                rise <= max_rise && os <= max_overshoot,
+                "{} {schedule:?}: rise {rise}, overshoot {os}",
+                a.joint
+            );
         }
     }
 }
@@ -98,7 +120,11 @@ fn torque_loop_is_passive_for_every_allowed_setting() {
         for kp in [0.0, 1.0, 10.0] {
             for zeta in [0.1, 0.8, 3.0] {
                 let g = ResolvedGains::resolve(
-                    &pointfoot_bridge::config::TorqueGains { kp, damping_ratio: zeta, ki_fraction: 1.0 },
+                    &pointfoot_bridge::config::TorqueGains {
+                        kp,
+                        damping_ratio: zeta,
+                        ki_fraction: 1.0,
+                    },
                     a,
                 );
                 let (k, jm) = (a.sea.stiffness, a.sea.rotor_inertia);
@@ -108,7 +134,12 @@ fn torque_loop_is_passive_for_every_allowed_setting() {
                     // Y(jω) = jω/k + ((1+Kp) jω + Ki) / (jω (Jm jω + B))
                     let s = nalgebra::Complex::new(0.0, w);
                     let y = s / k + ((1.0 + g.kp) * s + g.ki) / (s * (s * jm + b));
-                    assert!(y.re >= -1e-12 * y.norm(), "{} kp {kp} ζ {zeta} ω {w}: Re Y = {}", a.joint, y.re);
+                    assert!(
+                        y.re >= -1e-12 * y.norm(),
+                        "{} kp {kp} ζ {zeta} ω {w}: Re Y = {}",
+                        a.joint,
+                        y.re
+                    );
                 }
             }
         }
@@ -149,7 +180,14 @@ fn pd_command(seq: u64, state_q: &[f64], phase: f64) -> CommandMsg {
 /// Runs 300 periods closing a loop on the noisy state, returns the serialized trace.
 fn trace(seed: u64) -> Vec<String> {
     let mut bridge = Bridge::from_config(&held_config(seed)).unwrap();
-    bridge.disturb(&Disturbance::Push { link: "torso".into(), point: [0.0, 0.0, 0.3], force: [30.0, 0.0, 0.0], duration: 0.05 }).unwrap();
+    bridge
+        .disturb(&Disturbance::Push {
+            link: "torso".into(),
+            point: [0.0, 0.0, 0.3],
+            force: [30.0, 0.0, 0.0],
+            duration: 0.05,
+        })
+        .unwrap();
     let mut out = Vec::new();
     let mut q = bridge.latest_state().joint_position.clone();
     for seq in 1..=300 {
@@ -194,10 +232,10 @@ fn watchdog_damps_after_the_timeout_and_recovers() {
         bridge.advance();
     }
     let robot = bridge.simulator().robot().clone();
-    for (k, sea) in bridge.simulator().seas().iter().enumerate() {
+    for k in 0..6 {
         let qd = bridge.simulator().v()[robot.v_index[k]];
-        // Evaluated at the last loop tick, a physics step ago.
-        assert!((sea.desired_torque + b * qd).abs() <= 0.02 * (b * qd).abs() + 0.01, "{} vs {}", sea.desired_torque, -b * qd);
+        let tau = bridge.simulator().desired_torque_now(k);
+        assert!((tau + b * qd).abs() <= 1e-12 * (1.0 + (b * qd).abs()), "{tau} vs {}", -b * qd);
     }
     bridge.submit(&pd_command(99, &q, 0.0)).unwrap();
     let s = bridge.advance().unwrap();
@@ -259,7 +297,11 @@ fn command_latency_and_sensor_delay_shift_by_whole_periods() {
 fn bad_config_names_the_key() {
     let e = BridgeConfig::from_toml_str("[contact]\nstiffness = -3.0\n", "b.toml").unwrap_err();
     assert_eq!(e.to_string(), "contact.stiffness: -3 must be finite and > 0");
-    let e = BridgeConfig::from_toml_str("[actuators.swing]\nkp = 1.0\ndamping_ratio = 0.5\nki_fraction = 1.5\n", "b.toml").unwrap_err();
+    let e = BridgeConfig::from_toml_str(
+        "[actuators.swing]\nkp = 1.0\ndamping_ratio = 0.5\nki_fraction = 1.5\n",
+        "b.toml",
+    )
+    .unwrap_err();
     assert!(e.to_string().starts_with("actuators.swing.ki_fraction: 1.5 must be in [0, 1]"), "{e}");
     let e = BridgeConfig::from_toml_str("[physics]\nbogus = 1\n", "b.toml").unwrap_err();
     assert!(e.to_string().contains("b.toml") && e.to_string().contains("bogus"), "{e}");

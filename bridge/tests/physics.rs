@@ -1,13 +1,16 @@
 //! Physics oracles: conservation laws in free flight, a drop onto the ground,
 //! stick and slip on an incline at the friction angle.
 
+// Scenarios start from the defaults and change the few keys they are about.
+#![allow(clippy::field_reassign_with_default)]
+
 mod common;
 
 use common::*;
 use nalgebra::Vector3;
+use pointfoot_bridge::Simulator;
 use pointfoot_bridge::config::{BridgeConfig, GroundConfig, HarnessMode, Integrator};
 use pointfoot_bridge::sea::JointTarget;
-use pointfoot_bridge::Simulator;
 use pointfoot_model::config::{Feet, RobotConfig};
 use pointfoot_model::model_from_urdf_str;
 use rand::{Rng, SeedableRng};
@@ -142,7 +145,9 @@ fn drop_onto_flat_ground_settles_without_bounce() {
     // Vertical speed of the base in the world (the robot may lean slowly on its
     // line support; settling is about the vertical).
     let vz = (sim.base_orientation() * Vector3::new(sim.v()[0], sim.v()[1], sim.v()[2])).z;
-    println!("max penetration {max_pen:.4e} m, max rise after 0.5 s {max_rise_late:.4e} m, base vertical speed {vz:.3e}");
+    println!(
+        "max penetration {max_pen:.4e} m, max rise after 0.5 s {max_rise_late:.4e} m, base vertical speed {vz:.3e}"
+    );
     assert!(touched);
     assert!(max_pen <= 3e-3, "penetration {max_pen}");
     assert!(max_rise_late <= 1e-3, "bounce {max_rise_late}");

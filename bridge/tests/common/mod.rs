@@ -5,9 +5,9 @@ use std::path::PathBuf;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use pointfoot_bridge::config::{BridgeConfig, GroundConfig, HarnessMode};
+use pointfoot_model::Data;
 use pointfoot_model::config::Robot;
 use pointfoot_model::dynamics;
-use pointfoot_model::Data;
 
 pub fn hume_toml() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../deploy/robots/hume/hume.toml")

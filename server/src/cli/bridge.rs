@@ -4,8 +4,8 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use clap::{Args, ValueEnum};
-use pointfoot_bridge::config::{BridgeConfig, TimingMode};
 use pointfoot_bridge::Bridge;
+use pointfoot_bridge::config::{BridgeConfig, TimingMode};
 use pointfoot_bridge_node::{BridgeNode, namespace};
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -48,7 +48,8 @@ pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     if let Some(ns) = &args.robot {
         cfg.network.namespace = ns.clone();
     }
-    let bridge = Bridge::from_config(&cfg).with_context(|| format!("robot {}", cfg.robot.display()))?;
+    let bridge =
+        Bridge::from_config(&cfg).with_context(|| format!("robot {}", cfg.robot.display()))?;
     let ns = namespace(&cfg, &bridge);
     let node = BridgeNode::start(bridge, &cfg, &ns)?;
     eprintln!(

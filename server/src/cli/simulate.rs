@@ -6,9 +6,9 @@ use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::{Args, ValueEnum};
+use pointfoot_bridge::Simulator;
 use pointfoot_bridge::config::{BridgeConfig, GroundConfig, HarnessMode, Integrator};
 use pointfoot_bridge::sea::JointTarget;
-use pointfoot_bridge::Simulator;
 use pointfoot_model::config::{Actuator, Feet, Robot, RobotConfig, Sea};
 use pointfoot_model::{JointKind, model_from_urdf_file};
 use serde::Deserialize;
@@ -102,7 +102,13 @@ fn bare_robot(urdf: &PathBuf) -> anyhow::Result<Robot> {
             position_limits: [f64::NEG_INFINITY, f64::INFINITY],
             velocity_limit: f64::INFINITY,
             torque_limit: f64::INFINITY,
-            sea: Sea { stiffness: 1.0, rotor_inertia: 1.0, damping: 0.0, friction: 0.0, spring_damping: 0.0 },
+            sea: Sea {
+                stiffness: 1.0,
+                rotor_inertia: 1.0,
+                damping: 0.0,
+                friction: 0.0,
+                spring_damping: 0.0,
+            },
         })
         .collect();
     let config = RobotConfig {
@@ -157,11 +163,13 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     };
     let text = std::fs::read_to_string(&args.initial)
         .with_context(|| format!("cannot read {}", args.initial.display()))?;
-    let state: State = serde_json::from_str(&text).with_context(|| format!("{}", args.initial.display()))?;
+    let state: State =
+        serde_json::from_str(&text).with_context(|| format!("{}", args.initial.display()))?;
     let na = robot.config.actuators.len();
     let mut segments: Vec<TorqueSegment> = match &args.torques {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
             serde_json::from_str(&text).with_context(|| format!("{}", p.display()))?
         }
         None => Vec::new(),
@@ -185,7 +193,10 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let out = std::io::stdout();
     let mut out = BufWriter::new(out.lock());
     let emit = |sim: &Simulator, out: &mut BufWriter<_>| -> anyhow::Result<()> {
-        serde_json::to_writer(&mut *out, &serde_json::json!({"t": sim.time(), "q": sim.q(), "v": sim.v()}))?;
+        serde_json::to_writer(
+            &mut *out,
+            &serde_json::json!({"t": sim.time(), "q": sim.q(), "v": sim.v()}),
+        )?;
         out.write_all(b"\n")?;
         Ok(())
     };
