@@ -25,6 +25,8 @@ enum Command {
     Pipwalk(cli::pipwalk::PipwalkArgs),
     /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
     Simulate(cli::simulate::SimulateArgs),
+    /// The simulated SEA hardware as a Zenoh node (lockstep or real time).
+    Bridge(cli::bridge::BridgeArgs),
 }
 
 fn main() -> std::process::ExitCode {
@@ -34,6 +36,7 @@ fn main() -> std::process::ExitCode {
         Command::Plan(args) => cli::plan::run(args),
         Command::Pipwalk(args) => cli::pipwalk::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
+        Command::Bridge(args) => cli::bridge::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -1,5 +1,6 @@
 //! One module per subcommand; each owns its clap arguments and its `run`.
 
+pub mod bridge;
 pub mod dynamics;
 pub mod pipwalk;
 pub mod plan;
