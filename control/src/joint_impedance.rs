@@ -3,11 +3,15 @@
 //! posture along a minimum-jerk profile (the paper's "rise to normal height"
 //! while the robot is held), then holds it.
 //!
-//! τ = g_j(q) + Kp (q_d − q) + Kd (q̇_d − q̇), clamped to the torque limits,
-//! where g_j are the actuated rows of the generalized gravity g(q) (the
-//! torque that holds the legs still when the base is held).
+//! τ = g_j(q) + M_jj(q) (ωn² (q_d − q) + 2 ζ ωn (q̇_d − q̇)), clamped to the
+//! torque limits, where g_j are the actuated rows of the generalized gravity
+//! g(q) (the torque that holds the legs still when the base is held) and M_jj
+//! the actuated block of the mass matrix. Scaling the gains by the inertia
+//! gives every joint the same natural frequency ωn: a light shank and a heavy
+//! thigh behave alike, and ωn can stay well below the SEA torque bandwidth
+//! (about 20 Hz on Hume), above which the torque lag would destabilise the loop.
 
-use nalgebra::DVector;
+use nalgebra::{DVector, Matrix6, Vector6};
 use pointfoot_model::config::Robot;
 use pointfoot_model::{Data, dynamics as d};
 use serde::{Deserialize, Serialize};
@@ -22,10 +26,10 @@ use crate::estimator::Estimate;
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JointImpedanceParams {
-    /// Position gain, N·m/rad.
-    pub kp: f64,
-    /// Velocity gain, N·m·s/rad.
-    pub kd: f64,
+    /// Natural frequency of every joint's closed loop, Hz.
+    pub frequency: f64,
+    /// Damping ratio of every joint's closed loop.
+    pub damping_ratio: f64,
     /// Duration of the move to the nominal posture, s.
     pub rise_time: f64,
     /// Nominal abduction angle, rad.
@@ -41,8 +45,8 @@ pub struct JointImpedanceParams {
 impl Default for JointImpedanceParams {
     fn default() -> Self {
         JointImpedanceParams {
-            kp: 200.0,
-            kd: 10.0,
+            frequency: 3.0,
+            damping_ratio: 1.0,
             rise_time: 2.0,
             abduction: 0.0,
             hip: (-25f64).to_radians(),
@@ -54,8 +58,18 @@ impl Default for JointImpedanceParams {
 
 impl PluginParams for JointImpedanceParams {
     const SPECS: &'static [ParamSpec] = &[
-        ParamSpec::new("kp", ParamKind::Number, "position gain (N·m/rad)").range(0.0, 1e4),
-        ParamSpec::new("kd", ParamKind::Number, "velocity gain (N·m·s/rad)").range(0.0, 1e3),
+        ParamSpec::new(
+            "frequency",
+            ParamKind::Number,
+            "closed-loop natural frequency of each joint (Hz)",
+        )
+        .range(0.0, 20.0),
+        ParamSpec::new(
+            "damping_ratio",
+            ParamKind::Number,
+            "closed-loop damping ratio of each joint",
+        )
+        .range(0.0, 5.0),
         ParamSpec::new("rise_time", ParamKind::Number, "duration of the move to the posture (s)")
             .positive_range(0.0, 60.0),
         ParamSpec::new("abduction", ParamKind::Number, "nominal abduction (rad)").range(-6.3, 6.3),
@@ -101,6 +115,8 @@ struct Bound {
     start: Vec<f64>,
     start_time: f64,
     q: DVector<f64>,
+    /// Per-actuator PD acceleration, then M_jj times it.
+    accel: Vector6<f64>,
 }
 
 impl JointImpedance {
@@ -153,6 +169,7 @@ impl WholeBodyController for JointImpedance {
         self.bound = Some(Bound {
             data: Data::new(&robot.model),
             q: DVector::zeros(robot.model.nq),
+            accel: Vector6::zeros(),
             start: vec![0.0; n],
             start_time: 0.0,
             posture,
@@ -178,17 +195,30 @@ impl WholeBodyController for JointImpedance {
         let b = self.bound.as_mut().ok_or(ControlError::NotConfigured)?;
         let p = &self.params;
         let (s, ds) = min_jerk((estimate.time - b.start_time) / p.rise_time);
+        let model = &b.robot.model;
+        b.q.copy_from(&estimate.q);
         if p.gravity_compensation {
-            b.q.copy_from(&estimate.q);
-            d::gravity(&b.robot.model, &mut b.data, b.q.as_slice());
+            d::gravity(model, &mut b.data, b.q.as_slice());
         }
-        for k in 0..b.posture.len() {
+        d::crba(model, &mut b.data, b.q.as_slice());
+        let wn = std::f64::consts::TAU * p.frequency;
+        let (kp, kd) = (wn * wn, 2.0 * p.damping_ratio * wn);
+        let n = b.posture.len();
+        for k in 0..n {
             let (iq, iv) = (b.robot.q_index[k], b.robot.v_index[k]);
             let span = b.posture[k] - b.start[k];
             let q_des = b.start[k] + s * span;
             let qd_des = ds * span / p.rise_time;
-            let gravity = if p.gravity_compensation { b.data.gravity[iv] } else { 0.0 };
-            let tau = gravity + p.kp * (q_des - estimate.q[iq]) + p.kd * (qd_des - estimate.v[iv]);
+            b.accel[k] = kp * (q_des - estimate.q[iq]) + kd * (qd_des - estimate.v[iv]);
+        }
+        let idx = &b.robot.v_index;
+        let m_jj = Matrix6::from_fn(|r, c| {
+            if r < n && c < n { b.data.mass_matrix[(idx[r], idx[c])] } else { 0.0 }
+        });
+        let inertial = m_jj * b.accel;
+        for k in 0..n {
+            let gravity = if p.gravity_compensation { b.data.gravity[idx[k]] } else { 0.0 };
+            let tau = gravity + inertial[k];
             if !tau.is_finite() {
                 return Err(ControlError::NonFinite { actuator: k });
             }

@@ -61,15 +61,15 @@ mod tests {
     #[test]
     fn builds_by_name_and_rejects_bad_parameters() {
         let c = CONTROLLERS
-            .build(&PluginSpec::with_params("joint_impedance", json!({"kp": 150.0})))
+            .build(&PluginSpec::with_params("joint_impedance", json!({"frequency": 2.5})))
             .unwrap();
         assert_eq!(c.name(), "joint_impedance");
-        assert_eq!(c.params()["kp"], 150.0);
-        assert_eq!(c.params()["kd"], 10.0);
+        assert_eq!(c.params()["frequency"], 2.5);
+        assert_eq!(c.params()["damping_ratio"], 1.0);
         let e = CONTROLLERS
-            .build(&PluginSpec::with_params("joint_impedance", json!({"kp": -1.0})))
+            .build(&PluginSpec::with_params("joint_impedance", json!({"frequency": -1.0})))
             .unwrap_err();
-        assert!(e.to_string().contains("parameter `kp`"), "{e}");
+        assert!(e.to_string().contains("parameter `frequency`"), "{e}");
         let e =
             CONTROLLERS.build(&PluginSpec::with_params("damping", json!({"kv": 1.0}))).unwrap_err();
         assert!(e.to_string().contains("unknown parameter `kv`"), "{e}");
@@ -79,6 +79,6 @@ mod tests {
             "unknown controller kind `pid` (known: joint_impedance, damping)"
         );
         let d = CONTROLLERS.describe();
-        assert_eq!(d[0].params["properties"]["kp"]["default"], 200.0);
+        assert_eq!(d[0].params["properties"]["frequency"]["default"], 3.0);
     }
 }

@@ -168,9 +168,9 @@ fn start_up_reaches_the_posture_only_with_gravity_compensation() {
 
 #[test]
 fn bad_parameters_name_the_field() {
-    let e =
-        JointImpedance::new(JointImpedanceParams { kp: -1.0, ..Default::default() }).unwrap_err();
-    assert_eq!(e.to_string(), "kp: -1 is outside [0, 10000]");
+    let e = JointImpedance::new(JointImpedanceParams { frequency: -1.0, ..Default::default() })
+        .unwrap_err();
+    assert_eq!(e.to_string(), "frequency: -1 is outside [0, 20]");
     let e = JointImpedance::new(JointImpedanceParams { rise_time: 0.0, ..Default::default() })
         .unwrap_err();
     assert_eq!(e.to_string(), "rise_time: 0 is outside (0, 60]");

@@ -4,5 +4,7 @@
 
 pub mod api;
 pub mod app;
+pub mod config;
+pub mod hardware;
 pub mod http;
 pub mod rt;

@@ -17,6 +17,8 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The control server: 1 kHz loop, plugins, HTTP API; with no flags, Hume on the embedded simulated bridge.
+    Serve(cli::serve::ServeArgs),
     /// Rigid-body dynamics of a URDF at given states (mass matrix, RNEA, ABA, Jacobians, CoM), as JSON lines.
     Dynamics(cli::dynamics::DynamicsArgs),
     /// Plan one footstep (CTVR, BRIEF §2) from a JSON request; prints the plan as JSON.
@@ -32,6 +34,7 @@ enum Command {
 fn main() -> std::process::ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Serve(args) => cli::serve::run(args),
         Command::Dynamics(args) => cli::dynamics::run(args),
         Command::Plan(args) => cli::plan::run(args),
         Command::Pipwalk(args) => cli::pipwalk::run(args),

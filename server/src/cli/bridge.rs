@@ -33,11 +33,10 @@ pub struct BridgeArgs {
 pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
     let mut cfg = match &args.config {
         Some(p) => BridgeConfig::from_file(p)?,
-        None => {
-            let mut c = BridgeConfig::default();
-            c.robot = PathBuf::from("deploy/robots/hume/hume.toml");
-            c
-        }
+        None => BridgeConfig {
+            robot: PathBuf::from("deploy/robots/hume/hume.toml"),
+            ..Default::default()
+        },
     };
     if let Some(m) = args.mode {
         cfg.timing.mode = match m {

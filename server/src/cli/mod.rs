@@ -4,4 +4,5 @@ pub mod bridge;
 pub mod dynamics;
 pub mod pipwalk;
 pub mod plan;
+pub mod serve;
 pub mod simulate;

@@ -1,0 +1,98 @@
+//! `pointfoot serve`: the control server. With no flags: Hume with the
+//! simulated bridge in-process (real time, held harness), HTTP on
+//! 127.0.0.1:8080.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::Args;
+use pointfoot_bridge::{Bridge, BridgeConfig};
+use pointfoot_control::CONTROLLERS;
+use pointfoot_plugins::registry::PluginSpec;
+use pointfoot_server::app::App;
+use pointfoot_server::config::{BridgeMode, ServeConfig};
+use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
+use pointfoot_server::{http, rt};
+
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Server config (TOML); every key is documented with its default in deploy/server.toml.
+    #[arg(long, value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// HTTP bind address, overriding `http.bind`.
+    #[arg(long, value_name = "ADDR:PORT")]
+    http: Option<String>,
+    /// Bearer token for mutating routes, overriding `http.api_token`.
+    #[arg(long, env = "POINTFOOT_API_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    api_token: Option<String>,
+}
+
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    let mut cfg = match &args.config {
+        Some(path) => ServeConfig::from_file(path)?,
+        None => ServeConfig::default(),
+    };
+    if let Some(bind) = args.http {
+        cfg.http.bind = bind;
+    }
+    if let Some(token) = args.api_token {
+        cfg.http.api_token = token;
+    }
+    cfg.validate("command line")?;
+    let robot = cfg.load_robot()?;
+    let (hardware, estop, monitor) = match cfg.bridge.mode {
+        BridgeMode::Embedded => {
+            let bridge_cfg = if cfg.bridge.config.as_os_str().is_empty() {
+                BridgeConfig::default()
+            } else {
+                BridgeConfig::from_file(&cfg.bridge.config)?
+            };
+            let bridge = Bridge::new(robot.clone(), &bridge_cfg)?;
+            let (hw, estop) = EmbeddedBridge::new(bridge, &robot, cfg.bridge.timing);
+            (hw, estop, EmbeddedMonitor(cfg.bridge.timing))
+        }
+    };
+    let spec = &cfg.plugins.controller;
+    let controller = CONTROLLERS
+        .build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))
+        .context("plugins.controller")?;
+    let controller_spec = pointfoot_server::api::PluginSpecBody {
+        kind: spec.kind.clone(),
+        params: controller.params(),
+    };
+    let handle = rt::spawn(robot.clone(), Box::new(hardware), controller, cfg.loop_config())?;
+    let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
+    let app = App::new(
+        robot,
+        handle,
+        controller_spec,
+        cfg.plugins.surface.clone(),
+        cfg.plugins.planner.clone(),
+        Arc::new(estop),
+        Arc::new(monitor),
+        token,
+    )
+    .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
+    let app = Arc::new(app);
+    let runtime =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    runtime.block_on(async {
+        let listener = tokio::net::TcpListener::bind(&cfg.http.bind)
+            .await
+            .with_context(|| format!("binding HTTP to {}", cfg.http.bind))?;
+        eprintln!(
+            "pointfoot serve: HTTP on http://{} (robot {})",
+            listener.local_addr()?,
+            app.robot.config.name
+        );
+        axum::serve(listener, http::router(app.clone()))
+            .with_graceful_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await?;
+        anyhow::Ok(())
+    })?;
+    app.stop();
+    Ok(())
+}

@@ -1,0 +1,220 @@
+//! `pointfoot serve` configuration (TOML). Every key has a default, so an
+//! empty file (or none) runs Hume with the embedded simulated bridge;
+//! `deploy/server.toml` lists them all with their defaults.
+
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+use pointfoot_model::config::{Robot, RobotConfig};
+use pointfoot_model::{ModelError, model_from_urdf_str};
+use serde::{Deserialize, Serialize};
+
+use crate::api::PluginSpecBody;
+use crate::rt::{LoopConfig, Timing};
+
+const HUME_URDF: &str = include_str!("../../deploy/robots/hume/hume.urdf");
+const HUME_CONFIG: &str = include_str!("../../deploy/robots/hume/hume.toml");
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServeConfig {
+    pub robot: RobotSection,
+    pub http: HttpSection,
+    pub control: ControlSection,
+    pub plugins: PluginsSection,
+    pub bridge: BridgeSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct RobotSection {
+    /// Robot config (TOML, with its URDF beside it); empty: Hume, built in.
+    pub config: PathBuf,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HttpSection {
+    /// Bind address; loopback by default.
+    pub bind: String,
+    /// Bearer token required by mutating routes; empty: no auth.
+    pub api_token: String,
+}
+
+impl Default for HttpSection {
+    fn default() -> Self {
+        HttpSection { bind: "127.0.0.1:8080".into(), api_token: String::new() }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControlSection {
+    /// Control period, s.
+    pub period: f64,
+    /// A hardware sample older than this puts the loop in safe mode, s.
+    pub stale_timeout: f64,
+    /// Joint speed above which a sample is rejected, rad/s.
+    pub max_joint_speed: f64,
+}
+
+impl Default for ControlSection {
+    fn default() -> Self {
+        ControlSection { period: 0.001, stale_timeout: 0.01, max_joint_speed: 100.0 }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PluginsSection {
+    pub surface: PluginSpecBody,
+    pub planner: PluginSpecBody,
+    pub controller: PluginSpecBody,
+}
+
+impl Default for PluginsSection {
+    fn default() -> Self {
+        let spec = |kind: &str, params| PluginSpecBody { kind: kind.into(), params };
+        PluginsSection {
+            surface: spec("flat", serde_json::json!({"z0": 0.85})),
+            planner: spec("newton", serde_json::json!({})),
+            controller: spec("joint_impedance", serde_json::json!({})),
+        }
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BridgeMode {
+    /// The simulated bridge in this process, stepped by the control thread.
+    Embedded,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BridgeSection {
+    pub mode: BridgeMode,
+    /// Embedded bridge only: paced to the wall clock, or as fast as it computes.
+    pub timing: Timing,
+    /// Embedded bridge only: a bridge config (TOML); empty: the bridge's defaults
+    /// (10 kHz physics, held harness, flat ground).
+    pub config: PathBuf,
+}
+
+impl Default for BridgeSection {
+    fn default() -> Self {
+        BridgeSection {
+            mode: BridgeMode::Embedded,
+            timing: Timing::RealTime,
+            config: PathBuf::new(),
+        }
+    }
+}
+
+/// A config value that cannot be used: the file, the key and the reason.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: {key}: {reason}")]
+pub struct ConfigError {
+    pub file: String,
+    pub key: String,
+    pub reason: String,
+}
+
+impl ServeConfig {
+    pub fn from_file(path: &Path) -> Result<ServeConfig, ConfigError> {
+        let file = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+            file: file.clone(),
+            key: "(file)".into(),
+            reason: e.to_string(),
+        })?;
+        let mut cfg = Self::from_toml_str(&text, &file)?;
+        // Paths in the file are relative to it.
+        let dir = path.parent().unwrap_or(Path::new("."));
+        for p in [&mut cfg.robot.config, &mut cfg.bridge.config] {
+            if !p.as_os_str().is_empty() && p.is_relative() {
+                *p = dir.join(&*p);
+            }
+        }
+        Ok(cfg)
+    }
+
+    pub fn from_toml_str(text: &str, file: &str) -> Result<ServeConfig, ConfigError> {
+        let cfg: ServeConfig = toml::from_str(text).map_err(|e| ConfigError {
+            file: file.into(),
+            key: e.span().map_or_else(|| "(document)".into(), |s| format!("at byte {}", s.start)),
+            reason: e.message().to_owned(),
+        })?;
+        cfg.validate(file)?;
+        Ok(cfg)
+    }
+
+    pub fn validate(&self, file: &str) -> Result<(), ConfigError> {
+        let err = |key: &str, reason: String| {
+            Err(ConfigError { file: file.into(), key: key.into(), reason })
+        };
+        let c = &self.control;
+        if !(c.period.is_finite() && (1e-4..=0.1).contains(&c.period)) {
+            return err("control.period", format!("{} s is outside [0.0001, 0.1]", c.period));
+        }
+        if !(c.stale_timeout.is_finite() && c.stale_timeout >= c.period && c.stale_timeout <= 10.0)
+        {
+            return err(
+                "control.stale_timeout",
+                format!("{} s must be within [control.period, 10]", c.stale_timeout),
+            );
+        }
+        if !(c.max_joint_speed.is_finite() && c.max_joint_speed > 0.0) {
+            return err("control.max_joint_speed", format!("{} must be > 0", c.max_joint_speed));
+        }
+        if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
+            return err("http.bind", format!("`{}` is not an address:port", self.http.bind));
+        }
+        Ok(())
+    }
+
+    pub fn loop_config(&self) -> LoopConfig {
+        LoopConfig {
+            period: Duration::from_secs_f64(self.control.period),
+            stale_timeout: Duration::from_secs_f64(self.control.stale_timeout),
+            max_joint_speed: self.control.max_joint_speed,
+        }
+    }
+
+    /// The robot: the configured one, or Hume built into the binary.
+    pub fn load_robot(&self) -> Result<Robot, ModelError> {
+        if self.robot.config.as_os_str().is_empty() {
+            let source = "built-in hume.toml";
+            let config = RobotConfig::from_toml_str(HUME_CONFIG, source)?;
+            let model = model_from_urdf_str(HUME_URDF, "built-in hume.urdf")?;
+            config.bind(model, source)
+        } else {
+            Robot::load(&self.robot.config)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_errors_name_the_key() {
+        let cfg = ServeConfig::from_toml_str("", "s.toml").unwrap();
+        assert_eq!(cfg, ServeConfig::default());
+        assert_eq!(cfg.load_robot().unwrap().config.name, "hume");
+        let e = ServeConfig::from_toml_str("[control]\nperiod = 5.0\n", "s.toml").unwrap_err();
+        assert_eq!(e.to_string(), "s.toml: control.period: 5 s is outside [0.0001, 0.1]");
+        let e = ServeConfig::from_toml_str("[http]\nbind = \"localhost\"\n", "s.toml").unwrap_err();
+        assert_eq!(e.key, "http.bind");
+        let e = ServeConfig::from_toml_str("[contrl]\n", "s.toml").unwrap_err();
+        assert!(e.reason.contains("unknown field `contrl`"), "{e}");
+        let documented =
+            std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/server.toml"))
+                .unwrap();
+        assert_eq!(
+            ServeConfig::from_toml_str(&documented, "deploy/server.toml").unwrap(),
+            ServeConfig::default()
+        );
+    }
+}

@@ -1,0 +1,166 @@
+//! Robot links for the control loop: the simulated bridge in-process.
+//! (The Zenoh link to an external bridge lives beside it in `zenoh_link`.)
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use pointfoot_bridge::Bridge;
+use pointfoot_bridge::wire::{self, CommandMsg, HardwareState, WIRE_VERSION};
+use pointfoot_control::{GainSchedule, JointCommand, Measurement};
+use pointfoot_model::config::Robot;
+use serde_json::{Value, json};
+
+use crate::app::{EstopSink, LinkMonitor};
+use crate::rt::{Hardware, HardwareError, Link, Timing};
+
+/// Joint damping commanded in safe mode, N·m·s/rad.
+pub const SAFE_DAMPING: f64 = 5.0;
+
+/// Which leg each actuator belongs to (0 right, 1 left), from the kinematic tree.
+pub fn actuator_legs(robot: &Robot) -> Vec<usize> {
+    let model = &robot.model;
+    robot
+        .config
+        .actuators
+        .iter()
+        .map(|a| {
+            let id = model.joint_id(&a.joint).unwrap_or(0);
+            let right = model.frames[robot.foot_frames[0]].parent_joint;
+            usize::from(!model.supports[right].contains(&id))
+        })
+        .collect()
+}
+
+/// Copies a hardware sample into the controller's measurement (no allocation).
+pub fn fill_measurement(state: &HardwareState, m: &mut Measurement) {
+    m.time = state.t;
+    m.joint_position.copy_from_slice(&state.joint_position);
+    m.joint_velocity.copy_from_slice(&state.joint_velocity);
+    m.imu_orientation = state.imu.orientation;
+    m.imu_angular_velocity = state.imu.angular_velocity;
+    m.foot_contact = state.contact;
+}
+
+/// Writes the controller's command into a preallocated wire command.
+pub fn fill_command(
+    cmd: &JointCommand,
+    legs: &[usize],
+    damp: bool,
+    seq: u64,
+    out: &mut CommandMsg,
+) {
+    out.version = WIRE_VERSION;
+    out.seq = seq;
+    for (k, j) in out.joints.iter_mut().enumerate() {
+        let schedule = match cmd.schedule[legs[k]] {
+            GainSchedule::Stance => wire::GainSchedule::Stance,
+            GainSchedule::Swing => wire::GainSchedule::Swing,
+        };
+        *j = if damp {
+            wire::JointCommand { kd: SAFE_DAMPING, schedule, ..Default::default() }
+        } else {
+            wire::JointCommand { tau: cmd.torque[k], schedule, ..Default::default() }
+        };
+    }
+}
+
+/// The simulated bridge inside the server process, stepped by the control
+/// thread itself: one control period of physics per exchange.
+#[derive(Debug)]
+pub struct EmbeddedBridge {
+    bridge: Bridge,
+    legs: Vec<usize>,
+    wire: CommandMsg,
+    seq: u64,
+    timing: Timing,
+    damp_next: bool,
+    estop: Arc<AtomicBool>,
+    estop_applied: bool,
+}
+
+/// The e-stop of an embedded bridge: a flag the bridge applies before its next step.
+#[derive(Debug, Clone)]
+pub struct EmbeddedEstop(pub Arc<AtomicBool>);
+
+impl EstopSink for EmbeddedEstop {
+    fn estop(&self, engaged: bool) -> Result<(), String> {
+        self.0.store(engaged, Ordering::Release);
+        Ok(())
+    }
+}
+
+/// An in-process bridge is alive as long as the server is.
+#[derive(Debug)]
+pub struct EmbeddedMonitor(pub Timing);
+
+impl LinkMonitor for EmbeddedMonitor {
+    fn alive(&self) -> bool {
+        true
+    }
+    fn describe(&self) -> Value {
+        json!({"kind": "embedded", "timing": self.0})
+    }
+}
+
+impl EmbeddedBridge {
+    pub fn new(bridge: Bridge, robot: &Robot, timing: Timing) -> (Self, EmbeddedEstop) {
+        let n = bridge.actuators();
+        let estop = Arc::new(AtomicBool::new(false));
+        let hw = EmbeddedBridge {
+            bridge,
+            legs: actuator_legs(robot),
+            wire: CommandMsg {
+                version: WIRE_VERSION,
+                seq: 0,
+                joints: vec![wire::JointCommand::default(); n],
+            },
+            seq: 0,
+            timing,
+            damp_next: false,
+            estop: estop.clone(),
+            estop_applied: false,
+        };
+        (hw, EmbeddedEstop(estop))
+    }
+
+    pub fn bridge(&self) -> &Bridge {
+        &self.bridge
+    }
+}
+
+impl Hardware for EmbeddedBridge {
+    fn actuators(&self) -> usize {
+        self.bridge.actuators()
+    }
+
+    fn timing(&self) -> Timing {
+        self.timing
+    }
+
+    fn exchange(
+        &mut self,
+        command: &JointCommand,
+        m: &mut Measurement,
+    ) -> Result<Link, HardwareError> {
+        let estop = self.estop.load(Ordering::Acquire);
+        if estop != self.estop_applied {
+            self.bridge.set_estop(estop);
+            self.estop_applied = estop;
+        }
+        self.seq += 1;
+        fill_command(command, &self.legs, self.damp_next, self.seq, &mut self.wire);
+        self.damp_next = false;
+        self.bridge.submit(&self.wire).map_err(|e| HardwareError::Down(e.to_string()))?;
+        match self.bridge.advance() {
+            Some(state) => {
+                fill_measurement(state, m);
+                Ok(Link::Fresh)
+            }
+            None => Ok(Link::Stale { age: self.bridge.period() }),
+        }
+    }
+
+    fn damp(&mut self) {
+        self.damp_next = true;
+    }
+}
