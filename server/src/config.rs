@@ -23,6 +23,22 @@ pub struct ServeConfig {
     pub control: ControlSection,
     pub plugins: PluginsSection,
     pub bridge: BridgeSection,
+    pub zenoh: ZenohSection,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ZenohSection {
+    /// Endpoints the server's session listens on (bridges and clients connect here).
+    pub listen: Vec<String>,
+    /// A Zenoh JSON5 config replacing `listen` (multicast scouting is forced off).
+    pub config: PathBuf,
+}
+
+impl Default for ZenohSection {
+    fn default() -> Self {
+        ZenohSection { listen: vec!["tcp/127.0.0.1:7447".into()], config: PathBuf::new() }
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
@@ -30,6 +46,8 @@ pub struct ServeConfig {
 pub struct RobotSection {
     /// Robot config (TOML, with its URDF beside it); empty: Hume, built in.
     pub config: PathBuf,
+    /// Zenoh key namespace; empty: the robot's name.
+    pub namespace: String,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -88,13 +106,17 @@ impl Default for PluginsSection {
 pub enum BridgeMode {
     /// The simulated bridge in this process, stepped by the control thread.
     Embedded,
+    /// A bridge (or robot driver) in another process, over Zenoh.
+    External,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BridgeSection {
     pub mode: BridgeMode,
-    /// Embedded bridge only: paced to the wall clock, or as fast as it computes.
+    /// Paced to the wall clock (`real_time`), or one period per exchange
+    /// (`lockstep`: embedded, as fast as it computes; external, the bridge must
+    /// run in lockstep too).
     pub timing: Timing,
     /// Embedded bridge only: a bridge config (TOML); empty: the bridge's defaults
     /// (10 kHz physics, held harness, flat ground).
@@ -131,7 +153,7 @@ impl ServeConfig {
         let mut cfg = Self::from_toml_str(&text, &file)?;
         // Paths in the file are relative to it.
         let dir = path.parent().unwrap_or(Path::new("."));
-        for p in [&mut cfg.robot.config, &mut cfg.bridge.config] {
+        for p in [&mut cfg.robot.config, &mut cfg.bridge.config, &mut cfg.zenoh.config] {
             if !p.as_os_str().is_empty() && p.is_relative() {
                 *p = dir.join(&*p);
             }
@@ -166,6 +188,22 @@ impl ServeConfig {
         }
         if !(c.max_joint_speed.is_finite() && c.max_joint_speed > 0.0) {
             return err("control.max_joint_speed", format!("{} must be > 0", c.max_joint_speed));
+        }
+        if self.zenoh.config.as_os_str().is_empty() {
+            if self.zenoh.listen.is_empty() {
+                return err("zenoh.listen", "at least one endpoint".into());
+            }
+            if let Some(e) = self
+                .zenoh
+                .listen
+                .iter()
+                .find(|e| !(e.starts_with("tcp/") || e.starts_with("unixsock-stream/")))
+            {
+                return err(
+                    "zenoh.listen",
+                    format!("`{e}` is not a tcp/ADDR:PORT or unixsock-stream/PATH endpoint"),
+                );
+            }
         }
         if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
             return err("http.bind", format!("`{}` is not an address:port", self.http.bind));

@@ -8,3 +8,4 @@ pub mod config;
 pub mod hardware;
 pub mod http;
 pub mod rt;
+pub mod zenoh_link;

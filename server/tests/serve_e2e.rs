@@ -134,3 +134,77 @@ fn swaps_and_auth_against_the_running_server() {
     assert_eq!(code, 200);
     assert_eq!(json(server.1, "/api/v1/estop")["engaged"], true);
 }
+
+/// A bridge as its own process, in lockstep.
+fn start_bridge(zenoh_port: u16, seconds: f64) -> Child {
+    let dir =
+        std::env::temp_dir().join(format!("pointfoot-e2e-{}-{zenoh_port}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("bridge.toml");
+    let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml");
+    std::fs::write(
+        &cfg,
+        format!(
+            "robot = \"{robot}\"\n[timing]\nmode = \"lockstep\"\n[network]\nlisten = []\nconnect = [\"tcp/127.0.0.1:{zenoh_port}\"]\n"
+        ),
+    )
+    .unwrap();
+    Command::new(env!("CARGO_BIN_EXE_pointfoot"))
+        .args(["bridge", "--config", cfg.to_str().unwrap(), "--run-for", &seconds.to_string()])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap()
+}
+
+fn wait_status(port: u16, what: &str, within: Duration, cond: impl Fn(&Value) -> bool) -> Value {
+    let t0 = Instant::now();
+    let mut last = Value::Null;
+    while t0.elapsed() < within {
+        if let Ok((200, body)) = http(port, "GET", "/api/v1/status", None, None) {
+            last = serde_json::from_str(&body).unwrap();
+            if cond(&last) {
+                return last;
+            }
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    panic!("waited {within:?} for {what}; last status {last}");
+}
+
+#[test]
+fn an_external_bridge_over_zenoh_drives_the_loop_and_its_loss_means_safe_mode() {
+    let zport = free_port();
+    let dir =
+        std::env::temp_dir().join(format!("pointfoot-e2e-serve-{}-{zport}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let cfg = dir.join("server.toml");
+    std::fs::write(
+        &cfg,
+        format!("[bridge]\nmode = \"external\"\ntiming = \"lockstep\"\n[zenoh]\nlisten = [\"tcp/127.0.0.1:{zport}\"]\n"),
+    )
+    .unwrap();
+    let server = start(&["--config", cfg.to_str().unwrap()]);
+    wait_ready(&server, Duration::from_secs(10));
+    let mut bridge = start_bridge(zport, 60.0);
+    let s = wait_status(server.1, "the bridge's samples", Duration::from_secs(30), |s| {
+        s["mode"] == "active" && s["robot"]["time"].as_f64().unwrap_or(0.0) > 0.3
+    });
+    assert_eq!(s["bridge"]["kind"], "external");
+    assert_eq!(s["bridge"]["alive"], true, "{s}");
+    // Kill the bridge: the loop goes to safe mode.
+    let _ = bridge.kill();
+    let _ = bridge.wait();
+    let s = wait_status(server.1, "safe mode", Duration::from_secs(10), |s| s["mode"] == "safe");
+    assert!(s["safe_entries"].as_u64().unwrap() >= 1, "{s}");
+    // A new bridge: the loop resumes from the measured state.
+    let mut bridge = start_bridge(zport, 60.0);
+    let t = s["robot"]["time"].as_f64().unwrap();
+    wait_status(server.1, "recovery", Duration::from_secs(30), |s| {
+        s["mode"] == "active"
+            && s["bridge"]["alive"] == true
+            && s["robot"]["time"].as_f64().unwrap_or(0.0) != t
+    });
+    let _ = bridge.kill();
+    let _ = bridge.wait();
+}

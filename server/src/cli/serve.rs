@@ -10,10 +10,10 @@ use clap::Args;
 use pointfoot_bridge::{Bridge, BridgeConfig};
 use pointfoot_control::CONTROLLERS;
 use pointfoot_plugins::registry::PluginSpec;
-use pointfoot_server::app::App;
+use pointfoot_server::app::{App, EstopSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
 use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
-use pointfoot_server::{http, rt};
+use pointfoot_server::{http, rt, zenoh_link};
 
 #[derive(Debug, Args)]
 pub struct ServeArgs {
@@ -26,6 +26,21 @@ pub struct ServeArgs {
     /// Bearer token for mutating routes, overriding `http.api_token`.
     #[arg(long, env = "POINTFOOT_API_TOKEN", value_name = "TOKEN", hide_env_values = true)]
     api_token: Option<String>,
+    /// Where the robot is: `embedded` (simulated, in this process) or `external` (over Zenoh).
+    #[arg(long, value_enum, value_name = "MODE")]
+    bridge: Option<BridgeArg>,
+    /// Zenoh key namespace of the robot, overriding `robot.namespace` (default: the robot's name).
+    #[arg(long, value_name = "NAME")]
+    robot: Option<String>,
+    /// A Zenoh JSON5 config for the server's session, overriding `zenoh.config`.
+    #[arg(long, value_name = "FILE")]
+    zenoh_config: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+enum BridgeArg {
+    Embedded,
+    External,
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
@@ -39,9 +54,30 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(token) = args.api_token {
         cfg.http.api_token = token;
     }
+    if let Some(b) = args.bridge {
+        cfg.bridge.mode = match b {
+            BridgeArg::Embedded => BridgeMode::Embedded,
+            BridgeArg::External => BridgeMode::External,
+        };
+    }
+    if let Some(ns) = args.robot {
+        cfg.robot.namespace = ns;
+    }
+    if let Some(z) = args.zenoh_config {
+        cfg.zenoh.config = z;
+    }
     cfg.validate("command line")?;
     let robot = cfg.load_robot()?;
-    let (hardware, estop, monitor) = match cfg.bridge.mode {
+    let namespace = if cfg.robot.namespace.is_empty() {
+        robot.config.name.clone()
+    } else {
+        cfg.robot.namespace.clone()
+    };
+    let (hardware, estop, monitor): (
+        Box<dyn rt::Hardware>,
+        Arc<dyn EstopSink>,
+        Arc<dyn LinkMonitor>,
+    ) = match cfg.bridge.mode {
         BridgeMode::Embedded => {
             let bridge_cfg = if cfg.bridge.config.as_os_str().is_empty() {
                 BridgeConfig::default()
@@ -50,7 +86,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             };
             let bridge = Bridge::new(robot.clone(), &bridge_cfg)?;
             let (hw, estop) = EmbeddedBridge::new(bridge, &robot, cfg.bridge.timing);
-            (hw, estop, EmbeddedMonitor(cfg.bridge.timing))
+            (Box::new(hw), Arc::new(estop), Arc::new(EmbeddedMonitor(cfg.bridge.timing)))
+        }
+        BridgeMode::External => {
+            let file =
+                (!cfg.zenoh.config.as_os_str().is_empty()).then_some(cfg.zenoh.config.as_path());
+            let zcfg = zenoh_link::server_zenoh_config(file, &cfg.zenoh.listen)?;
+            let (hw, estop, monitor) =
+                zenoh_link::connect(zcfg, &namespace, &robot, cfg.bridge.timing)?;
+            (Box::new(hw), Arc::new(estop), Arc::new(monitor))
         }
     };
     let spec = &cfg.plugins.controller;
@@ -61,7 +105,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         kind: spec.kind.clone(),
         params: controller.params(),
     };
-    let handle = rt::spawn(robot.clone(), Box::new(hardware), controller, cfg.loop_config())?;
+    let handle = rt::spawn(robot.clone(), hardware, controller, cfg.loop_config())?;
     let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
     let app = App::new(
         robot,
@@ -69,8 +113,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         controller_spec,
         cfg.plugins.surface.clone(),
         cfg.plugins.planner.clone(),
-        Arc::new(estop),
-        Arc::new(monitor),
+        estop,
+        monitor,
         token,
     )
     .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;

@@ -1,0 +1,362 @@
+//! The robot over Zenoh: a bridge (or a real driver) in another process.
+//!
+//! The control thread does no Zenoh I/O itself: samples arrive on a Zenoh
+//! callback thread and reach it through a triple buffer; its commands go to
+//! a publisher thread through a wait-free ring. Keys and payloads are the
+//! bridge's (`pointfoot_bridge::keys`, `pointfoot_bridge::wire`).
+
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::thread::{JoinHandle, Thread};
+use std::time::{Duration, Instant};
+
+use pointfoot_bridge::keys::Keys;
+use pointfoot_bridge::wire::{self, CommandMsg, EstopMsg, HardwareState, WIRE_VERSION};
+use pointfoot_control::{JointCommand, Measurement};
+use pointfoot_model::config::Robot;
+use serde_json::{Value, json};
+use zenoh::Wait;
+use zenoh::qos::{CongestionControl, Priority};
+use zenoh::sample::SampleKind;
+
+use crate::app::{EstopSink, LinkMonitor};
+use crate::hardware::{actuator_legs, fill_command, fill_measurement};
+use crate::rt::{Hardware, HardwareError, Link, Timing};
+
+/// Most actuators a command frame carries.
+pub const MAX_ACTUATORS: usize = 16;
+
+/// A command as it crosses from the control thread to the publisher thread:
+/// plain `Copy` data, so the hand-over allocates nothing.
+#[derive(Debug, Clone, Copy)]
+struct CommandFrame {
+    seq: u64,
+    n: usize,
+    joints: [wire::JointCommand; MAX_ACTUATORS],
+}
+
+/// How long a lockstep exchange waits for the bridge's answer.
+pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_millis(50);
+
+/// A Zenoh config for the server: the given listen endpoints (loopback by
+/// default), multicast and gossip scouting off. A user's JSON5 file is taken
+/// as it is, except that multicast scouting is forced off.
+pub fn server_zenoh_config(
+    file: Option<&std::path::Path>,
+    listen: &[String],
+) -> anyhow::Result<zenoh::Config> {
+    let mut c = match file {
+        Some(path) => zenoh::Config::from_file(path)
+            .map_err(|e| anyhow::anyhow!("{}: not a Zenoh JSON5 config: {e}", path.display()))?,
+        None => {
+            let mut c = zenoh::Config::default();
+            let set = |c: &mut zenoh::Config, key: &str, value: String| {
+                c.insert_json5(key, &value).map_err(|e| anyhow::anyhow!("zenoh config {key}: {e}"))
+            };
+            set(&mut c, "mode", "\"peer\"".into())?;
+            set(&mut c, "listen/endpoints", serde_json::to_string(listen)?)?;
+            set(&mut c, "connect/endpoints", "[]".into())?;
+            set(&mut c, "scouting/gossip/enabled", "false".into())?;
+            c
+        }
+    };
+    c.insert_json5("scouting/multicast/enabled", "false")
+        .map_err(|e| anyhow::anyhow!("zenoh config: {e}"))?;
+    Ok(c)
+}
+
+#[derive(Debug)]
+struct Shared {
+    alive: AtomicBool,
+    rejected: AtomicU64,
+}
+
+/// The server's end of the link: what the control thread holds.
+pub struct ZenohHardware {
+    latest: triple_buffer::Output<HardwareState>,
+    last_seq: u64,
+    last_fresh: Instant,
+    commands: rtrb::Producer<CommandFrame>,
+    publisher: Thread,
+    legs: Vec<usize>,
+    wire: CommandMsg,
+    seq: u64,
+    timing: Timing,
+    damp_next: bool,
+    actuators: usize,
+    shared: Arc<Shared>,
+    _session: Arc<ZenohSession>,
+}
+
+impl std::fmt::Debug for ZenohHardware {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohHardware").field("timing", &self.timing).finish_non_exhaustive()
+    }
+}
+
+/// The session and everything declared on it; closed when the last user drops it.
+pub struct ZenohSession {
+    session: zenoh::Session,
+    keys: Keys,
+    stop: Arc<AtomicBool>,
+    publisher: Option<JoinHandle<()>>,
+    _state_sub: zenoh::pubsub::Subscriber<()>,
+    _alive_sub: zenoh::pubsub::Subscriber<()>,
+    _token: zenoh::liveliness::LivelinessToken,
+}
+
+impl std::fmt::Debug for ZenohSession {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ZenohSession").field("keys", &self.keys).finish_non_exhaustive()
+    }
+}
+
+impl Drop for ZenohSession {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(p) = self.publisher.take() {
+            p.thread().unpark();
+            let _ = p.join();
+        }
+    }
+}
+
+/// The e-stop over Zenoh: straight to the bridge's e-stop key, reliable and never dropped.
+#[derive(Debug)]
+pub struct ZenohEstop {
+    session: Arc<ZenohSession>,
+}
+
+impl EstopSink for ZenohEstop {
+    fn estop(&self, engaged: bool) -> Result<(), String> {
+        let body = serde_json::to_vec(&EstopMsg { version: WIRE_VERSION, engaged })
+            .map_err(|e| e.to_string())?;
+        self.session
+            .session
+            .put(&self.session.keys.estop, body)
+            .priority(Priority::RealTime)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| e.to_string())
+    }
+}
+
+/// Liveliness of the bridge, as Zenoh reports it.
+#[derive(Debug)]
+pub struct ZenohMonitor {
+    shared: Arc<Shared>,
+    timing: Timing,
+    namespace: String,
+}
+
+impl LinkMonitor for ZenohMonitor {
+    fn alive(&self) -> bool {
+        self.shared.alive.load(Ordering::Acquire)
+    }
+    fn describe(&self) -> Value {
+        json!({
+            "kind": "external",
+            "timing": self.timing,
+            "namespace": self.namespace,
+            "rejected_samples": self.shared.rejected.load(Ordering::Relaxed),
+        })
+    }
+}
+
+/// Opens the link: subscribes to the bridge's state and liveliness, declares
+/// the server's liveliness token and starts the command publisher.
+pub fn connect(
+    config: zenoh::Config,
+    namespace: &str,
+    robot: &Robot,
+    timing: Timing,
+) -> anyhow::Result<(ZenohHardware, ZenohEstop, ZenohMonitor)> {
+    if !pointfoot_bridge::keys::valid_namespace(namespace) {
+        anyhow::bail!("--robot: \"{namespace}\" is not a valid key prefix");
+    }
+    let keys = Keys::new(namespace);
+    let session = zenoh::open(config)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
+    let n = robot.config.actuators.len();
+    let blank = HardwareState {
+        joint_position: vec![0.0; n],
+        joint_velocity: vec![0.0; n],
+        motor_position: vec![0.0; n],
+        motor_velocity: vec![0.0; n],
+        spring_torque: vec![0.0; n],
+        motor_torque: vec![0.0; n],
+        ..Default::default()
+    };
+    let (input, output) = triple_buffer::triple_buffer(&blank);
+    let input = Mutex::new(input);
+    let shared = Arc::new(Shared { alive: AtomicBool::new(false), rejected: AtomicU64::new(0) });
+    let sh = shared.clone();
+    let state_sub = session
+        .declare_subscriber(&keys.state)
+        .callback(move |sample| {
+            let parsed = serde_json::from_slice::<HardwareState>(&sample.payload().to_bytes());
+            match parsed {
+                Ok(s)
+                    if s.version == WIRE_VERSION
+                        && s.joint_position.len() == n
+                        && s.joint_velocity.len() == n =>
+                {
+                    let mut input = input.lock().unwrap_or_else(|e| e.into_inner());
+                    *input.input_buffer_mut() = s;
+                    input.publish();
+                }
+                _ => {
+                    sh.rejected.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.state))?;
+    let sh = shared.clone();
+    let alive_sub = session
+        .liveliness()
+        .declare_subscriber(&keys.bridge_alive)
+        .history(true)
+        .callback(move |sample| sh.alive.store(sample.kind() == SampleKind::Put, Ordering::Release))
+        .wait()
+        .map_err(|e| anyhow::anyhow!("watching {}: {e}", keys.bridge_alive))?;
+    let token = session
+        .liveliness()
+        .declare_token(&keys.server_alive)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.server_alive))?;
+    if n > MAX_ACTUATORS {
+        anyhow::bail!("the robot has {n} actuators; a Zenoh link carries at most {MAX_ACTUATORS}");
+    }
+    let (tx, mut rx) = rtrb::RingBuffer::<CommandFrame>::new(16);
+    let stop = Arc::new(AtomicBool::new(false));
+    let publisher = {
+        let cmd_pub = session
+            .declare_publisher(keys.command.clone())
+            .priority(Priority::RealTime)
+            .express(true)
+            .congestion_control(CongestionControl::Drop)
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.command))?;
+        let stop = stop.clone();
+        std::thread::Builder::new().name("pointfoot-commands".into()).spawn(move || {
+            let mut buf = Vec::with_capacity(2048);
+            let mut msg = CommandMsg {
+                version: WIRE_VERSION,
+                seq: 0,
+                joints: Vec::with_capacity(MAX_ACTUATORS),
+            };
+            while !stop.load(Ordering::Acquire) {
+                match rx.pop() {
+                    Ok(frame) => {
+                        msg.seq = frame.seq;
+                        msg.joints.clear();
+                        msg.joints.extend_from_slice(&frame.joints[..frame.n]);
+                        buf.clear();
+                        if serde_json::to_writer(&mut buf, &msg).is_ok() {
+                            let _ = cmd_pub.put(buf.clone()).wait();
+                        }
+                    }
+                    Err(_) => std::thread::park_timeout(Duration::from_millis(5)),
+                }
+            }
+        })?
+    };
+    let publisher_thread = publisher.thread().clone();
+    let zs = Arc::new(ZenohSession {
+        session,
+        keys,
+        stop,
+        publisher: Some(publisher),
+        _state_sub: state_sub,
+        _alive_sub: alive_sub,
+        _token: token,
+    });
+    let hw = ZenohHardware {
+        latest: output,
+        last_seq: 0,
+        last_fresh: Instant::now(),
+        commands: tx,
+        publisher: publisher_thread,
+        legs: actuator_legs(robot),
+        wire: CommandMsg {
+            version: WIRE_VERSION,
+            seq: 0,
+            joints: vec![wire::JointCommand::default(); n],
+        },
+        seq: 0,
+        timing,
+        damp_next: false,
+        actuators: n,
+        shared: shared.clone(),
+        _session: zs.clone(),
+    };
+    Ok((
+        hw,
+        ZenohEstop { session: zs },
+        ZenohMonitor { shared, timing, namespace: namespace.to_owned() },
+    ))
+}
+
+impl ZenohHardware {
+    fn newest(&mut self) -> Option<&HardwareState> {
+        let last = self.last_seq;
+        let s = self.latest.read();
+        (s.seq > last).then_some(s)
+    }
+}
+
+impl Hardware for ZenohHardware {
+    fn actuators(&self) -> usize {
+        self.actuators
+    }
+
+    fn timing(&self) -> Timing {
+        self.timing
+    }
+
+    fn exchange(
+        &mut self,
+        command: &JointCommand,
+        m: &mut Measurement,
+    ) -> Result<Link, HardwareError> {
+        self.seq += 1;
+        fill_command(command, &self.legs, self.damp_next, self.seq, &mut self.wire);
+        self.damp_next = false;
+        let mut frame = CommandFrame {
+            seq: self.seq,
+            n: self.actuators,
+            joints: [wire::JointCommand::default(); MAX_ACTUATORS],
+        };
+        frame.joints[..self.actuators].copy_from_slice(&self.wire.joints);
+        // A full ring means the publisher is behind: this command is dropped like a congested sample.
+        let _ = self.commands.push(frame);
+        self.publisher.unpark();
+        let deadline = Instant::now() + LOCKSTEP_TIMEOUT;
+        loop {
+            if let Some(state) = self.newest() {
+                let seq = state.seq;
+                fill_measurement(state, m);
+                self.last_seq = seq;
+                self.last_fresh = Instant::now();
+                return Ok(Link::Fresh);
+            }
+            if self.timing == Timing::RealTime || Instant::now() >= deadline {
+                let age = self.last_fresh.elapsed().as_secs_f64();
+                if !self.shared.alive.load(Ordering::Acquire) && age > 0.1 {
+                    return Err(HardwareError::Down(
+                        "the bridge's liveliness token is gone".into(),
+                    ));
+                }
+                return Ok(Link::Stale { age });
+            }
+            std::hint::spin_loop();
+            std::thread::yield_now();
+        }
+    }
+
+    fn damp(&mut self) {
+        self.damp_next = true;
+    }
+}
