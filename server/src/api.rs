@@ -238,6 +238,33 @@ impl WalkParams {
     }
 }
 
+/// A footstep planning request for the active surface and planner
+/// (the same fields as a `pointfoot plan` request, without the plugins).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PlanBody {
+    /// The CoM now: {x, xd, y, yd}.
+    #[schema(value_type = Object)]
+    pub state: pointfoot_plugins::PipState,
+    /// The stance foot now [x, y, z].
+    pub stance: [f64; 3],
+    /// Seconds until the nominal foot switch.
+    pub time_to_switch: f64,
+    /// [t′x, t′y]; the walking parameters' when omitted.
+    #[serde(default)]
+    pub t_reversal: Option<[f64; 2]>,
+    /// `left` or `right`: the foot about to land.
+    #[schema(value_type = String)]
+    pub swing_side: pointfoot_plugins::Side,
+    /// Kinematic limits {step_x, step_y}; the planner's when omitted.
+    #[serde(default)]
+    #[schema(value_type = Object)]
+    pub limits: Option<pointfoot_plugins::StepLimits>,
+    /// Goal [x, y]; the server's goal when omitted.
+    #[serde(default)]
+    pub goal: Option<[f64; 2]>,
+}
+
 /// Walking on or off.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]

@@ -15,7 +15,10 @@ use serde::Serialize;
 use serde_json::Value;
 use utoipa::ToSchema;
 
-use crate::api::{ErrorBody, Goal, PluginInfo, PluginSpecBody, SlotView, SwapResult, WalkParams};
+use crate::api::{
+    ErrorBody, Goal, PlanBody, PluginInfo, PluginSpecBody, SlotView, SwapResult, WalkParams,
+};
+use crate::planning::{PlanOutcome, PlanSource, PlanningWorker};
 use crate::rt::{LoopHandle, LoopStatus, SwapError, TickSummary};
 
 /// The three plugin slots.
@@ -135,6 +138,9 @@ pub struct App {
     pub token: Option<String>,
     started: Instant,
     pub counters: Counters,
+    planning: PlanningWorker,
+    plan_deadline: Duration,
+    terrain: Arc<dyn HeightSurface>,
 }
 
 impl std::fmt::Debug for App {
@@ -197,6 +203,11 @@ impl App {
             token,
             started: Instant::now(),
             counters: Counters::default(),
+            planning: PlanningWorker::new(),
+            plan_deadline: Duration::from_millis(20),
+            terrain: Arc::from(
+                SURFACES.build(&PluginSpec::with_params("flat", serde_json::json!({"z0": 0.0})))?,
+            ),
         })
     }
 
@@ -363,6 +374,40 @@ impl App {
     pub fn planning_plugins(&self) -> (Arc<dyn HeightSurface>, Arc<dyn FootstepPlanner>) {
         let s = lock(&self.slots);
         (s.surface.1.clone(), s.planner.1.clone())
+    }
+
+    /// Sets the deadline of a plan (off the default 20 ms).
+    pub fn set_plan_deadline(&mut self, deadline: Duration) {
+        self.plan_deadline = deadline;
+    }
+
+    /// Plans one footstep with the active surface and planner on the
+    /// planning thread; late or failed plans fall back to LIPM (counted).
+    pub fn plan(&self, body: PlanBody) -> Result<PlanOutcome, ApiError> {
+        let request = pointfoot_plugins::PlanRequest {
+            state: body.state,
+            stance: body.stance,
+            time_to_switch: body.time_to_switch,
+            t_reversal: Some(body.t_reversal.unwrap_or(self.params().t_reversal)),
+            swing_side: body.swing_side,
+            limits: body.limits,
+            goal: body.goal.or_else(|| self.goal_position()),
+        };
+        request.validate().map_err(|e| match e {
+            pointfoot_plugins::PlanError::InvalidRequest { field, reason } => {
+                ApiError::field(field, reason)
+            }
+            other => ApiError::new(422, "invalid_field", other.to_string(), None),
+        })?;
+        let (surface, planner) = self.planning_plugins();
+        let outcome = self
+            .planning
+            .plan(request, surface, self.terrain.clone(), planner, self.plan_deadline)
+            .map_err(|e| ApiError::new(422, "infeasible", e.to_string(), None))?;
+        if matches!(outcome.source, PlanSource::Fallback { .. }) {
+            self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(outcome)
     }
 
     pub fn goal(&self) -> Option<Goal> {

@@ -74,11 +74,18 @@ pub struct ControlSection {
     pub stale_timeout: f64,
     /// Joint speed above which a sample is rejected, rad/s.
     pub max_joint_speed: f64,
+    /// A plan later than this is replaced by the LIPM fallback, s.
+    pub plan_deadline: f64,
 }
 
 impl Default for ControlSection {
     fn default() -> Self {
-        ControlSection { period: 0.001, stale_timeout: 0.01, max_joint_speed: 100.0 }
+        ControlSection {
+            period: 0.001,
+            stale_timeout: 0.01,
+            max_joint_speed: 100.0,
+            plan_deadline: 0.02,
+        }
     }
 }
 
@@ -184,6 +191,12 @@ impl ServeConfig {
             return err(
                 "control.stale_timeout",
                 format!("{} s must be within [control.period, 10]", c.stale_timeout),
+            );
+        }
+        if !(c.plan_deadline.is_finite() && (1e-4..=1.0).contains(&c.plan_deadline)) {
+            return err(
+                "control.plan_deadline",
+                format!("{} s is outside [0.0001, 1]", c.plan_deadline),
             );
         }
         if !(c.max_joint_speed.is_finite() && c.max_joint_speed > 0.0) {

@@ -23,9 +23,11 @@ use serde::de::DeserializeOwned;
 use utoipa::OpenApi;
 
 use crate::api::{
-    ErrorBody, EstopBody, Goal, ModeBody, PluginSpecBody, SlotView, SwapResult, WalkParams,
+    ErrorBody, EstopBody, Goal, ModeBody, PlanBody, PluginSpecBody, SlotView, SwapResult,
+    WalkParams,
 };
 use crate::app::{ApiError, App, StatusResponse};
+use crate::planning::PlanOutcome;
 
 /// Largest request body accepted, bytes.
 pub const BODY_LIMIT: usize = 64 * 1024;
@@ -125,6 +127,7 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/v1/plugins/{slot}", get(plugin_slot).put(swap_plugin))
         .route("/api/v1/goal", get(get_goal).put(put_goal).delete(delete_goal))
         .route("/api/v1/params", get(get_params).put(put_params))
+        .route("/api/v1/plan", axum::routing::post(post_plan))
         .route("/api/v1/mode", get(get_mode).put(put_mode))
         .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
         .route("/api/v1/telemetry", get(telemetry))
@@ -206,6 +209,15 @@ async fn put_params(
     ApiJson(p): ApiJson<WalkParams>,
 ) -> Result<Json<WalkParams>, ApiError> {
     app.set_params(p).map(Json)
+}
+
+#[utoipa::path(post, path = "/api/v1/plan", request_body = PlanBody,
+    responses((status = 200, description = "the plan, with `source`: `planner`, or `fallback` and its `reason`"), (status = 422, body = ErrorBody)))]
+async fn post_plan(
+    State(app): State<Arc<App>>,
+    ApiJson(body): ApiJson<PlanBody>,
+) -> Result<Json<PlanOutcome>, ApiError> {
+    blocking(move || app.plan(body)).await?.map(Json)
 }
 
 #[utoipa::path(get, path = "/api/v1/mode", responses((status = 200, body = ModeBody)))]
@@ -294,6 +306,7 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         delete_goal,
         get_params,
         put_params,
+        post_plan,
         get_mode,
         put_mode,
         get_estop,
@@ -307,6 +320,7 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         SwapResult,
         Goal,
         WalkParams,
+        PlanBody,
         ModeBody,
         EstopBody,
         StatusResponse

@@ -7,5 +7,6 @@ pub mod app;
 pub mod config;
 pub mod hardware;
 pub mod http;
+pub mod planning;
 pub mod rt;
 pub mod zenoh_link;

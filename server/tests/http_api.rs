@@ -325,3 +325,33 @@ async fn a_token_guards_every_mutating_route() {
     assert_eq!(call(&app, "GET", "/api/v1/status", None, None).await.status, 200);
     assert_eq!(*estop.calls.lock().unwrap(), [true]);
 }
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn plans_use_the_active_plugins_and_match_the_lipm_closed_form_on_flat_ground() {
+    let (app, _) = app(None);
+    let body = r#"{"state": {"x": 0.02, "xd": 0.35, "y": -0.04, "yd": 0.18}, "stance": [0.0, -0.1, 0.0],
+                   "time_to_switch": 0.12, "t_reversal": [0.2, 0.17], "swing_side": "left"}"#;
+    let newton = call(&app, "POST", "/api/v1/plan", Some(body), None).await;
+    assert_eq!(newton.status, 200, "{}", newton.text);
+    assert_eq!(newton.body["source"], "planner");
+    assert_eq!(newton.body["planner"], "newton");
+    let r = call(&app, "PUT", "/api/v1/plugins/planner", Some(r#"{"kind": "lipm"}"#), None).await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    let lipm = call(&app, "POST", "/api/v1/plan", Some(body), None).await;
+    assert_eq!(lipm.body["planner"], "lipm", "{}", lipm.text);
+    for k in 0..2 {
+        let (a, b) = (
+            newton.body["plan"]["footstep"][k].as_f64().unwrap(),
+            lipm.body["plan"]["footstep"][k].as_f64().unwrap(),
+        );
+        assert!((a - b).abs() < 1e-6, "footstep[{k}]: newton {a} vs lipm {b}");
+    }
+    let bad = body.replace("0.12", "20.0");
+    let r = call(&app, "POST", "/api/v1/plan", Some(&bad), None).await;
+    assert_eq!(r.status, 422, "{}", r.text);
+    assert_eq!(r.body["field"], "time_to_switch");
+    let r =
+        call(&app, "POST", "/api/v1/plan", Some(&body.replace("\"stance\"", "\"stanse\"")), None)
+            .await;
+    assert_eq!(r.status, 422, "{}", r.text);
+}

@@ -118,6 +118,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         token,
     )
     .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
+    let mut app = app;
+    app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
     let app = Arc::new(app);
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
