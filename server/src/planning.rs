@@ -99,8 +99,9 @@ impl PlanningWorker {
             planner: planner.clone(),
             reply,
         };
-        let reason = match self.jobs.as_ref().map(|j| j.try_send(job)) {
-            Some(Ok(())) => match answer.recv_timeout(deadline) {
+        let queued = self.jobs.as_ref().is_some_and(|j| j.try_send(job).is_ok());
+        let reason = match queued.then_some(()) {
+            Some(()) => match answer.recv_timeout(deadline) {
                 Ok(Ok(plan)) => {
                     return Ok(PlanOutcome {
                         plan,
