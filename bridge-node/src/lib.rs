@@ -169,6 +169,27 @@ impl Drop for BridgeNode {
 
 type Subs = Vec<zenoh::pubsub::Subscriber<()>>;
 
+/// One input key: parse each sample as `T`, hand it to `accept`; a sample
+/// that does not parse or that `accept` refuses is counted as rejected.
+fn subscribe<T: serde::de::DeserializeOwned>(
+    session: &zenoh::Session,
+    key: &str,
+    stats: &Arc<NodeStats>,
+    accept: impl Fn(T) -> bool + Send + Sync + 'static,
+) -> Result<zenoh::pubsub::Subscriber<()>, NodeError> {
+    let stats = stats.clone();
+    session
+        .declare_subscriber(key.to_owned())
+        .callback(move |s| {
+            let ok = serde_json::from_slice::<T>(&s.payload().to_bytes()).is_ok_and(&accept);
+            if !ok {
+                stats.rejected.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+        .wait()
+        .map_err(zerr)
+}
+
 fn declare_inputs(
     session: &zenoh::Session,
     keys: &Keys,
@@ -177,80 +198,29 @@ fn declare_inputs(
     estop_changed: &Arc<AtomicBool>,
     stats: &Arc<NodeStats>,
 ) -> Result<Subs, NodeError> {
-    let mut subs = Vec::new();
-    let reject = |stats: &Arc<NodeStats>| {
-        stats.rejected.fetch_add(1, Ordering::Relaxed);
-    };
-    {
-        let (tx, stats) = (tx.clone(), stats.clone());
-        subs.push(
-            session
-                .declare_subscriber(keys.command.clone())
-                .callback(move |s| {
-                    match serde_json::from_slice::<CommandMsg>(&s.payload().to_bytes()) {
-                        Ok(c) => {
-                            let _ = tx.send(Inbound::Command(c));
-                        }
-                        Err(_) => reject(&stats),
-                    }
-                })
-                .wait()
-                .map_err(zerr)?,
-        );
-    }
-    {
-        let (estop, changed, stats) = (estop.clone(), estop_changed.clone(), stats.clone());
-        subs.push(
-            session
-                .declare_subscriber(keys.estop.clone())
-                .callback(move |s| {
-                    match serde_json::from_slice::<EstopMsg>(&s.payload().to_bytes()) {
-                        Ok(m) if check_version(m.version).is_ok() => {
-                            estop.store(m.engaged, Ordering::SeqCst);
-                            changed.store(true, Ordering::SeqCst);
-                        }
-                        _ => reject(&stats),
-                    }
-                })
-                .wait()
-                .map_err(zerr)?,
-        );
-    }
-    {
-        let (tx, stats) = (tx.clone(), stats.clone());
-        subs.push(
-            session
-                .declare_subscriber(keys.harness.clone())
-                .callback(move |s| {
-                    match serde_json::from_slice::<HarnessMsg>(&s.payload().to_bytes()) {
-                        Ok(m) if check_version(m.version).is_ok() => {
-                            let _ = tx.send(Inbound::Harness(m.mode));
-                        }
-                        _ => reject(&stats),
-                    }
-                })
-                .wait()
-                .map_err(zerr)?,
-        );
-    }
-    {
-        let (tx, stats) = (tx.clone(), stats.clone());
-        subs.push(
-            session
-                .declare_subscriber(keys.disturbance.clone())
-                .callback(move |s| {
-                    match serde_json::from_slice::<DisturbanceMsg>(&s.payload().to_bytes()) {
-                        Ok(m) if check_version(m.version).is_ok() => {
-                            let _ = tx.send(Inbound::Disturbance(m));
-                        }
-                        _ => reject(&stats),
-                    }
-                })
-                .wait()
-                .map_err(zerr)?,
-        );
-    }
-    Ok(subs)
+    // Commands carry their version check in `CommandMsg::validate`, applied on submit.
+    let commands = tx.clone();
+    let (harness, disturbances) = (tx.clone(), tx.clone());
+    let (estop, changed) = (estop.clone(), estop_changed.clone());
+    Ok(vec![
+        subscribe(session, &keys.command, stats, move |c: CommandMsg| {
+            commands.send(Inbound::Command(c)).is_ok()
+        })?,
+        subscribe(session, &keys.estop, stats, move |m: EstopMsg| {
+            let ok = check_version(m.version).is_ok();
+            if ok {
+                estop.store(m.engaged, Ordering::SeqCst);
+                changed.store(true, Ordering::SeqCst);
+            }
+            ok
+        })?,
+        subscribe(session, &keys.harness, stats, move |m: HarnessMsg| {
+            check_version(m.version).is_ok() && harness.send(Inbound::Harness(m.mode)).is_ok()
+        })?,
+        subscribe(session, &keys.disturbance, stats, move |m: DisturbanceMsg| {
+            check_version(m.version).is_ok() && disturbances.send(Inbound::Disturbance(m)).is_ok()
+        })?,
+    ])
 }
 
 struct Loop {
