@@ -14,8 +14,13 @@
 //! | `<ns>/ctl/sim/harness` | anyone → bridge | [`crate::wire::HarnessMsg`] |
 //! | `<ns>/ctl/sim/disturbance` | anyone → bridge | [`crate::wire::DisturbanceMsg`] |
 //! | `<ns>/alive/bridge` | liveliness token of the bridge | — |
-//! | `<ns>/alive/server` | liveliness token of the server (server issue) | — |
-//! | `<ns>/ctl/server/**`, `<ns>/data/server/**` | reserved for the server | — |
+//! | `<ns>/alive/server` | liveliness token of the server | — |
+//! | `<ns>/ctl/server/<route>` | anyone → server: query, put, delete | the HTTP API's body for `/api/v1/<route>` |
+//! | `<ns>/data/server/status` | server → anyone, `zenoh.status_rate` Hz | the `/api/v1/status` body |
+//!
+//! `<route>` is `status`, `plugins`, `plugins/<slot>`, `goal`, `params`,
+//! `plan`, `mode`, `estop` or `metrics`; `docs/zenoh-api.md` describes the
+//! verbs, replies and errors.
 
 /// The keys of one robot namespace.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -28,6 +33,9 @@ pub struct Keys {
     pub disturbance: String,
     pub bridge_alive: String,
     pub server_alive: String,
+    /// Prefix of the server's API resources (`<ns>/ctl/server`).
+    pub server_ctl: String,
+    pub server_status: String,
 }
 
 impl Keys {
@@ -42,6 +50,8 @@ impl Keys {
             disturbance: k("ctl/sim/disturbance"),
             bridge_alive: k("alive/bridge"),
             server_alive: k("alive/server"),
+            server_ctl: k("ctl/server"),
+            server_status: k("data/server/status"),
         }
     }
 }

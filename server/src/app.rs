@@ -83,6 +83,8 @@ pub struct Counters {
     pub swaps_applied: AtomicU64,
     pub swaps_refused: AtomicU64,
     pub planner_fallbacks: AtomicU64,
+    pub zenoh_requests: AtomicU64,
+    pub zenoh_rejected: AtomicU64,
 }
 
 /// The `/status` body.
@@ -537,6 +539,18 @@ impl App {
             "counter",
             "HTTP requests served.",
             c.http_requests.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "zenoh_requests_total",
+            "counter",
+            "Zenoh API queries and samples handled.",
+            c.zenoh_requests.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "zenoh_rejected_total",
+            "counter",
+            "Zenoh API requests answered with an error or dropped as invalid.",
+            c.zenoh_rejected.load(Ordering::Relaxed) as f64,
         );
         metric(
             "bridge_alive",

@@ -33,11 +33,24 @@ pub struct ZenohSection {
     pub listen: Vec<String>,
     /// A Zenoh JSON5 config replacing `listen` (multicast scouting is forced off).
     pub config: PathBuf,
+    /// Rate of the status publication on `<ns>/data/server/status`, Hz; 0 turns it off.
+    pub status_rate: f64,
 }
 
 impl Default for ZenohSection {
     fn default() -> Self {
-        ZenohSection { listen: vec!["tcp/127.0.0.1:7447".into()], config: PathBuf::new() }
+        ZenohSection {
+            listen: vec!["tcp/127.0.0.1:7447".into()],
+            config: PathBuf::new(),
+            status_rate: 10.0,
+        }
+    }
+}
+
+impl ZenohSection {
+    /// The status publication's period, or `None` when it is off.
+    pub fn status_period(&self) -> Option<Duration> {
+        (self.status_rate > 0.0).then(|| Duration::from_secs_f64(1.0 / self.status_rate))
     }
 }
 
@@ -217,6 +230,10 @@ impl ServeConfig {
                     format!("`{e}` is not a tcp/ADDR:PORT or unixsock-stream/PATH endpoint"),
                 );
             }
+        }
+        let rate = self.zenoh.status_rate;
+        if !(rate.is_finite() && (0.0..=1000.0).contains(&rate)) {
+            return err("zenoh.status_rate", format!("{rate} Hz is outside [0, 1000]"));
         }
         if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
             return err("http.bind", format!("`{}` is not an address:port", self.http.bind));

@@ -1,5 +1,5 @@
 //! The control server: the real-time loop, the non-real-time application
-//! state behind the APIs, and the HTTP API. The `pointfoot` binary's
+//! state behind the APIs, and the HTTP and Zenoh APIs. The `pointfoot` binary's
 //! subcommands live in `main.rs` and `cli/`.
 
 pub mod api;
@@ -9,4 +9,5 @@ pub mod hardware;
 pub mod http;
 pub mod planning;
 pub mod rt;
+pub mod zenoh_api;
 pub mod zenoh_link;

@@ -102,7 +102,6 @@ pub struct ZenohSession {
     publisher: Option<JoinHandle<()>>,
     _state_sub: zenoh::pubsub::Subscriber<()>,
     _alive_sub: zenoh::pubsub::Subscriber<()>,
-    _token: zenoh::liveliness::LivelinessToken,
 }
 
 impl std::fmt::Debug for ZenohSession {
@@ -163,10 +162,11 @@ impl LinkMonitor for ZenohMonitor {
     }
 }
 
-/// Opens the link: subscribes to the bridge's state and liveliness, declares
-/// the server's liveliness token and starts the command publisher.
+/// Opens the link on the server's session: subscribes to the bridge's state
+/// and liveliness and starts the command publisher. (The server's own
+/// liveliness token belongs to its API, `crate::zenoh_api`.)
 pub fn connect(
-    config: zenoh::Config,
+    session: zenoh::Session,
     namespace: &str,
     robot: &Robot,
     timing: Timing,
@@ -175,9 +175,6 @@ pub fn connect(
         anyhow::bail!("--robot: \"{namespace}\" is not a valid key prefix");
     }
     let keys = Keys::new(namespace);
-    let session = zenoh::open(config)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("opening the Zenoh session: {e}"))?;
     let n = robot.config.actuators.len();
     let blank = HardwareState {
         joint_position: vec![0.0; n],
@@ -221,11 +218,6 @@ pub fn connect(
         .callback(move |sample| sh.alive.store(sample.kind() == SampleKind::Put, Ordering::Release))
         .wait()
         .map_err(|e| anyhow::anyhow!("watching {}: {e}", keys.bridge_alive))?;
-    let token = session
-        .liveliness()
-        .declare_token(&keys.server_alive)
-        .wait()
-        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.server_alive))?;
     if n > MAX_ACTUATORS {
         anyhow::bail!("the robot has {n} actuators; a Zenoh link carries at most {MAX_ACTUATORS}");
     }
@@ -271,7 +263,6 @@ pub fn connect(
         publisher: Some(publisher),
         _state_sub: state_sub,
         _alive_sub: alive_sub,
-        _token: token,
     });
     let hw = ZenohHardware {
         latest: output,

@@ -13,7 +13,8 @@ use pointfoot_plugins::registry::PluginSpec;
 use pointfoot_server::app::{App, EstopSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
 use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
-use pointfoot_server::{http, rt, zenoh_link};
+use pointfoot_server::{http, rt, zenoh_api, zenoh_link};
+use zenoh::Wait;
 
 #[derive(Debug, Args)]
 pub struct ServeArgs {
@@ -35,6 +36,9 @@ pub struct ServeArgs {
     /// A Zenoh JSON5 config for the server's session, overriding `zenoh.config`.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
+    /// Endpoint the server's Zenoh session listens on, overriding `zenoh.listen` (repeatable).
+    #[arg(long, value_name = "ENDPOINT")]
+    zenoh_listen: Vec<String>,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -66,6 +70,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if let Some(z) = args.zenoh_config {
         cfg.zenoh.config = z;
     }
+    if !args.zenoh_listen.is_empty() {
+        cfg.zenoh.listen = args.zenoh_listen;
+    }
     cfg.validate("command line")?;
     let robot = cfg.load_robot()?;
     let namespace = if cfg.robot.namespace.is_empty() {
@@ -73,6 +80,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     } else {
         cfg.robot.namespace.clone()
     };
+    if !pointfoot_bridge::keys::valid_namespace(&namespace) {
+        anyhow::bail!("robot.namespace: \"{namespace}\" is not a valid Zenoh key prefix");
+    }
+    // One session for the robot link and the API; it listens where bridges and clients connect.
+    let file = (!cfg.zenoh.config.as_os_str().is_empty()).then_some(cfg.zenoh.config.as_path());
+    let zcfg = zenoh_link::server_zenoh_config(file, &cfg.zenoh.listen)?;
+    let session = zenoh::open(zcfg).wait().map_err(|e| {
+        anyhow::anyhow!("opening the Zenoh session (zenoh.listen {:?}): {e}", cfg.zenoh.listen)
+    })?;
     let (hardware, estop, monitor): (
         Box<dyn rt::Hardware>,
         Arc<dyn EstopSink>,
@@ -89,11 +105,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             (Box::new(hw), Arc::new(estop), Arc::new(EmbeddedMonitor(cfg.bridge.timing)))
         }
         BridgeMode::External => {
-            let file =
-                (!cfg.zenoh.config.as_os_str().is_empty()).then_some(cfg.zenoh.config.as_path());
-            let zcfg = zenoh_link::server_zenoh_config(file, &cfg.zenoh.listen)?;
             let (hw, estop, monitor) =
-                zenoh_link::connect(zcfg, &namespace, &robot, cfg.bridge.timing)?;
+                zenoh_link::connect(session.clone(), &namespace, &robot, cfg.bridge.timing)?;
             (Box::new(hw), Arc::new(estop), Arc::new(monitor))
         }
     };
@@ -123,13 +136,21 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let app = Arc::new(app);
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let _zenoh_api = zenoh_api::serve(
+        &session,
+        &namespace,
+        app.clone(),
+        runtime.handle(),
+        cfg.zenoh.status_period(),
+    )?;
     runtime.block_on(async {
         let listener = tokio::net::TcpListener::bind(&cfg.http.bind)
             .await
             .with_context(|| format!("binding HTTP to {}", cfg.http.bind))?;
         eprintln!(
-            "pointfoot serve: HTTP on http://{} (robot {})",
+            "pointfoot serve: HTTP on http://{}, Zenoh API under {namespace}/ctl/server/** on {:?} (robot {})",
             listener.local_addr()?,
+            cfg.zenoh.listen,
             app.robot.config.name
         );
         axum::serve(listener, http::router(app.clone()))

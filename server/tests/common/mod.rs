@@ -1,0 +1,59 @@
+//! Fixtures shared by the API tests: an [`App`] over a running control loop
+//! with the mock robot, an e-stop that records its calls, a link that is
+//! always alive.
+
+use std::sync::{Arc, Mutex};
+
+use pointfoot_control::{JointImpedance, JointImpedanceParams};
+use pointfoot_model::config::Robot;
+use pointfoot_server::api::PluginSpecBody;
+use pointfoot_server::app::{App, EstopSink, LinkMonitor};
+use pointfoot_server::rt::mock::HeldLegs;
+use pointfoot_server::rt::{self, LoopConfig};
+use serde_json::{Value, json};
+
+pub fn hume() -> Robot {
+    Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
+}
+
+#[derive(Default)]
+pub struct RecordingEstop {
+    pub calls: Mutex<Vec<bool>>,
+}
+impl EstopSink for RecordingEstop {
+    fn estop(&self, engaged: bool) -> Result<(), String> {
+        self.calls.lock().unwrap().push(engaged);
+        Ok(())
+    }
+}
+
+pub struct AlwaysAlive;
+impl LinkMonitor for AlwaysAlive {
+    fn alive(&self) -> bool {
+        true
+    }
+    fn describe(&self) -> Value {
+        json!({"kind": "mock", "timing": "lockstep"})
+    }
+}
+
+pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingEstop>) {
+    let robot = hume();
+    let (hw, _, _) = HeldLegs::new(robot.clone());
+    let ctrl = JointImpedance::new(JointImpedanceParams::default()).unwrap();
+    let handle =
+        rt::spawn(robot.clone(), Box::new(hw), Box::new(ctrl), LoopConfig::default()).unwrap();
+    let estop = Arc::new(RecordingEstop::default());
+    let app = App::new(
+        robot,
+        handle,
+        PluginSpecBody { kind: "joint_impedance".into(), params: json!({}) },
+        PluginSpecBody { kind: "flat".into(), params: json!({"z0": 0.85}) },
+        PluginSpecBody { kind: "newton".into(), params: json!({}) },
+        estop.clone(),
+        Arc::new(AlwaysAlive),
+        token.map(str::to_owned),
+    )
+    .unwrap();
+    (Arc::new(app), estop)
+}
