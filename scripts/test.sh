@@ -33,11 +33,13 @@ if ! command -v g++ >/dev/null || ! python3 -c "import venv" 2>/dev/null; then
 fi
 venv="$root/target/venv"
 stamp="$venv/.requirements.sha"
-want=$(sha256sum tests/requirements.txt | cut -d' ' -f1)
+want=$(cat tests/requirements.txt clients/python/pyproject.toml | sha256sum | cut -d' ' -f1)
 if [ ! -x "$venv/bin/python" ] || [ "$(cat "$stamp" 2>/dev/null)" != "$want" ]; then
   python3 -m venv "$venv"
   "$venv/bin/pip" install -q --upgrade pip
   "$venv/bin/pip" install -q -r tests/requirements.txt
+  # The Python client, editable: the tests always run the checked-out source.
+  "$venv/bin/pip" install -q -e clients/python
   echo "$want" > "$stamp"
 fi
 py="$venv/bin/python"
