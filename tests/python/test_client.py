@@ -283,7 +283,10 @@ def test_goal_point_velocity_waypoints_clear(client: Client) -> None:
     assert status_goal is not None and status_goal.point == (1.0, 0.0)
     g = client.set_goal(waypoints=[(0.0, 0.0, 0.0), {"t": 2.0, "point": [1.0, 1.0]}])
     assert g.point is None and g.waypoints is not None
-    assert [(w.t, w.point) for w in g.waypoints] == [(0.0, (0.0, 0.0)), (2.0, (1.0, 1.0))]
+    assert [(w.t, w.point) for w in g.waypoints] == [
+        (0.0, (0.0, 0.0)),
+        (2.0, (1.0, 1.0)),
+    ]
     assert client.goal() == g
     client.clear_goal()
     assert client.goal() is None
@@ -434,7 +437,6 @@ def token_server() -> Iterator[Server]:
             stop_server(s)
 
 
-
 class TestToken:
     """A server with an API token: reads are open, mutations need the token."""
 
@@ -447,7 +449,11 @@ class TestToken:
     @pytest.mark.parametrize("kind", ["http", "zenoh"])
     def test_mutations_need_the_token(self, kind: str, token_server: Server) -> None:
         with self.make(kind, token_server, None) as anon:
-            assert anon.status().mode in ("starting", "active", "safe")  # reads need no token
+            assert anon.status().mode in (
+                "starting",
+                "active",
+                "safe",
+            )  # reads need no token
             assert anon.goal() is None
             with pytest.raises(Unauthorized) as e:
                 anon.set_goal(1.0, 0.0)
@@ -457,9 +463,11 @@ class TestToken:
             with pytest.raises(Unauthorized):
                 anon.clear_goal()
             assert anon.goal() is None and anon.plugin("planner").active.kind == "newton"
-        with self.make(kind, token_server, "wrong") as wrong:
-            with pytest.raises(Unauthorized):
-                wrong.set_goal(1.0, 0.0)
+        with (
+            self.make(kind, token_server, "wrong") as wrong,
+            pytest.raises(Unauthorized),
+        ):
+            wrong.set_goal(1.0, 0.0)
         with self.make(kind, token_server, TOKEN) as authed:
             assert authed.set_goal(1.0, 0.0).point == (1.0, 0.0)
             assert authed.goal() is not None
@@ -477,14 +485,25 @@ class RemotePlanner:
     def __init__(self, key: str, connect: str) -> None:
         self.key = key
         self.proc = subprocess.Popen(
-            [sys.executable, str(REMOTE_PLANNER), "--key", key, "--connect", connect, "--verbose"],
+            [
+                sys.executable,
+                str(REMOTE_PLANNER),
+                "--key",
+                key,
+                "--connect",
+                connect,
+                "--verbose",
+            ],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
         )
         self.stdout: queue.Queue[str] = queue.Queue()
         self.stderr: queue.Queue[str] = queue.Queue()
-        for stream, q in ((self.proc.stdout, self.stdout), (self.proc.stderr, self.stderr)):
+        for stream, q in (
+            (self.proc.stdout, self.stdout),
+            (self.proc.stderr, self.stderr),
+        ):
             threading.Thread(target=self._pump, args=(stream, q), daemon=True).start()
 
     @staticmethod

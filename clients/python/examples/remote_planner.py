@@ -236,7 +236,8 @@ def plan(req: dict[str, Any], opt: Options) -> dict[str, Any]:
     if not 0.0 <= t_sw <= 10.0:
         raise PlanRefused("invalid_field", f"`time_to_switch` {t_sw} is outside [0, 10] s")
     tr = req.get("t_reversal")
-    t_rev = tuple(_vec(tr, 2, "t_reversal")) if tr is not None else (0.2, 0.2)
+    tv = _vec(tr, 2, "t_reversal") if tr is not None else [0.2, 0.2]
+    t_rev: tuple[float, float] = (tv[0], tv[1])
     if not all(0 < t <= 5 for t in t_rev):
         raise PlanRefused("invalid_field", f"`t_reversal` {t_rev} is outside (0, 5] s")
     side = req.get("swing_side")
@@ -309,14 +310,16 @@ def plan(req: dict[str, Any], opt: Options) -> dict[str, Any]:
         out["residual"] = list(residual(p))
     except Infeasible:
         failure = "infeasible_surface"  # no residual member: it is optional, and null is not a number
-    out.update({
-        "converged": failure is None,
-        "iterations": iterations,
-        "failure": failure,
-        "switch_state": {"x": switch[0], "xd": switch[1], "y": switch[2], "yd": switch[3]},
-        "goal_offset": list(offset),
-        "t_reversal": list(t_rev),
-    })
+    out.update(
+        {
+            "converged": failure is None,
+            "iterations": iterations,
+            "failure": failure,
+            "switch_state": {"x": switch[0], "xd": switch[1], "y": switch[2], "yd": switch[3]},
+            "goal_offset": list(offset),
+            "t_reversal": list(t_rev),
+        }
+    )
     return out
 
 
@@ -415,7 +418,9 @@ def answer(query: zenoh.Query, key: str, opt: Options, verbose: bool) -> None:
                 raise PlanRefused("bad_request", f"malformed JSON: {e}") from e
             out = plan(req, opt)
         except PlanRefused as e:
-            query.reply_err(json.dumps({"error": e.error, "detail": e.detail}), encoding=zenoh.Encoding.APPLICATION_JSON)
+            query.reply_err(
+                json.dumps({"error": e.error, "detail": e.detail}), encoding=zenoh.Encoding.APPLICATION_JSON
+            )
             if verbose:
                 print(f"{key}: refused: {e.error}: {e.detail}", flush=True)
             return

@@ -11,11 +11,12 @@ from __future__ import annotations
 
 import abc
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any
+from typing import Any, TypeVar
 
 from .errors import NotFound
-from .types import Goal, PlanOutcome, PluginSpec, SlotView, Status, SwapResult, WalkParams
+from .types import Goal, PlanOutcome, SlotView, Status, SwapResult, WalkParams
 
+_C = TypeVar("_C", bound="Client")
 JsonBody = dict[str, Any] | list[Any] | None
 WaypointLike = Mapping[str, Any] | Sequence[float]
 
@@ -76,7 +77,7 @@ class Client(abc.ABC):
     def close(self) -> None:
         """Releases the transport (idempotent)."""
 
-    def __enter__(self) -> Client:
+    def __enter__(self: _C) -> _C:
         return self
 
     def __exit__(self, *_exc: object) -> None:
@@ -175,4 +176,4 @@ class Client(abc.ABC):
         return PlanOutcome.from_json(self._request("POST", "plan", dict(request)))
 
 
-__all__ = ["Client", "PluginSpec", "goal_body"]
+__all__ = ["Client", "goal_body"]

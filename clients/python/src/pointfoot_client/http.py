@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import socket
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -61,10 +60,10 @@ class HttpClient(Client):
             except ValueError:
                 decoded = raw.decode("utf-8", "replace")
             raise error_from_body(e.code, decoded) from None
-        except (TimeoutError, socket.timeout) as e:
+        except TimeoutError as e:
             raise PointfootTimeout(f"{method} {self.url}{path}: no answer within {timeout} s") from e
         except urllib.error.URLError as e:
-            if isinstance(e.reason, (TimeoutError, socket.timeout)):
+            if isinstance(e.reason, TimeoutError):
                 raise PointfootTimeout(f"{method} {self.url}{path}: no answer within {timeout} s") from e
             raise ConnectionFailed(f"{method} {self.url}{path}: {e.reason}") from e
         except OSError as e:
@@ -76,7 +75,7 @@ class HttpClient(Client):
         try:
             with resp:
                 raw = resp.read()
-        except (TimeoutError, socket.timeout) as e:
+        except TimeoutError as e:
             raise PointfootTimeout(f"{method} {self.url}{path}: body not read within {self.timeout} s") from e
         if text:
             return raw.decode("utf-8")
@@ -106,7 +105,7 @@ class HttpClient(Client):
             while True:
                 try:
                     line = resp.readline()
-                except (TimeoutError, socket.timeout) as e:
+                except TimeoutError as e:
                     raise PointfootTimeout(f"GET {self.url}{path}: no event within {wait} s") from e
                 if not line:
                     raise ConnectionFailed(f"GET {self.url}{path}: the server closed the stream")
@@ -119,7 +118,7 @@ class HttpClient(Client):
                     continue
                 else:
                     name, _, value = s.partition(":")
-                    value = value[1:] if value.startswith(" ") else value
+                    value = value.removeprefix(" ")
                     if name == "event":
                         event = value
                     elif name == "data":

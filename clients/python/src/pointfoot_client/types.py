@@ -11,8 +11,12 @@ from dataclasses import dataclass, field
 from typing import Any
 
 
+def _point(v: Any) -> tuple[float, float]:
+    return float(v[0]), float(v[1])
+
+
 def _pair(v: Any) -> tuple[float, float] | None:
-    return (float(v[0]), float(v[1])) if v is not None else None
+    return _point(v) if v is not None else None
 
 
 @dataclass(frozen=True)
@@ -100,7 +104,7 @@ class Goal:
         return cls(
             point=_pair(d.get("point")),
             velocity=_pair(d.get("velocity")),
-            waypoints=[Waypoint(float(p["t"]), _pair(p["point"])) for p in w] if w is not None else None,  # type: ignore[misc]
+            waypoints=[Waypoint(float(p["t"]), _point(p["point"])) for p in w] if w is not None else None,
             raw=d,
         )
 
@@ -120,7 +124,7 @@ class WalkParams:
     @classmethod
     def from_json(cls, d: dict[str, Any]) -> WalkParams:
         return cls(
-            t_reversal=_pair(d["t_reversal"]),  # type: ignore[arg-type]
+            t_reversal=_point(d["t_reversal"]),
             swing_duration=float(d["swing_duration"]),
             transition_duration=float(d["transition_duration"]),
             planning_start=float(d["planning_start"]),

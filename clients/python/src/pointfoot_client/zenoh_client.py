@@ -14,7 +14,7 @@ import queue
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any
+from typing import Any, TypeAlias, TypeVar
 
 import zenoh
 
@@ -23,8 +23,9 @@ from .errors import ConnectionFailed, PointfootError, PointfootTimeout, error_fr
 from .types import Status
 
 log = logging.getLogger(__name__)
+_S = TypeVar("_S", bound="StatusSubscription")
 
-ConfigLike = zenoh.Config | Mapping[str, Any] | str | os.PathLike[str]
+ConfigLike: TypeAlias = "zenoh.Config | Mapping[str, Any] | str | os.PathLike[str]"
 
 
 def zenoh_config(connect: str | list[str] = "tcp/127.0.0.1:7447", config: ConfigLike | None = None) -> zenoh.Config:
@@ -138,7 +139,7 @@ class StatusSubscription:
         if threading.current_thread() is not self._thread:
             self._thread.join(timeout)
 
-    def __enter__(self) -> StatusSubscription:
+    def __enter__(self: _S) -> _S:
         return self
 
     def __exit__(self, *_exc: object) -> None:
