@@ -13,6 +13,7 @@ Run: POINTFOOT_BIN=target/debug/pointfoot pytest tests/python/test_client.py
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import queue
@@ -31,7 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-
+import zenoh
 from pointfoot_client import (
     Client,
     Conflict,
@@ -482,18 +483,11 @@ class RemotePlanner:
     """remote_planner.py as a subprocess, with its output lines read off a thread
     (so a full pipe never blocks it and every wait here has a timeout)."""
 
-    def __init__(self, key: str, connect: str) -> None:
+    def __init__(self, key: str, connect: str, listen: str | None = None) -> None:
         self.key = key
+        extra = ["--listen", listen] if listen else []
         self.proc = subprocess.Popen(
-            [
-                sys.executable,
-                str(REMOTE_PLANNER),
-                "--key",
-                key,
-                "--connect",
-                connect,
-                "--verbose",
-            ],
+            [sys.executable, str(REMOTE_PLANNER), "--key", key, "--connect", connect, "--verbose", *extra],
             stdout=subprocess.PIPE,
             stderr=subprocess.PIPE,
             text=True,
@@ -584,3 +578,77 @@ def test_remote_planner_then_fallback_when_killed(server: Server) -> None:
     finally:
         planner.kill()
         c.set_plugin("planner", before.kind, params=before.params)
+
+
+def cli_plan(request: dict[str, Any]) -> dict[str, Any]:
+    """`pointfoot plan` on one request (the server's planners, in-process)."""
+    out = subprocess.run(
+        [BIN, "plan", "-"], input=json.dumps(request), capture_output=True, text=True, timeout=60, check=False
+    )
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+@pytest.mark.parametrize(
+    "surface,planner,tol",
+    [
+        # Same closed form: rounding only.
+        ({"kind": "flat", "params": {"z0": 0.85}}, "lipm", 1e-9),
+        # Same RK4, and the same root to the solvers' 1e-8 m/s tolerance (smooth surfaces).
+        ({"kind": "waves", "params": {"amplitude": 0.04, "kx": 3.0, "ky": 2.5}}, "newton", 1e-7),
+        ({"kind": "plane", "params": {"slope_x": 0.12, "slope_y": -0.07}}, "newton", 1e-7),
+    ],
+)
+def test_remote_planner_protocol_directly(server: Server, surface: dict[str, Any], planner: str, tol: float) -> None:
+    """The planner's side of docs/remote-planner.md, queried straight (no server plugin
+    involved): the reply members, reply_err on errors, and agreement with `pointfoot plan`."""
+    port = free_port()
+    key = f"hume/planner/direct-{os.getpid()}"
+    rp = RemotePlanner(key, server.zenoh, listen=f"tcp/127.0.0.1:{port}")
+    cfg = zenoh.Config.from_json5(
+        json.dumps(
+            {
+                "mode": "peer",
+                "connect": {"endpoints": [f"tcp/127.0.0.1:{port}"]},
+                "listen": {"endpoints": []},
+                "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}},
+            }
+        )
+    )
+    session = None
+    try:
+        rp.wait_ready(15.0)
+        session = zenoh.open(cfg)
+        request = {**PLAN_REQUEST, "surface": surface, "terrain": {"kind": "flat", "params": {"z0": 0.0}}}
+
+        def ask(payload: bytes) -> tuple[str, dict[str, Any]]:
+            # The planner's queryable propagates asynchronously: a query that got no
+            # reply at all is retried, for at most 10 s.
+            assert session is not None
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline:
+                for reply in session.get(key, payload=payload, timeout=5.0):
+                    if reply.ok is not None:
+                        return "ok", json.loads(reply.ok.payload.to_bytes())
+                    if reply.err is not None:
+                        return "err", json.loads(reply.err.payload.to_bytes())
+                time.sleep(0.1)
+            pytest.fail(f"no reply from {key} within 10 s")
+
+        kind, got = ask(json.dumps(request).encode())
+        assert kind == "ok", got
+        want = cli_plan({**request, "planner": {"kind": planner, "params": {}}})
+        assert got["converged"] is True and want["converged"] is True
+        assert len(got["footstep"]) == 3 and len(got["residual"]) == 2 and isinstance(got["iterations"], int)
+        for a, b in zip(got["footstep"], want["footstep"]):
+            assert abs(a - b) < tol, (got["footstep"], want["footstep"])
+        assert max(abs(v) for v in got["residual"]) <= 1e-8
+        # Errors are reply_err {error, detail}.
+        kind, err = ask(json.dumps({**request, "surface": {"kind": "grid", "params": {}}}).encode())
+        assert kind == "err" and err["error"] == "unsupported_surface" and "grid" in err["detail"]
+        kind, err = ask(b"not json")
+        assert kind == "err" and err["error"] == "bad_request"
+    finally:
+        if session is not None:
+            session.close()
+        rp.kill()
