@@ -94,6 +94,8 @@ class HttpClient(Client):
         connection. A gap longer than ``read_timeout`` (default: the client's
         timeout) between bytes raises :class:`PointfootTimeout`, so a dead
         server never hangs the caller. Events of other types are skipped.
+        Being a generator, it connects at the first ``next()``: a refused
+        request (``rate_hz`` outside [1, 200]: InvalidField) raises there.
         """
         query = urllib.parse.urlencode({"rate_hz": rate_hz})
         path = f"/api/v1/telemetry?{query}"
