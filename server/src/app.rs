@@ -19,6 +19,7 @@ use crate::api::{
     ErrorBody, Goal, PlanBody, PluginInfo, PluginSpecBody, SlotView, SwapResult, WalkParams,
 };
 use crate::planning::{PlanOutcome, PlanSource, PlanningWorker};
+use crate::remote_planner::{self, RemoteCall, RemotePlanner};
 use crate::rt::{LoopHandle, LoopStatus, SwapError, TickSummary};
 
 /// The three plugin slots.
@@ -71,9 +72,16 @@ pub trait LinkMonitor: Send + Sync {
     fn describe(&self) -> Value;
 }
 
+/// The planner slot holds an in-process planner or a remote one.
+#[derive(Debug, Clone)]
+enum Planner {
+    Local(Arc<dyn FootstepPlanner>),
+    Remote(Arc<RemotePlanner>),
+}
+
 struct Slots {
     surface: (PluginSpecBody, Arc<dyn HeightSurface>),
-    planner: (PluginSpecBody, Arc<dyn FootstepPlanner>),
+    planner: (PluginSpecBody, Planner),
     controller: PluginSpecBody,
 }
 
@@ -103,6 +111,8 @@ pub struct StatusResponse {
     #[schema(value_type = Object)]
     pub ticks: TickSummary,
     pub safe_entries: u64,
+    /// At the last safe-mode entry: time since the last fresh sample, ms.
+    pub safe_entry_after_fresh_ms: f64,
     pub plugins: Vec<PluginSpecBody>,
     #[schema(value_type = Object)]
     pub robot: RobotSummary,
@@ -142,7 +152,9 @@ pub struct App {
     pub counters: Counters,
     planning: PlanningWorker,
     plan_deadline: Duration,
-    terrain: Arc<dyn HeightSurface>,
+    terrain: (PluginSpecBody, Arc<dyn HeightSurface>),
+    /// The session remote planners are queried on; `None`: no `remote` planner.
+    zenoh: Option<zenoh::Session>,
 }
 
 impl std::fmt::Debug for App {
@@ -174,6 +186,33 @@ fn with_defaults<T: ?Sized>(registry: &Registry<T>, spec: &PluginSpecBody) -> Va
     Value::Object(out)
 }
 
+/// Builds a planner slot's plugin: a registered planner, or `remote` on the session.
+fn build_planner(
+    zenoh: Option<&zenoh::Session>,
+    spec: &PluginSpecBody,
+) -> Result<(PluginSpecBody, Planner), ApiError> {
+    if spec.kind == remote_planner::NAME {
+        let params = remote_planner::parse_params(&spec.params)?;
+        let session = zenoh.ok_or_else(|| {
+            ApiError::new(
+                422,
+                "refused",
+                "a remote planner needs the server's Zenoh session, which this server has not",
+                Some("kind".into()),
+            )
+        })?;
+        let active = PluginSpecBody {
+            kind: spec.kind.clone(),
+            params: serde_json::json!({"key": params.key, "timeout": params.timeout.as_secs_f64()}),
+        };
+        let planner = RemotePlanner::new(session.clone(), params);
+        return Ok((active, Planner::Remote(Arc::new(planner))));
+    }
+    let built = PLANNERS.build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))?;
+    let active = PluginSpecBody { kind: spec.kind.clone(), params: with_defaults(&PLANNERS, spec) };
+    Ok((active, Planner::Local(Arc::from(built))))
+}
+
 impl App {
     pub fn new(
         robot: Robot,
@@ -184,17 +223,19 @@ impl App {
         estop: Arc<dyn EstopSink>,
         link: Arc<dyn LinkMonitor>,
         token: Option<String>,
+        zenoh: Option<zenoh::Session>,
     ) -> Result<App, ApiError> {
         let s = SURFACES.build(&PluginSpec::with_params(&surface.kind, surface.params.clone()))?;
-        let p = PLANNERS.build(&PluginSpec::with_params(&planner.kind, planner.params.clone()))?;
+        let (planner, p) = build_planner(zenoh.as_ref(), &planner)?;
         let surface = PluginSpecBody { params: with_defaults(&SURFACES, &surface), ..surface };
-        let planner = PluginSpecBody { params: with_defaults(&PLANNERS, &planner), ..planner };
+        let terrain =
+            PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) };
         Ok(App {
             robot,
             control: Mutex::new(control),
             slots: Mutex::new(Slots {
                 surface: (surface, Arc::from(s)),
-                planner: (planner, Arc::from(p)),
+                planner: (planner, p),
                 controller,
             }),
             goal: Mutex::new(None),
@@ -207,9 +248,11 @@ impl App {
             counters: Counters::default(),
             planning: PlanningWorker::new(),
             plan_deadline: Duration::from_millis(20),
-            terrain: Arc::from(
-                SURFACES.build(&PluginSpec::with_params("flat", serde_json::json!({"z0": 0.0})))?,
+            terrain: (
+                terrain.clone(),
+                Arc::from(SURFACES.build(&PluginSpec::with_params(&terrain.kind, terrain.params))?),
             ),
+            zenoh,
         })
     }
 
@@ -242,6 +285,7 @@ impl App {
             uptime_s: self.started.elapsed().as_secs_f64(),
             ticks: s.timing,
             safe_entries: s.safe_entries,
+            safe_entry_after_fresh_ms: s.safe_entry_after_fresh * 1e3,
             plugins: vec![
                 PluginSpecBody {
                     kind: format!("surface:{}", slots.surface.0.kind),
@@ -309,7 +353,15 @@ impl App {
         let slots = lock(&self.slots);
         let (active, available) = match slot {
             "surface" => (slots.surface.0.clone(), Self::available(&SURFACES)),
-            "planner" => (slots.planner.0.clone(), Self::available(&PLANNERS)),
+            "planner" => {
+                let mut available = Self::available(&PLANNERS);
+                available.push(PluginInfo {
+                    name: remote_planner::NAME.into(),
+                    summary: remote_planner::SUMMARY.into(),
+                    params: remote_planner::schema(),
+                });
+                (slots.planner.0.clone(), available)
+            }
             _ => (slots.controller.clone(), Self::available(&CONTROLLERS)),
         };
         Ok(SlotView { slot: slot.into(), active, available })
@@ -342,12 +394,8 @@ impl App {
                 active
             }
             "planner" => {
-                let built = PLANNERS.build(&ps).map_err(|e| refused(e.into()))?;
-                let active = PluginSpecBody {
-                    kind: spec.kind.clone(),
-                    params: with_defaults(&PLANNERS, &spec),
-                };
-                lock(&self.slots).planner = (active.clone(), Arc::from(built));
+                let (active, built) = build_planner(self.zenoh.as_ref(), &spec).map_err(refused)?;
+                lock(&self.slots).planner = (active.clone(), built);
                 active
             }
             _ => {
@@ -372,10 +420,19 @@ impl App {
         Ok(SwapResult { result: "applied".into(), slot: slot.into(), active })
     }
 
-    /// The active surface and planner, for a planning event.
+    /// The active surface and planner, for a planning event. A remote
+    /// planner comes with the surface and terrain its query carries.
     pub fn planning_plugins(&self) -> (Arc<dyn HeightSurface>, Arc<dyn FootstepPlanner>) {
         let s = lock(&self.slots);
-        (s.surface.1.clone(), s.planner.1.clone())
+        let planner: Arc<dyn FootstepPlanner> = match &s.planner.1 {
+            Planner::Local(p) => p.clone(),
+            Planner::Remote(r) => Arc::new(RemoteCall {
+                planner: r.clone(),
+                surface: s.surface.0.clone(),
+                terrain: self.terrain.0.clone(),
+            }),
+        };
+        (s.surface.1.clone(), planner)
     }
 
     /// Sets the deadline of a plan (off the default 20 ms).
@@ -404,7 +461,7 @@ impl App {
         let (surface, planner) = self.planning_plugins();
         let outcome = self
             .planning
-            .plan(request, surface, self.terrain.clone(), planner, self.plan_deadline)
+            .plan(request, surface, self.terrain.1.clone(), planner, self.plan_deadline)
             .map_err(|e| ApiError::new(422, "infeasible", e.to_string(), None))?;
         if matches!(outcome.source, PlanSource::Fallback { .. }) {
             self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);

@@ -8,6 +8,7 @@ pub mod config;
 pub mod hardware;
 pub mod http;
 pub mod planning;
+pub mod remote_planner;
 pub mod rt;
 pub mod zenoh_api;
 pub mod zenoh_link;

@@ -220,7 +220,8 @@ fn answer_query(app: &App, prefix: &str, query: Query) {
         None => Ok(Method::Put),
     };
     app.counters.zenoh_requests.fetch_add(1, Ordering::Relaxed);
-    let result = method.and_then(|m| dispatch(app, m, route, payload.as_deref(), attachment.as_deref()));
+    let result =
+        method.and_then(|m| dispatch(app, m, route, payload.as_deref(), attachment.as_deref()));
     let sent = match result {
         Ok(Answer::Json(v)) => query
             .reply(&key, serde_json::to_vec(&v).unwrap_or_default())

@@ -34,6 +34,18 @@ pub struct PlanArgs {
     /// Plan this many times and add timing statistics (`timing`); the plan printed is the first.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub repeat: u32,
+    /// Serve plans over Zenoh on this key instead (a remote planner, docs/remote-planner.md).
+    #[arg(long, value_name = "KEY", conflicts_with_all = ["request", "describe", "repeat", "trajectory"])]
+    pub serve: Option<String>,
+    /// With --serve: the planner used when a request has none, as `{kind, params}` JSON.
+    #[arg(long, value_name = "JSON", default_value = r#"{"kind": "newton"}"#, requires = "serve")]
+    pub planner: String,
+    /// With --serve: the Zenoh endpoint to connect to (the server's session).
+    #[arg(long, value_name = "ENDPOINT", default_value = "tcp/127.0.0.1:7447", requires = "serve")]
+    pub connect: String,
+    /// With --serve: stop after this many seconds (default: until interrupted).
+    #[arg(long, value_name = "SECONDS", requires = "serve")]
+    pub run_for: Option<f64>,
 }
 
 /// Top-level request keys (docs/plan-request.md).
@@ -177,7 +189,71 @@ pub fn answer(parsed: &Parsed, with_trajectory: bool, repeat: u32) -> Result<Val
     Ok(out)
 }
 
+/// Answers one remote planning query: the request with the default planner
+/// filled in; errors are `{error, detail}` for `reply_err`.
+pub fn serve_one(payload: &[u8], default_planner: &Value) -> std::result::Result<Value, Value> {
+    let err = |error: &str, detail: String| json!({"error": error, "detail": detail});
+    let mut doc: Value = serde_json::from_slice(payload)
+        .map_err(|e| err("bad_request", format!("the request is not valid JSON: {e}")))?;
+    if let Some(obj) = doc.as_object_mut() {
+        obj.entry("planner").or_insert_with(|| default_planner.clone());
+    }
+    let parsed = parse_request(&doc).map_err(|e| err("invalid_field", format!("{e:#}")))?;
+    answer(&parsed, false, 1).map_err(|e| err("infeasible", format!("{e:#}")))
+}
+
+fn serve(args: &PlanArgs, key: &str) -> Result<()> {
+    use zenoh::Wait;
+    let planner: Value = serde_json::from_str(&args.planner).context("--planner is not JSON")?;
+    PLANNERS
+        .build(&serde_json::from_value::<PluginSpec>(planner.clone()).context("--planner")?)
+        .context("--planner")?;
+    let mut c = zenoh::Config::default();
+    let set = |c: &mut zenoh::Config, k: &str, v: String| {
+        c.insert_json5(k, &v).map_err(|e| anyhow!("zenoh config {k}: {e}"))
+    };
+    set(&mut c, "mode", "\"peer\"".into())?;
+    set(&mut c, "connect/endpoints", serde_json::to_string(&[&args.connect])?)?;
+    set(&mut c, "listen/endpoints", "[]".into())?;
+    set(&mut c, "scouting/multicast/enabled", "false".into())?;
+    set(&mut c, "scouting/gossip/enabled", "false".into())?;
+    let session =
+        zenoh::open(c).wait().map_err(|e| anyhow!("opening Zenoh to {}: {e}", args.connect))?;
+    // Plans are short (tens of µs): answering on Zenoh's callback thread is fine.
+    let _queryable = session
+        .declare_queryable(key)
+        .callback(move |query| {
+            let payload = query.payload().map(|p| p.to_bytes().into_owned()).unwrap_or_default();
+            let sent = match serve_one(&payload, &planner) {
+                Ok(v) => query
+                    .reply(query.key_expr().clone(), serde_json::to_vec(&v).unwrap_or_default())
+                    .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                    .wait(),
+                Err(e) => query
+                    .reply_err(serde_json::to_vec(&e).unwrap_or_default())
+                    .encoding(zenoh::bytes::Encoding::APPLICATION_JSON)
+                    .wait(),
+            };
+            if let Err(e) = sent {
+                tracing::warn!("replying to a plan query: {e}");
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow!("declaring the queryable {key}: {e}"))?;
+    eprintln!("pointfoot plan: serving {} on {key} via {}", args.planner, args.connect);
+    let start = Instant::now();
+    loop {
+        std::thread::sleep(std::time::Duration::from_millis(100));
+        if args.run_for.is_some_and(|t| start.elapsed().as_secs_f64() >= t) {
+            return Ok(());
+        }
+    }
+}
+
 pub fn run(args: PlanArgs) -> Result<()> {
+    if let Some(key) = args.serve.clone() {
+        return serve(&args, &key);
+    }
     if args.describe {
         let d = json!({"surfaces": SURFACES.describe(), "planners": PLANNERS.describe()});
         println!("{}", serde_json::to_string_pretty(&d)?);

@@ -129,6 +129,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         estop,
         monitor,
         token,
+        Some(session.clone()),
     )
     .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
     let mut app = app;

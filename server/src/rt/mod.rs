@@ -76,6 +76,9 @@ pub struct LoopStatus {
     pub mode: LoopMode,
     /// Times the loop entered safe mode.
     pub safe_entries: u64,
+    /// At the last safe-mode entry: how long since the last fresh sample, s
+    /// (the stale timeout plus the reaction time for a lost link).
+    pub safe_entry_after_fresh: f64,
     pub controller: &'static str,
     /// Ticket of the last controller swap applied.
     pub swaps_applied: u64,
@@ -100,6 +103,7 @@ impl LoopStatus {
             time: 0.0,
             mode: LoopMode::Starting,
             safe_entries: 0,
+            safe_entry_after_fresh: 0.0,
             controller,
             swaps_applied: 0,
             timing: TickSummary::default(),
@@ -240,6 +244,7 @@ pub fn spawn(
         config,
         mode: LoopMode::Starting,
         safe_entries: 0,
+        safe_entry_after_fresh: 0.0,
         last_fresh: Instant::now(),
     };
     let thread = std::thread::Builder::new()
@@ -273,6 +278,7 @@ struct ControlLoop {
     config: LoopConfig,
     mode: LoopMode,
     safe_entries: u64,
+    safe_entry_after_fresh: f64,
     last_fresh: Instant,
 }
 
@@ -330,6 +336,7 @@ impl ControlLoop {
             Err(reason) => {
                 if !matches!(self.mode, LoopMode::Safe(_)) {
                     self.safe_entries += 1;
+                    self.safe_entry_after_fresh = now.duration_since(self.last_fresh).as_secs_f64();
                 }
                 self.mode = LoopMode::Safe(reason);
                 self.command.torque.fill(0.0);
@@ -395,6 +402,7 @@ impl ControlLoop {
         s.time = self.measurement.time;
         s.mode = self.mode;
         s.safe_entries = self.safe_entries;
+        s.safe_entry_after_fresh = self.safe_entry_after_fresh;
         s.controller = self.controller.name();
         s.swaps_applied = self.applied.load(Ordering::Relaxed);
         // Quantiles walk the histogram: refresh them every 100 ticks, counts every tick.

@@ -53,6 +53,7 @@ pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingEstop>) {
         estop.clone(),
         Arc::new(AlwaysAlive),
         token.map(str::to_owned),
+        None,
     )
     .unwrap();
     (Arc::new(app), estop)

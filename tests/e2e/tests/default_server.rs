@@ -1,0 +1,240 @@
+//! The default `pointfoot serve` (embedded simulated bridge, real time, held
+//! harness) as a user starts it: ready within 10 s, rises and holds, and
+//! every route answers the same over HTTP and over Zenoh.
+
+use std::time::{Duration, Instant};
+
+use pointfoot_e2e::Server;
+use serde_json::{Value, json};
+
+/// The standing posture of hume.toml, actuator order (abduction, hip, knee) × 2.
+fn posture_error(status: &Value) -> f64 {
+    let posture = [0.0, (-25f64).to_radians(), 55f64.to_radians()].repeat(2);
+    let q = status["robot"]["joint_position"].as_array().unwrap();
+    q.iter().zip(&posture).map(|(a, b)| (a.as_f64().unwrap() - b).abs()).fold(0.0, f64::max)
+}
+
+#[test]
+fn the_default_server_answers_within_10_s_rises_and_holds_for_10_s() {
+    let server = Server::start(&[]);
+    let ready = server.wait_ready(Duration::from_secs(10));
+    eprintln!("status answered {ready:?} after start");
+    // The start-up profile rises in 2 s; then it holds: every status for 10 s is active.
+    let t0 = Instant::now();
+    let mut last = Value::Null;
+    while t0.elapsed() < Duration::from_secs(10) {
+        last = server.get("/api/v1/status");
+        assert_eq!(last["mode"], "active", "{last}");
+        if t0.elapsed() > Duration::from_secs(3) {
+            // The SEAs and the 1 kHz joint loop track to a few hundredths of a radian.
+            let err = posture_error(&last);
+            assert!(err < 0.05, "posture error {err} rad: {last}");
+        }
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    assert!(last["robot"]["time"].as_f64().unwrap() > 9.0, "{last}");
+    // Held in the harness at the nominal height: the CoM is 0.85-0.9 m over the feet.
+    let com_z = last["robot"]["com"][2].as_f64().unwrap();
+    let foot_z = last["robot"]["feet"][0][2].as_f64().unwrap();
+    assert!((0.8..0.95).contains(&(com_z - foot_z)), "CoM {com_z} m over feet {foot_z} m");
+    assert_eq!(last["bridge"]["kind"], "embedded");
+    let (_, metrics) = server.http("GET", "/metrics", None, None);
+    assert!(metrics.contains("pointfoot_ticks_total"), "{metrics}");
+}
+
+/// Strips what changes between two reads of the same resource.
+fn stable(mut v: Value) -> Value {
+    if let Some(o) = v.as_object_mut() {
+        for k in ["uptime_s", "ticks", "robot", "bridge", "elapsed_us", "solve_time_us"] {
+            o.remove(k);
+        }
+    }
+    v
+}
+
+#[test]
+fn every_route_round_trips_over_http_and_zenoh() {
+    let server = Server::start(&[]);
+    server.wait_ready(Duration::from_secs(10));
+    let z = server.zenoh_client();
+    z.wait_api(Duration::from_secs(10));
+    let put = |path: &str, body: &str| {
+        let (code, text) = server.http("PUT", path, Some(body), None);
+        assert_eq!(code, 200, "PUT {path}: {text}");
+        serde_json::from_str::<Value>(&text).unwrap()
+    };
+    let zq = |route: &str, body: Option<&str>, method: Option<&str>| {
+        z.query(route, body, method, None).unwrap_or_else(|e| panic!("zenoh {route}: {e}"))
+    };
+
+    // Reads agree.
+    assert_eq!(stable(server.get("/api/v1/status")), stable(zq("status", None, None)));
+    assert_eq!(server.get("/api/v1/plugins"), zq("plugins", None, None));
+    for slot in ["surface", "planner", "controller"] {
+        assert_eq!(
+            server.get(&format!("/api/v1/plugins/{slot}")),
+            zq(&format!("plugins/{slot}"), None, None)
+        );
+    }
+    assert_eq!(server.get("/api/v1/params"), zq("params", None, None));
+    assert_eq!(server.get("/api/v1/mode"), zq("mode", None, None));
+    assert_eq!(server.get("/api/v1/estop"), zq("estop", None, None));
+
+    // A write on one transport is read back on the other.
+    let swap = put("/api/v1/plugins/planner", r#"{"kind": "qp"}"#);
+    assert_eq!(swap["result"], "applied");
+    assert_eq!(zq("plugins/planner", None, None)["active"]["kind"], "qp");
+    let swap = zq("plugins/planner", Some(r#"{"kind": "bisection"}"#), None);
+    assert_eq!(swap["result"], "applied");
+    assert_eq!(server.get("/api/v1/plugins/planner")["active"]["kind"], "bisection");
+    let swap = zq("plugins/controller", Some(r#"{"kind": "damping"}"#), None);
+    assert_eq!(swap["active"]["kind"], "damping");
+    assert_eq!(server.get("/api/v1/plugins/controller")["active"]["kind"], "damping");
+    put("/api/v1/plugins/controller", r#"{"kind": "joint_impedance"}"#);
+    let surface =
+        zq("plugins/surface", Some(r#"{"kind": "waves", "params": {"amplitude": 0.02}}"#), None);
+    assert_eq!(server.get("/api/v1/plugins/surface")["active"], surface["active"]);
+    put("/api/v1/plugins/surface", r#"{"kind": "flat", "params": {"z0": 0.85}}"#);
+
+    let goal = put("/api/v1/goal", r#"{"point": [1.0, 0.2], "velocity": [0.1, 0.0]}"#);
+    assert_eq!(zq("goal", None, None), goal);
+    assert_eq!(zq("goal", None, Some("DELETE")), Value::Null);
+    assert_eq!(server.http("GET", "/api/v1/goal", None, None).0, 404);
+    let goal = zq(
+        "goal",
+        Some(
+            r#"{"waypoints": [{"t": 0.0, "point": [0.0, 0.0]}, {"t": 5.0, "point": [1.0, 1.0]}]}"#,
+        ),
+        None,
+    );
+    assert_eq!(server.get("/api/v1/goal"), goal);
+    assert_eq!(server.http("DELETE", "/api/v1/goal", None, None).0, 204);
+
+    let mut params = server.get("/api/v1/params");
+    params["swing_duration"] = json!(0.4);
+    put("/api/v1/params", &params.to_string());
+    assert_eq!(zq("params", None, None)["swing_duration"], 0.4);
+    params["swing_duration"] = json!(0.35);
+    zq("params", Some(&params.to_string()), None);
+    assert_eq!(server.get("/api/v1/params")["swing_duration"], 0.35);
+
+    let request = r#"{"state": {"x": 0.02, "xd": 0.35, "y": -0.04, "yd": 0.18}, "stance": [0.0, -0.1, 0.0], "time_to_switch": 0.12, "swing_side": "left"}"#;
+    let (code, text) = server.http("POST", "/api/v1/plan", Some(request), None);
+    assert_eq!(code, 200, "{text}");
+    let over_http: Value = serde_json::from_str(&text).unwrap();
+    let over_zenoh = zq("plan", Some(request), None);
+    assert_eq!(stable(over_http["plan"].clone()), stable(over_zenoh["plan"].clone()));
+    assert_eq!(over_zenoh["source"], "planner");
+
+    let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"walking": true}"#), None);
+    assert_eq!(code, 409, "{text}");
+    let e = z.query("mode", Some(r#"{"walking": true}"#), None, None).unwrap_err();
+    assert_eq!(e["status"], 409);
+    assert_eq!(serde_json::from_str::<Value>(&text).unwrap()["detail"], e["detail"]);
+
+    put("/api/v1/estop", r#"{"engaged": true}"#);
+    assert_eq!(zq("estop", None, None)["engaged"], true);
+    zq("estop", Some(r#"{"engaged": false}"#), None);
+    assert_eq!(server.get("/api/v1/estop")["engaged"], false);
+
+    let text = zq("metrics", None, None);
+    assert!(text.as_str().unwrap().contains("pointfoot_plugin_swaps_total"), "{text}");
+    let (code, openapi) = server.http("GET", "/openapi.json", None, None);
+    assert_eq!(code, 200);
+    assert!(openapi.contains("/api/v1/plugins/{slot}"));
+    // Telemetry: server-sent events; read a few and hang up.
+    let mut s = std::net::TcpStream::connect(("127.0.0.1", server.http)).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
+    use std::io::{Read, Write};
+    write!(s, "GET /api/v1/telemetry?rate_hz=50 HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+    let mut buf = vec![0u8; 1 << 16];
+    let mut got = String::new();
+    let t0 = Instant::now();
+    while got.matches("event: status").count() < 3 && t0.elapsed() < Duration::from_secs(5) {
+        let n = s.read(&mut buf).unwrap();
+        got.push_str(&String::from_utf8_lossy(&buf[..n]));
+    }
+    assert!(got.matches("event: status").count() >= 3, "{got}");
+}
+
+#[test]
+fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
+    let server = Server::start(&["--api-token", "tok"]);
+    server.wait_ready(Duration::from_secs(10));
+    let before = server.get("/api/v1/plugins");
+    let params = server.get("/api/v1/params");
+    let big = format!(r#"{{"kind": "flat", "params": {{"z0": "{}"}}}}"#, "9".repeat(70_000));
+    let cases: Vec<(&str, &str, String, u16)> = vec![
+        ("PUT", "/api/v1/plugins/planner", "{\"kind\": ".into(), 400),
+        ("PUT", "/api/v1/plugins/planner", r#"{"kind": "teleport"}"#.into(), 404),
+        (
+            "PUT",
+            "/api/v1/plugins/planner",
+            r#"{"kind": "newton", "params": {"tolerence": 1e-6}}"#.into(),
+            422,
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/planner",
+            r#"{"kind": "newton", "params": {"dt": 5.0}}"#.into(),
+            422,
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/surface",
+            r#"{"kind": "flat", "params": {"z0": NaN}}"#.into(),
+            400,
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/surface",
+            r#"{"kind": "flat", "params": {"z0": "NaN"}}"#.into(),
+            422,
+        ),
+        (
+            "PUT",
+            "/api/v1/plugins/controller",
+            r#"{"kind": "joint_impedance", "params": {"damping_ratio": -1}}"#.into(),
+            422,
+        ),
+        ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2, 1e9]}"#.into(), 422),
+        ("PUT", "/api/v1/params", r#"{"swing": 1}"#.into(), 422),
+        ("PUT", "/api/v1/goal", r#"{"point": [1.0, 2.0, 3.0]}"#.into(), 422),
+        ("PUT", "/api/v1/plugins/surface", big, 413),
+    ];
+    for (method, path, body, code) in &cases {
+        let (got, text) = server.http(method, path, Some(body), Some("tok"));
+        assert_eq!(got, *code, "{method} {path} {}: {text}", &body[..body.len().min(80)]);
+        let e: Value = serde_json::from_str(&text).unwrap_or_else(|_| panic!("not JSON: {text}"));
+        assert!(e["error"].is_string() && e["detail"].is_string(), "{text}");
+    }
+    assert_eq!(server.get("/api/v1/plugins"), before);
+    assert_eq!(server.get("/api/v1/params"), params);
+    assert_eq!(server.http("GET", "/api/v1/goal", None, None).0, 404);
+
+    // Without the token (or with a wrong one) every mutation is 401, over both transports.
+    let z = server.zenoh_client();
+    z.wait_api(Duration::from_secs(10));
+    for (method, path, body) in [
+        ("PUT", "/api/v1/plugins/planner", r#"{"kind": "qp"}"#),
+        ("PUT", "/api/v1/goal", r#"{"point": [1.0, 0.0]}"#),
+        ("DELETE", "/api/v1/goal", ""),
+        ("PUT", "/api/v1/params", "{}"),
+        ("POST", "/api/v1/estop", r#"{"engaged": true}"#),
+        ("PUT", "/api/v1/mode", r#"{"walking": false}"#),
+        ("POST", "/api/v1/plan", "{}"),
+    ] {
+        assert_eq!(server.http(method, path, Some(body), None).0, 401, "{method} {path}");
+        assert_eq!(server.http(method, path, Some(body), Some("nope")).0, 401, "{method} {path}");
+        let route = path.trim_start_matches("/api/v1/");
+        let payload = (!body.is_empty()).then_some(body);
+        let e = z.query(route, payload, Some(method), None).unwrap_err();
+        assert_eq!(e["status"], 401, "zenoh {method} {route}: {e}");
+    }
+    assert_eq!(server.get("/api/v1/estop")["engaged"], false);
+    let (code, text) =
+        server.http("PUT", "/api/v1/plugins/planner", Some(r#"{"kind": "qp"}"#), Some("tok"));
+    assert_eq!(code, 200, "{text}");
+    let ok = z.query("plugins/planner", Some(r#"{"kind": "newton"}"#), None, Some("tok")).unwrap();
+    assert_eq!(ok["result"], "applied");
+}

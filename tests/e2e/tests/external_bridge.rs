@@ -1,0 +1,96 @@
+//! `pointfoot bridge` and `pointfoot serve --bridge external` as separate
+//! processes on loopback, in real time: the robot rises and holds, plugin
+//! swaps over HTTP and Zenoh cost no deadline, and losing the bridge means
+//! safe mode within 10 ms of the loss being detectable, until a new bridge
+//! comes.
+
+use std::time::{Duration, Instant};
+
+use pointfoot_e2e::{Server, start_bridge};
+use serde_json::Value;
+
+fn misses(s: &Value) -> u64 {
+    s["ticks"]["deadline_misses"].as_u64().unwrap()
+}
+
+#[test]
+fn swaps_over_http_and_zenoh_cost_no_deadline_while_the_robot_holds() {
+    let server = Server::external("real_time", &[]);
+    server.wait_ready(Duration::from_secs(10));
+    let _bridge = start_bridge(server.zenoh, "real_time", 120.0);
+    let z = server.zenoh_client();
+    z.wait_api(Duration::from_secs(10));
+    // Risen and settled: 3 s of robot time.
+    let start = server.wait_status("the bridge's samples", Duration::from_secs(30), |s| {
+        s["mode"] == "active" && s["robot"]["time"].as_f64().unwrap_or(0.0) > 3.0
+    });
+    assert_eq!(start["bridge"]["kind"], "external");
+    let t0 = Instant::now();
+    let before = misses(&start);
+    for k in 0..100 {
+        let kind = ["qp", "newton", "bisection", "lipm"][k % 4];
+        let body = format!(r#"{{"kind": "{kind}"}}"#);
+        if k % 2 == 0 {
+            let (code, text) = server.http("PUT", "/api/v1/plugins/planner", Some(&body), None);
+            assert_eq!(code, 200, "{text}");
+        } else {
+            let r = z.query("plugins/planner", Some(&body), None, None).unwrap();
+            assert_eq!(r["result"], "applied", "{r}");
+        }
+    }
+    for k in 0..20 {
+        let kind = ["damping", "joint_impedance"][k % 2];
+        let body = format!(r#"{{"kind": "{kind}"}}"#);
+        if k % 2 == 0 {
+            let (code, text) = server.http("PUT", "/api/v1/plugins/controller", Some(&body), None);
+            assert_eq!(code, 200, "{text}");
+        } else {
+            let r = z.query("plugins/controller", Some(&body), None, None).unwrap();
+            assert_eq!(r["result"], "applied", "{r}");
+        }
+    }
+    // Hold for the rest of 10 s in the harness after the swaps (the last one is joint impedance).
+    while t0.elapsed() < Duration::from_secs(10) {
+        let s = server.get("/api/v1/status");
+        assert_eq!(s["mode"], "active", "{s}");
+        std::thread::sleep(Duration::from_millis(250));
+    }
+    let end = server.get("/api/v1/status");
+    eprintln!(
+        "ticks {}, deadline misses during the swaps: {}",
+        end["ticks"],
+        misses(&end) - before
+    );
+    assert_eq!(misses(&end), before, "deadline misses during 120 swaps: {}", end["ticks"]);
+    let metrics = server.get("/api/v1/plugins/controller");
+    assert_eq!(metrics["active"]["kind"], "joint_impedance");
+    assert!(end["robot"]["time"].as_f64().unwrap() > 12.0, "{end}");
+}
+
+#[test]
+fn losing_the_bridge_means_safe_mode_within_10_ms_and_a_new_bridge_resumes() {
+    let server = Server::external("real_time", &[]);
+    server.wait_ready(Duration::from_secs(10));
+    let mut bridge = start_bridge(server.zenoh, "real_time", 120.0);
+    server.wait_status("the bridge's samples", Duration::from_secs(30), |s| {
+        s["mode"] == "active" && s["robot"]["time"].as_f64().unwrap_or(0.0) > 1.0
+    });
+    bridge.kill();
+    let s = server.wait_status("safe mode", Duration::from_secs(5), |s| s["mode"] == "safe");
+    assert!(s["safe_entries"].as_u64().unwrap() >= 1, "{s}");
+    // The loss is detectable once no fresh sample came for the stale timeout (10 ms);
+    // the loop must be in safe mode within 10 ms of that.
+    let after_fresh = s["safe_entry_after_fresh_ms"].as_f64().unwrap();
+    assert!(after_fresh <= 10.0 + 10.0, "safe mode {after_fresh} ms after the last fresh sample");
+    eprintln!("safe mode {after_fresh:.2} ms after the last fresh sample ({})", s["safe_reason"]);
+    // Walking is refused in safe mode (as it is before walking exists), and the reason is given.
+    let (code, _) = server.http("PUT", "/api/v1/mode", Some(r#"{"walking": true}"#), None);
+    assert_eq!(code, 409);
+    let t = s["robot"]["time"].as_f64().unwrap();
+    let _bridge = start_bridge(server.zenoh, "real_time", 120.0);
+    server.wait_status("recovery", Duration::from_secs(30), |s| {
+        s["mode"] == "active"
+            && s["bridge"]["alive"] == true
+            && s["robot"]["time"].as_f64().unwrap_or(0.0) != t
+    });
+}
