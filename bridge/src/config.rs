@@ -338,7 +338,8 @@ impl Default for WatchdogConfig {
 pub enum TimingMode {
     /// One control period per command: deterministic, as fast as the client.
     Lockstep,
-    /// Paced to the wall clock.
+    /// Paced to the wall clock. `real_time` is accepted too, as the server spells it.
+    #[serde(alias = "real_time")]
     Realtime,
 }
 

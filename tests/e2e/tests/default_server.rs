@@ -199,7 +199,7 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
         ),
         ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2, 1e9]}"#.into(), 422),
         ("PUT", "/api/v1/params", r#"{"swing": 1}"#.into(), 422),
-        ("PUT", "/api/v1/goal", r#"{"point": [1.0, 2.0, 3.0]}"#.into(), 422),
+        ("PUT", "/api/v1/goal", r#"{"point": [1.0]}"#.into(), 422),
         ("PUT", "/api/v1/plugins/surface", big, 413),
     ];
     for (method, path, body, code) in &cases {
