@@ -1,0 +1,515 @@
+//! `pointfootctl` against a running `pointfoot serve` (a child process on
+//! loopback, HTTP and Zenoh on free ports): every subcommand over both
+//! transports, with `--json` and without, and the error paths (server
+//! refusals → exit 1, usage → 2, transport → 3).
+//!
+//! The server binary is the workspace's `pointfoot`, next to `pointfootctl`
+//! in the target directory: build it first (`cargo build -p pointfoot`).
+//! Every wait is bounded and the server is killed when its guard drops.
+
+use std::net::TcpListener;
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+const CTL: &str = env!("CARGO_BIN_EXE_pointfootctl");
+
+fn server_binary() -> PathBuf {
+    let bin = PathBuf::from(CTL).parent().expect("the target directory").join("pointfoot");
+    assert!(
+        bin.is_file(),
+        "the server binary {} is missing: build the workspace first \
+         (`cargo build -p pointfoot -p pointfootctl`), then run these tests",
+        bin.display()
+    );
+    bin
+}
+
+fn free_port() -> u16 {
+    TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+fn scratch_dir(tag: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pointfootctl-{}-{tag}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A `pointfoot serve` child, killed on drop.
+struct Server {
+    child: Child,
+    http: u16,
+    zenoh: u16,
+    log: PathBuf,
+}
+
+impl Drop for Server {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Via {
+    Http,
+    Zenoh,
+}
+
+impl Server {
+    fn start(tag: &str, extra: &[&str]) -> Server {
+        let (http, zenoh) = (free_port(), free_port());
+        let log = scratch_dir(tag).join("server.log");
+        let child = Command::new(server_binary())
+            .args(["serve", "--http", &format!("127.0.0.1:{http}")])
+            .args(["--zenoh-listen", &format!("tcp/127.0.0.1:{zenoh}")])
+            .args(extra)
+            .env_remove("POINTFOOT_API_TOKEN")
+            .stdout(Stdio::null())
+            .stderr(std::fs::File::create(&log).unwrap())
+            .spawn()
+            .unwrap();
+        let server = Server { child, http, zenoh, log };
+        server.wait_ready(Duration::from_secs(30));
+        server
+    }
+
+    fn wait_ready(&self, within: Duration) {
+        let t0 = Instant::now();
+        for via in [Via::Http, Via::Zenoh] {
+            loop {
+                if self.ctl(via, &["--timeout", "1", "--json", "status"]).code == 0 {
+                    break;
+                }
+                let log = std::fs::read_to_string(&self.log).unwrap_or_default();
+                assert!(
+                    t0.elapsed() < within,
+                    "pointfoot serve did not answer over {via:?} within {within:?}; its log:\n{log}"
+                );
+                std::thread::sleep(Duration::from_millis(200));
+            }
+        }
+    }
+
+    /// The transport options for this server.
+    fn via_args(&self, via: Via) -> Vec<String> {
+        match via {
+            Via::Http => vec!["--url".into(), format!("http://127.0.0.1:{}", self.http)],
+            Via::Zenoh => vec![
+                "--via".into(),
+                "zenoh".into(),
+                "--connect".into(),
+                format!("tcp/127.0.0.1:{}", self.zenoh),
+            ],
+        }
+    }
+
+    fn ctl(&self, via: Via, args: &[&str]) -> Out {
+        let mut all = self.via_args(via);
+        all.extend(args.iter().map(|s| s.to_string()));
+        ctl(&all, &[])
+    }
+}
+
+#[derive(Debug)]
+struct Out {
+    code: i32,
+    stdout: String,
+    stderr: String,
+}
+
+impl Out {
+    fn ok(self, what: &str) -> Out {
+        assert_eq!(
+            self.code, 0,
+            "{what}: exit {}\nstdout: {}\nstderr: {}",
+            self.code, self.stdout, self.stderr
+        );
+        self
+    }
+    fn json(self, what: &str) -> Value {
+        let out = self.ok(what);
+        serde_json::from_str(&out.stdout).unwrap_or_else(|e| {
+            panic!("{what}: stdout is not one JSON document ({e}): {}", out.stdout)
+        })
+    }
+    fn fails(self, code: i32, what: &str, needle: &str) -> Out {
+        assert_eq!(
+            self.code, code,
+            "{what}: exit {}\nstdout: {}\nstderr: {}",
+            self.code, self.stdout, self.stderr
+        );
+        assert!(self.stderr.contains(needle), "{what}: stderr lacks {needle:?}: {}", self.stderr);
+        assert!(self.stderr.starts_with("error: "), "{what}: {}", self.stderr);
+        self
+    }
+}
+
+/// Runs `pointfootctl` with a clean environment (no URL or token from the caller), bounded in time.
+fn ctl(args: &[String], env: &[(&str, &str)]) -> Out {
+    let mut cmd = Command::new(CTL);
+    cmd.args(args)
+        .env_remove("POINTFOOT_API_TOKEN")
+        .env_remove("POINTFOOT_URL")
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped());
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    let child = cmd.spawn().unwrap();
+    let pid = child.id();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let _ = tx.send(child.wait_with_output());
+    });
+    let output = match rx.recv_timeout(Duration::from_secs(60)) {
+        Ok(o) => o.unwrap(),
+        Err(_) => {
+            // Only this child, by its id.
+            let _ = Command::new("kill").args(["-9", &pid.to_string()]).status();
+            panic!("pointfootctl {args:?} did not finish within 60 s");
+        }
+    };
+    Out {
+        code: output.status.code().unwrap_or(-1),
+        stdout: String::from_utf8_lossy(&output.stdout).into_owned(),
+        stderr: String::from_utf8_lossy(&output.stderr).into_owned(),
+    }
+}
+
+fn strings(args: &[&str]) -> Vec<String> {
+    args.iter().map(|s| s.to_string()).collect()
+}
+
+fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
+    let c = |args: &[&str]| s.ctl(via, args);
+    let tag = |what: &str| format!("{via:?}: {what}");
+
+    // status
+    let st = c(&["--json", "status"]).json(&tag("status --json"));
+    assert_eq!(st["robot"]["name"], "hume", "{st}");
+    assert!(st["ticks"]["ticks"].as_u64().is_some(), "{st}");
+    let human = c(&["status"]).ok(&tag("status")).stdout;
+    for key in ["mode", "phase", "steps", "CoM velocity", "tick compute", "bridge", "plugins"] {
+        assert!(
+            human.lines().any(|l| l.starts_with(key)),
+            "{}: no {key:?} line:\n{human}",
+            tag("status")
+        );
+    }
+    assert!(human.contains("embedded"), "{human}");
+
+    // watch
+    let w = c(&["--json", "watch", "--count", "3", "--interval", "0.1"]).ok(&tag("watch --json"));
+    let docs: Vec<Value> = w.stdout.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(docs.len(), 3, "{}", w.stdout);
+    assert!(docs.iter().all(|d| d["mode"].is_string()), "{}", w.stdout);
+    let w = c(&["watch", "--count", "3", "--interval", "0.1"]).ok(&tag("watch")).stdout;
+    assert_eq!(w.matches("refresh ").count(), 3, "{w}");
+    assert!(w.contains("refresh 3 of 3"), "{w}");
+    assert!(w.contains("\x1b[2K") && w.contains('A'), "no cursor moves: {w:?}");
+    assert!(w.contains("CoM"), "{w}");
+
+    // goal
+    c(&["goal", "clear"]).ok(&tag("goal clear"));
+    c(&["goal", "get"]).fails(
+        1,
+        &tag("goal get without a goal"),
+        "error: not_found: no goal is set",
+    );
+    let g = c(&["--json", "goal", "set", "1.5", "-0.5"]).json(&tag("goal set"));
+    assert_eq!(g["point"], json!([1.5, -0.5]), "{g}");
+    assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal get")), g);
+    let h = c(&["goal", "set", "1", "2", "--velocity", "0.1", "-0.2"])
+        .ok(&tag("goal set --velocity"))
+        .stdout;
+    assert!(h.contains("point (1, 2) moving at (0.1, -0.2) m/s"), "{h}");
+    let h = c(&["goal", "get"]).ok(&tag("goal get")).stdout;
+    assert!(h.contains("point (1, 2) moving at (0.1, -0.2) m/s"), "{h}");
+    assert_eq!(
+        c(&["--json", "goal", "get"]).json(&tag("goal get"))["velocity"],
+        json!([0.1, -0.2])
+    );
+    let wp = dir.join("waypoints.json");
+    let list = json!([{"t": 0.0, "point": [0.0, 0.0]}, {"t": 2.0, "point": [1.0, 0.5]}]);
+    std::fs::write(&wp, list.to_string()).unwrap();
+    let wps = wp.to_str().unwrap();
+    let g = c(&["--json", "goal", "set", "--waypoints", wps]).json(&tag("goal set --waypoints"));
+    assert_eq!(g["waypoints"], list, "{g}");
+    assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal get"))["waypoints"], list);
+    let h = c(&["goal", "get"]).ok(&tag("goal get waypoints")).stdout;
+    assert!(h.contains("2 waypoints") && h.contains("[1]"), "{h}");
+    let st = c(&["--json", "status"]).json(&tag("status with a goal"));
+    assert_eq!(st["goal"]["waypoints"], list, "{st}");
+    c(&["goal", "set", "0", "0", "--velocity", "5", "0"]).fails(
+        1,
+        &tag("goal too fast"),
+        "error: invalid_field: each component must be within ±2 m/s (field velocity)",
+    );
+    assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal kept"))["waypoints"], list);
+    assert_eq!(c(&["--json", "goal", "clear"]).json(&tag("goal clear --json")), Value::Null);
+    c(&["goal", "set", "1", "1"]).ok(&tag("goal set"));
+    assert!(c(&["goal", "clear"]).ok(&tag("goal clear")).stdout.contains("goal cleared"));
+    c(&["goal", "get"]).fails(1, &tag("goal cleared"), "not_found");
+
+    // plugins
+    let slots = c(&["--json", "plugins", "list"]).json(&tag("plugins list"));
+    let names: Vec<&str> =
+        slots.as_array().unwrap().iter().map(|s| s["slot"].as_str().unwrap()).collect();
+    assert_eq!(names, ["surface", "planner", "controller"]);
+    let sw = c(&[
+        "--json",
+        "plugins",
+        "set",
+        "planner",
+        "qp",
+        "--param",
+        "rho=0.0",
+        "--param",
+        "step_y=[0.0,0.9]",
+    ])
+    .json(&tag("plugins set planner qp"));
+    assert_eq!(sw["result"], "applied", "{sw}");
+    assert_eq!(sw["active"]["kind"], "qp", "{sw}");
+    assert_eq!(sw["active"]["params"]["step_y"], json!([0.0, 0.9]), "{sw}");
+    assert_eq!(sw["active"]["params"]["trust_radius"], json!(0.1), "defaults filled: {sw}");
+    let list = c(&["plugins", "list"]).ok(&tag("plugins list")).stdout;
+    let qp = list.lines().find(|l| l.starts_with("planner") && l.contains(" qp ")).unwrap_or("");
+    assert!(qp.contains('*'), "qp not marked active:\n{list}");
+    let newton =
+        list.lines().find(|l| l.starts_with("planner") && l.contains(" newton ")).unwrap_or("");
+    assert!(!newton.is_empty() && !newton.contains('*'), "{list}");
+    assert!(list.lines().next().unwrap().starts_with("SLOT"), "{list}");
+    assert!(list.contains("planner = qp"), "{list}");
+    let view = c(&["--json", "plugins", "list"]).json(&tag("plugins list"));
+    assert_eq!(view[1]["active"]["kind"], "qp", "{view}");
+    let pf = dir.join("params.json");
+    std::fs::write(&pf, r#"{"max_iterations": 40, "tolerance": 1e-9}"#).unwrap();
+    let h = c(&["plugins", "set", "planner", "newton", "--params", pf.to_str().unwrap()])
+        .ok(&tag("plugins set --params"))
+        .stdout;
+    assert!(h.starts_with("planner applied: newton"), "{h}");
+    assert!(
+        h.lines().any(|l| l.trim_start().starts_with("max_iterations") && l.ends_with("40")),
+        "{h}"
+    );
+    let st = c(&["--json", "status"]).json(&tag("status"));
+    assert!(
+        st["plugins"].as_array().unwrap().iter().any(|p| p["kind"] == "planner:newton"),
+        "{st}"
+    );
+    c(&["plugins", "set", "planner", "nope"]).fails(
+        1,
+        &tag("unknown plugin"),
+        "error: unknown_plugin: ",
+    );
+    let e = c(&["plugins", "set", "planner", "nope"]).stderr;
+    assert!(e.contains("nope") && e.contains("(field kind)"), "{e}");
+    c(&["plugins", "set", "planner", "qp", "--param", "trust_radius=-1"]).fails(
+        1,
+        &tag("out-of-range parameter"),
+        "(field params.trust_radius)",
+    );
+    c(&["plugins", "set", "nowhere", "qp"]).fails(1, &tag("unknown slot"), "error: unknown_slot: ");
+    c(&["plugins", "set", "planner", "qp", "--param", "novalue"]).fails(
+        2,
+        &tag("bad --param"),
+        "KEY=VALUE",
+    );
+    let d = c(&["--json", "plugins", "describe", "planner", "qp"])
+        .json(&tag("plugins describe --json"));
+    assert_eq!(d["name"], "qp", "{d}");
+    assert!(d["params"]["properties"]["trust_radius"].is_object(), "{d}");
+    let d = c(&["plugins", "describe", "planner", "qp"]).ok(&tag("plugins describe")).stdout;
+    let header = d.lines().nth(1).unwrap_or("");
+    assert!(
+        header.starts_with("PARAMETER") && header.contains("DEFAULT") && header.contains("RANGE"),
+        "{d}"
+    );
+    let tr = d.lines().find(|l| l.starts_with("trust_radius")).unwrap_or("");
+    assert!(tr.contains("0.1") && tr.contains("(0, 10]"), "{d}");
+    let sx = d.lines().find(|l| l.starts_with("step_x")).unwrap_or("");
+    assert!(sx.contains("[-1.0,1.0]") && sx.contains("2 × [-10, 10]"), "{d}");
+    let d =
+        c(&["plugins", "describe", "controller", "damping"]).ok(&tag("describe damping")).stdout;
+    assert!(d.lines().any(|l| l.starts_with("kd") && l.contains("[0, 1000]")), "{d}");
+    c(&["plugins", "describe", "planner", "nope"]).fails(
+        1,
+        &tag("describe unknown"),
+        "error: unknown_plugin: ",
+    );
+
+    // params
+    let p = c(&["--json", "params", "get"]).json(&tag("params get"));
+    assert!(p["swing_duration"].is_number(), "{p}");
+    let set = c(&["--json", "params", "set", "swing_height=0.07", "t_reversal=[0.21,0.17]"])
+        .json(&tag("params set"));
+    assert_eq!(set["swing_height"], json!(0.07), "{set}");
+    assert_eq!(set["t_reversal"], json!([0.21, 0.17]), "{set}");
+    assert_eq!(set["swing_duration"], p["swing_duration"], "others kept: {set}");
+    assert_eq!(c(&["--json", "params", "get"]).json(&tag("params get")), set);
+    let h = c(&["params", "get"]).ok(&tag("params get")).stdout;
+    assert!(h.lines().any(|l| l.starts_with("swing_height") && l.ends_with("0.07")), "{h}");
+    let h = c(&["params", "set", "swing_height=0.06"]).ok(&tag("params set")).stdout;
+    assert!(h.lines().any(|l| l.starts_with("swing_height") && l.ends_with("0.06")), "{h}");
+    c(&["params", "set", "swing_duration=5"]).fails(
+        1,
+        &tag("params out of range"),
+        "(field swing_duration)",
+    );
+    c(&["params", "set", "bogus=1"]).fails(1, &tag("params unknown key"), "bogus");
+    assert_eq!(
+        c(&["--json", "params", "get"]).json(&tag("params kept"))["swing_height"],
+        json!(0.06)
+    );
+
+    // mode
+    assert_eq!(c(&["--json", "mode"]).json(&tag("mode")), json!({"walking": false}));
+    assert!(c(&["mode", "status"]).ok(&tag("mode status")).stdout.contains("walking  off"));
+    assert_eq!(c(&["--json", "mode", "stop"]).json(&tag("mode stop")), json!({"walking": false}));
+    let m = c(&["mode", "start"]).fails(
+        1,
+        &tag("mode start"),
+        "error: conflict: walking is not available",
+    );
+    assert!(m.stderr.contains("(field walking)"), "{}", m.stderr);
+    c(&["--json", "mode", "start"]).fails(1, &tag("mode start --json"), "conflict");
+
+    // estop
+    assert_eq!(c(&["--json", "estop", "on"]).json(&tag("estop on")), json!({"engaged": true}));
+    assert_eq!(
+        c(&["--json", "estop", "status"]).json(&tag("estop status")),
+        json!({"engaged": true})
+    );
+    assert!(c(&["estop"]).ok(&tag("estop")).stdout.contains("ENGAGED"));
+    assert_eq!(c(&["--json", "status"]).json(&tag("status"))["estop"], true);
+    assert!(c(&["estop", "off"]).ok(&tag("estop off")).stdout.contains("released"));
+    assert_eq!(c(&["--json", "estop"]).json(&tag("estop")), json!({"engaged": false}));
+
+    // metrics
+    let m = c(&["metrics"]).ok(&tag("metrics")).stdout;
+    assert!(m.contains("# TYPE pointfoot_ticks_total counter"), "{m}");
+    let m = c(&["--json", "metrics"]).json(&tag("metrics --json"));
+    assert!(m["pointfoot_ticks_total"].as_f64().unwrap() > 0.0, "{m}");
+    assert!(m["pointfoot_plugin_swaps_total"].as_f64().unwrap() >= 2.0, "{m}");
+}
+
+#[test]
+fn every_subcommand_over_both_transports() {
+    let server = Server::start("all", &[]);
+    let dir = scratch_dir("all");
+    for via in [Via::Http, Via::Zenoh] {
+        every_subcommand(&server, via, &dir);
+    }
+    // A Zenoh config file naming the endpoint (scouting off there too) instead of --connect.
+    let cfg = dir.join("client.json5");
+    std::fs::write(
+        &cfg,
+        format!(
+            "{{ mode: \"peer\", connect: {{ endpoints: [\"tcp/127.0.0.1:{}\"] }}, listen: {{ endpoints: [] }},\n  \
+             scouting: {{ multicast: {{ enabled: false }}, gossip: {{ enabled: false }} }} }}\n",
+            server.zenoh
+        ),
+    )
+    .unwrap();
+    let st = ctl(
+        &strings(&["--via", "zenoh", "--zenoh-config", cfg.to_str().unwrap(), "--json", "status"]),
+        &[],
+    )
+    .json("status with --zenoh-config");
+    assert_eq!(st["robot"]["name"], "hume");
+    // Connected, but nobody serves that namespace: no reply within the timeout.
+    server.ctl(Via::Zenoh, &["--robot", "nobody", "--timeout", "1", "status"]).fails(
+        3,
+        "another namespace",
+        "error: transport: no reply",
+    );
+    // The URL from the environment.
+    let url = format!("http://127.0.0.1:{}", server.http);
+    let st = ctl(&strings(&["--json", "status"]), &[("POINTFOOT_URL", &url)]).json("POINTFOOT_URL");
+    assert_eq!(st["robot"]["name"], "hume");
+}
+
+#[test]
+fn a_token_guards_mutations_over_both_transports() {
+    let server = Server::start("auth", &["--api-token", "s3cret"]);
+    for via in [Via::Http, Via::Zenoh] {
+        let tag = |what: &str| format!("{via:?}: {what}");
+        server.ctl(via, &["goal", "set", "1", "2"]).fails(
+            1,
+            &tag("no token"),
+            "error: unauthorized: ",
+        );
+        server.ctl(via, &["--token", "wrong", "estop", "on"]).fails(
+            1,
+            &tag("wrong token"),
+            "error: unauthorized: ",
+        );
+        server.ctl(via, &["plugins", "set", "planner", "qp"]).fails(
+            1,
+            &tag("swap without a token"),
+            "unauthorized",
+        );
+        server.ctl(via, &["params", "set", "swing_height=0.07"]).fails(
+            1,
+            &tag("params"),
+            "unauthorized",
+        );
+        // Reads need none.
+        server.ctl(via, &["--json", "status"]).json(&tag("status"));
+        server.ctl(via, &["params", "get"]).ok(&tag("params get"));
+        let g = server
+            .ctl(via, &["--token", "s3cret", "--json", "goal", "set", "1", "2"])
+            .json(&tag("token"));
+        assert_eq!(g["point"], json!([1.0, 2.0]));
+        let mut args = server.via_args(via);
+        args.extend(strings(&["--json", "plugins", "set", "planner", "qp"]));
+        let sw = ctl(&args, &[("POINTFOOT_API_TOKEN", "s3cret")])
+            .json(&tag("token from the environment"));
+        assert_eq!(sw["active"]["kind"], "qp");
+        server.ctl(via, &["--token", "s3cret", "goal", "clear"]).ok(&tag("goal clear"));
+        server
+            .ctl(via, &["--token", "s3cret", "params", "set", "swing_height=0.06"])
+            .ok(&tag("params"));
+    }
+}
+
+#[test]
+fn dead_endpoints_are_transport_failures_and_bad_usage_is_2() {
+    let port = free_port(); // nothing listens there
+    let url = format!("http://127.0.0.1:{port}");
+    for args in [vec!["status"], vec!["goal", "set", "1", "2"], vec!["watch", "--count", "1"]] {
+        let mut a = strings(&["--url", &url, "--timeout", "2"]);
+        a.extend(strings(&args));
+        ctl(&a, &[]).fails(3, &format!("http {args:?}"), "error: transport: ");
+    }
+    let ep = format!("tcp/127.0.0.1:{port}");
+    for args in [vec!["status"], vec!["estop", "on"], vec!["watch", "--count", "1"]] {
+        let mut a = strings(&["--via", "zenoh", "--connect", &ep, "--timeout", "1"]);
+        a.extend(strings(&args));
+        let t0 = Instant::now();
+        ctl(&a, &[]).fails(3, &format!("zenoh {args:?}"), "error: transport: ");
+        assert!(t0.elapsed() < Duration::from_secs(20), "{args:?} took {:?}", t0.elapsed());
+    }
+    for (args, needle) in [
+        (vec!["goal", "set"], "required"),
+        (vec!["goal", "set", "1", "2", "--waypoints", "w.json"], "cannot be used with"),
+        (vec!["--via", "carrier-pigeon", "status"], "invalid value"),
+        (vec!["estop", "maybe"], "invalid value"),
+        (vec!["frobnicate"], "unrecognized subcommand"),
+        (vec!["params", "set"], "required"),
+        (vec!["--url", "127.0.0.1:8080", "status"], "give an http:// URL"),
+        (vec!["--timeout", "0", "status"], "--timeout"),
+    ] {
+        let out = ctl(&strings(&args), &[]);
+        assert_eq!(out.code, 2, "{args:?}: {out:?}");
+        assert!(out.stderr.contains(needle), "{args:?}: {}", out.stderr);
+    }
+    let missing = scratch_dir("usage").join("missing.json");
+    let mut a = strings(&["--url", &url, "goal", "set", "--waypoints"]);
+    a.push(missing.to_str().unwrap().into());
+    ctl(&a, &[]).fails(2, "missing waypoints file", "missing.json");
+}
