@@ -6,13 +6,20 @@
 //!
 //! Every session this crate opens has multicast scouting off and only the
 //! endpoints of the [`NetworkConfig`]; see [`zenoh_config`].
+//!
+//! The node also times the sensor → command round trip ([`RttStats`]): the
+//! send time of every published state goes into a fixed ring indexed by its
+//! `seq`; a command naming that sample in `state_seq` records now − send time
+//! in an HDR histogram. [`BridgeNode::stop`] prints the summary as one JSON
+//! line on stdout.
 
-use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
+use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use hdrhistogram::Histogram;
 use pointfoot_bridge::config::{BridgeConfig, HarnessMode, NetworkConfig, TimingMode};
 use pointfoot_bridge::keys::{Keys, valid_namespace};
 use pointfoot_bridge::wire::{CommandMsg, DisturbanceMsg, EstopMsg, HarnessMsg, check_version};
@@ -71,12 +78,134 @@ pub struct NodeStats {
     pub overruns: AtomicU64,
 }
 
+/// Slots of the send-time ring: states older than this many periods are not timed.
+const RTT_RING: usize = 4096;
+
+/// Sensor → command round trip as the bridge sees it: from just before a
+/// state sample is put to the moment a command naming it in
+/// [`CommandMsg::state_seq`] has been parsed in the subscriber callback.
+/// Only the first command naming a sample is timed (a controller that ran
+/// twice on one sample does not count its second command), so each sample
+/// contributes at most once. Nothing allocates per sample: send times live
+/// in a fixed ring, the histogram's range is fixed at creation.
+#[derive(Debug)]
+pub struct RttStats {
+    epoch: Instant,
+    /// `seq` of the sample whose send time is in the same slot of `sent_ns`
+    /// (0 while the slot is being written).
+    slot_seq: Box<[AtomicU64]>,
+    sent_ns: Box<[AtomicU64]>,
+    /// Newest `state_seq` already timed.
+    last_timed: AtomicU64,
+    hist: Mutex<Histogram<u64>>,
+    /// Commands with `state_seq` 0 (the sender did not say).
+    untagged: AtomicU64,
+    /// Commands naming a sample already timed.
+    repeats: AtomicU64,
+    /// Commands naming a sample not in the ring (too old, or never sent).
+    unmatched: AtomicU64,
+}
+
+/// Figures of [`RttStats`], in µs.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize)]
+pub struct RttSummary {
+    /// Samples timed.
+    pub count: u64,
+    pub p50_us: f64,
+    pub p90_us: f64,
+    pub p99_us: f64,
+    pub p999_us: f64,
+    pub max_us: f64,
+    pub mean_us: f64,
+    pub untagged: u64,
+    pub repeats: u64,
+    pub unmatched: u64,
+}
+
+impl Default for RttStats {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl RttStats {
+    pub fn new() -> Self {
+        let ring = || (0..RTT_RING).map(|_| AtomicU64::new(0)).collect::<Box<[_]>>();
+        RttStats {
+            epoch: Instant::now(),
+            slot_seq: ring(),
+            sent_ns: ring(),
+            last_timed: AtomicU64::new(0),
+            // 1 ns … 10 s, 3 significant digits.
+            hist: Mutex::new(
+                Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds are valid"),
+            ),
+            untagged: AtomicU64::new(0),
+            repeats: AtomicU64::new(0),
+            unmatched: AtomicU64::new(0),
+        }
+    }
+
+    fn now_ns(&self) -> u64 {
+        self.epoch.elapsed().as_nanos() as u64
+    }
+
+    /// Notes that sample `seq` is being sent now (one writer: the physics thread).
+    pub fn stamp(&self, seq: u64) {
+        let i = (seq % RTT_RING as u64) as usize;
+        self.slot_seq[i].store(0, Ordering::Release);
+        self.sent_ns[i].store(self.now_ns(), Ordering::Release);
+        self.slot_seq[i].store(seq, Ordering::Release);
+    }
+
+    /// Times a command computed from sample `state_seq`, received now.
+    pub fn command_received(&self, state_seq: u64) {
+        let now = self.now_ns();
+        if state_seq == 0 {
+            self.untagged.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        if self.last_timed.fetch_max(state_seq, Ordering::AcqRel) >= state_seq {
+            self.repeats.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let i = (state_seq % RTT_RING as u64) as usize;
+        let before = self.slot_seq[i].load(Ordering::Acquire);
+        let sent = self.sent_ns[i].load(Ordering::Acquire);
+        let after = self.slot_seq[i].load(Ordering::Acquire);
+        if before != state_seq || after != state_seq || sent > now {
+            self.unmatched.fetch_add(1, Ordering::Relaxed);
+            return;
+        }
+        let mut h = self.hist.lock().unwrap_or_else(|e| e.into_inner());
+        h.saturating_record((now - sent).max(1));
+    }
+
+    pub fn summary(&self) -> RttSummary {
+        let h = self.hist.lock().unwrap_or_else(|e| e.into_inner());
+        let us = |ns: u64| ns as f64 / 1e3;
+        RttSummary {
+            count: h.len(),
+            p50_us: us(h.value_at_quantile(0.5)),
+            p90_us: us(h.value_at_quantile(0.9)),
+            p99_us: us(h.value_at_quantile(0.99)),
+            p999_us: us(h.value_at_quantile(0.999)),
+            max_us: us(h.max()),
+            mean_us: h.mean() / 1e3,
+            untagged: self.untagged.load(Ordering::Relaxed),
+            repeats: self.repeats.load(Ordering::Relaxed),
+            unmatched: self.unmatched.load(Ordering::Relaxed),
+        }
+    }
+}
+
 /// A running node; dropping it (or [`BridgeNode::stop`]) ends the loop and closes the session.
 #[derive(Debug)]
 pub struct BridgeNode {
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<Result<(), NodeError>>>,
     pub stats: Arc<NodeStats>,
+    pub rtt: Arc<RttStats>,
 }
 
 impl BridgeNode {
@@ -96,10 +225,11 @@ impl BridgeNode {
         let keys = Keys::new(namespace);
         let stop = Arc::new(AtomicBool::new(false));
         let stats = Arc::new(NodeStats::default());
+        let rtt = Arc::new(RttStats::new());
         let estop = Arc::new(AtomicBool::new(false));
         let estop_changed = Arc::new(AtomicBool::new(false));
         let (tx, rx) = mpsc::channel::<Inbound>();
-        let subs = declare_inputs(&session, &keys, &tx, &estop, &estop_changed, &stats)?;
+        let subs = declare_inputs(&session, &keys, &tx, &estop, &estop_changed, &stats, &rtt)?;
         let state_pub = session
             .declare_publisher(keys.state.clone())
             .priority(Priority::RealTime)
@@ -117,7 +247,7 @@ impl BridgeNode {
         let token =
             session.liveliness().declare_token(keys.bridge_alive.clone()).wait().map_err(zerr)?;
         let timing = cfg.timing.mode;
-        let (stop2, stats2) = (stop.clone(), stats.clone());
+        let (stop2, stats2, rtt2) = (stop.clone(), stats.clone(), rtt.clone());
         let thread = std::thread::Builder::new()
             .name("bridge-physics".into())
             .spawn(move || {
@@ -127,6 +257,7 @@ impl BridgeNode {
                     estop,
                     estop_changed,
                     stats: stats2,
+                    rtt: rtt2,
                     buf: Vec::with_capacity(4096),
                 };
                 let result = match timing {
@@ -139,12 +270,26 @@ impl BridgeNode {
                 result
             })
             .map_err(zerr)?;
-        Ok(BridgeNode { stop, thread: Some(thread), stats })
+        Ok(BridgeNode { stop, thread: Some(thread), stats, rtt })
     }
 
-    /// Ends the loop and waits for the session to close.
+    /// Counters and round-trip figures so far, as one JSON object:
+    /// `{"bridge":{"periods","overruns","rejected","rtt":{RttSummary}}}`.
+    pub fn summary(&self) -> serde_json::Value {
+        serde_json::json!({"bridge": {
+            "periods": self.stats.periods.load(Ordering::Relaxed),
+            "overruns": self.stats.overruns.load(Ordering::Relaxed),
+            "rejected": self.stats.rejected.load(Ordering::Relaxed),
+            "rtt": self.rtt.summary(),
+        }})
+    }
+
+    /// Ends the loop, waits for the session to close, and prints
+    /// [`BridgeNode::summary`] as one line on stdout.
     pub fn stop(mut self) -> Result<(), NodeError> {
-        self.shutdown()
+        let result = self.shutdown();
+        println!("{}", self.summary());
+        result
     }
 
     fn shutdown(&mut self) -> Result<(), NodeError> {
@@ -197,13 +342,16 @@ fn declare_inputs(
     estop: &Arc<AtomicBool>,
     estop_changed: &Arc<AtomicBool>,
     stats: &Arc<NodeStats>,
+    rtt: &Arc<RttStats>,
 ) -> Result<Subs, NodeError> {
     // Commands carry their version check in `CommandMsg::validate`, applied on submit.
     let commands = tx.clone();
+    let rtt = rtt.clone();
     let (harness, disturbances) = (tx.clone(), tx.clone());
     let (estop, changed) = (estop.clone(), estop_changed.clone());
     Ok(vec![
         subscribe(session, &keys.command, stats, move |c: CommandMsg| {
+            rtt.command_received(c.state_seq);
             commands.send(Inbound::Command(c)).is_ok()
         })?,
         subscribe(session, &keys.estop, stats, move |m: EstopMsg| {
@@ -229,6 +377,7 @@ struct Loop {
     estop: Arc<AtomicBool>,
     estop_changed: Arc<AtomicBool>,
     stats: Arc<NodeStats>,
+    rtt: Arc<RttStats>,
     buf: Vec<u8>,
 }
 
@@ -271,6 +420,7 @@ impl Loop {
         if let Some(s) = sample {
             self.buf.clear();
             serde_json::to_writer(&mut self.buf, s).map_err(zerr)?;
+            self.rtt.stamp(s.seq);
             state_pub.put(self.buf.clone()).wait().map_err(zerr)?;
         }
         self.buf.clear();

@@ -90,6 +90,7 @@ fn client_holds_the_robot_in_the_harness_for_ten_seconds() {
     let command = |seq: u64, state: Option<&HardwareState>| CommandMsg {
         version: 1,
         seq,
+        state_seq: state.map_or(0, |s| s.seq),
         joints: (0..6)
             .map(|k| {
                 // Client-side PD on the link encoders; the bridge's loop tracks the torque.

@@ -26,6 +26,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let cmd = CommandMsg {
         version: 1,
         seq: 1,
+        state_seq: 0,
         joints: nominal
             .iter()
             .map(|&q| JointCommand { q, kp: 300.0, kd: 8.0, ..JointCommand::default() })

@@ -54,6 +54,12 @@ pub struct CommandMsg {
     pub version: u32,
     /// Sender's sequence number, echoed in [`HardwareState::command_seq`].
     pub seq: u64,
+    /// `seq` of the newest [`HardwareState`] this command was computed from
+    /// (0 = none, e.g. before the first sample or from a client that does not
+    /// say). Informational: the bridge uses it only to time the sensor →
+    /// command round trip.
+    #[serde(default)]
+    pub state_seq: u64,
     pub joints: Vec<JointCommand>,
 }
 

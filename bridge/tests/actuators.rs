@@ -159,6 +159,7 @@ fn pd_command(seq: u64, state_q: &[f64], phase: f64) -> CommandMsg {
     CommandMsg {
         version: 1,
         seq,
+        state_seq: 0,
         joints: (0..6)
             .map(|k| JointCommand {
                 tau: 5.0 * (phase + k as f64).sin(),

@@ -42,15 +42,19 @@ pub fn fill_measurement(state: &HardwareState, m: &mut Measurement) {
 }
 
 /// Writes the controller's command into a preallocated wire command.
+/// `state_seq` is the `seq` of the newest hardware sample the command was
+/// computed from (0: none yet); the bridge times its round trip with it.
 pub fn fill_command(
     cmd: &JointCommand,
     legs: &[usize],
     damp: bool,
     seq: u64,
+    state_seq: u64,
     out: &mut CommandMsg,
 ) {
     out.version = WIRE_VERSION;
     out.seq = seq;
+    out.state_seq = state_seq;
     for (k, j) in out.joints.iter_mut().enumerate() {
         let schedule = match cmd.schedule[legs[k]] {
             GainSchedule::Stance => wire::GainSchedule::Stance,
@@ -72,6 +76,8 @@ pub struct EmbeddedBridge {
     legs: Vec<usize>,
     wire: CommandMsg,
     seq: u64,
+    /// `seq` of the last sample handed to the loop.
+    state_seq: u64,
     timing: Timing,
     damp_next: bool,
     estop: Arc<AtomicBool>,
@@ -112,9 +118,11 @@ impl EmbeddedBridge {
             wire: CommandMsg {
                 version: WIRE_VERSION,
                 seq: 0,
+                state_seq: 0,
                 joints: vec![wire::JointCommand::default(); n],
             },
             seq: 0,
+            state_seq: 0,
             timing,
             damp_next: false,
             estop: estop.clone(),
@@ -148,11 +156,12 @@ impl Hardware for EmbeddedBridge {
             self.estop_applied = estop;
         }
         self.seq += 1;
-        fill_command(command, &self.legs, self.damp_next, self.seq, &mut self.wire);
+        fill_command(command, &self.legs, self.damp_next, self.seq, self.state_seq, &mut self.wire);
         self.damp_next = false;
         self.bridge.submit(&self.wire).map_err(|e| HardwareError::Down(e.to_string()))?;
         match self.bridge.advance() {
             Some(state) => {
+                self.state_seq = state.seq;
                 fill_measurement(state, m);
                 Ok(Link::Fresh)
             }

@@ -31,6 +31,8 @@ pub const MAX_ACTUATORS: usize = 16;
 #[derive(Debug, Clone, Copy)]
 struct CommandFrame {
     seq: u64,
+    /// The sample the command was computed from (`CommandMsg::state_seq`).
+    state_seq: u64,
     n: usize,
     joints: [wire::JointCommand; MAX_ACTUATORS],
 }
@@ -237,12 +239,14 @@ pub fn connect(
             let mut msg = CommandMsg {
                 version: WIRE_VERSION,
                 seq: 0,
+                state_seq: 0,
                 joints: Vec::with_capacity(MAX_ACTUATORS),
             };
             while !stop.load(Ordering::Acquire) {
                 match rx.pop() {
                     Ok(frame) => {
                         msg.seq = frame.seq;
+                        msg.state_seq = frame.state_seq;
                         msg.joints.clear();
                         msg.joints.extend_from_slice(&frame.joints[..frame.n]);
                         buf.clear();
@@ -274,6 +278,7 @@ pub fn connect(
         wire: CommandMsg {
             version: WIRE_VERSION,
             seq: 0,
+            state_seq: 0,
             joints: vec![wire::JointCommand::default(); n],
         },
         seq: 0,
@@ -313,10 +318,13 @@ impl Hardware for ZenohHardware {
         m: &mut Measurement,
     ) -> Result<Link, HardwareError> {
         self.seq += 1;
-        fill_command(command, &self.legs, self.damp_next, self.seq, &mut self.wire);
+        // `command` was computed from the sample the previous exchange handed over.
+        let state_seq = self.last_seq;
+        fill_command(command, &self.legs, self.damp_next, self.seq, state_seq, &mut self.wire);
         self.damp_next = false;
         let mut frame = CommandFrame {
             seq: self.seq,
+            state_seq,
             n: self.actuators,
             joints: [wire::JointCommand::default(); MAX_ACTUATORS],
         };
