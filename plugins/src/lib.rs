@@ -7,6 +7,7 @@
 //! - [`pip`]: the prismatic inverted pendulum with closed-form λ, RK4.
 //! - [`surface`]: `flat`, `plane`, `platform`, `waves`, `grid`.
 //! - [`planner`]: `lipm`, `bisection`, `newton`, `qp`.
+//! - [`trig`]: sin and cos in a form that vectorizes over a batch.
 //! - [`gait`]: the step-to-step map of the CTVR walk and its linearization.
 //!
 //! This crate has no I/O and no runtime: a server hosts the plugins.
@@ -18,6 +19,7 @@ pub mod pip;
 pub mod planner;
 pub mod registry;
 pub mod surface;
+pub mod trig;
 
 pub use error::PluginError;
 pub use pip::{PipError, PipState};
@@ -25,4 +27,4 @@ pub use planner::{
     FootstepPlan, FootstepPlanner, PLANNERS, PlanError, PlanFailure, PlanRequest, Side, StepLimits,
 };
 pub use registry::{PluginSpec, Registry};
-pub use surface::{HeightSurface, SURFACES, SurfacePoint};
+pub use surface::{HeightSurface, SURFACES, SurfaceBatch, SurfacePoint};

@@ -16,7 +16,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::surface::HeightSurface;
+use crate::surface::{HeightSurface, LANES};
 
 /// Gravity along −z (BRIEF conventions).
 pub const GRAVITY: f64 = 9.81;
@@ -203,6 +203,181 @@ pub fn reversal_velocities_generic<S: HeightSurface + ?Sized>(
     let a = integrate_observed(surface, foot, switch, 0.0, first, dt, |_, _| {})?;
     let b = integrate_observed(surface, foot, &a, first, second - first, dt, |_, _| {})?;
     Ok(if tx <= ty { [a.xd, b.yd] } else { [b.xd, a.yd] })
+}
+
+/// [`LANES`] PIP states side by side, one array per component, integrated
+/// in lockstep by the batch kernels below.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Lanes {
+    x: [f64; LANES],
+    xd: [f64; LANES],
+    y: [f64; LANES],
+    yd: [f64; LANES],
+}
+
+impl Lanes {
+    fn splat(s: &PipState) -> Self {
+        Self { x: [s.x; LANES], xd: [s.xd; LANES], y: [s.y; LANES], yd: [s.yd; LANES] }
+    }
+    /// self + h·d, lane by lane, as [`PipState::axpy`] does it.
+    #[inline(always)]
+    fn axpy(&self, h: f64, d: &Self) -> Self {
+        let mut o = *self;
+        for i in 0..LANES {
+            o.x[i] = self.x[i] + h * d.x[i];
+            o.xd[i] = self.xd[i] + h * d.xd[i];
+            o.y[i] = self.y[i] + h * d.y[i];
+            o.yd[i] = self.yd[i] + h * d.yd[i];
+        }
+        o
+    }
+    #[inline(always)]
+    fn all_finite(&self) -> bool {
+        let mut ok = true;
+        for i in 0..LANES {
+            ok &= self.x[i].is_finite()
+                & self.xd[i].is_finite()
+                & self.y[i].is_finite()
+                & self.yd[i].is_finite();
+        }
+        ok
+    }
+}
+
+/// Feet of the lanes, one array per coordinate.
+#[derive(Debug, Clone, Copy)]
+struct Feet {
+    x: [f64; LANES],
+    y: [f64; LANES],
+    z: [f64; LANES],
+}
+
+/// [`derivative`] of every lane: the same operations in the same order, so
+/// each lane is bit for bit the scalar result (given that
+/// [`HeightSurface::eval_batch`] is lane by lane `eval`). On an infeasible
+/// lane, the denominator of the first such lane.
+#[inline(always)]
+fn derivative_batch<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &Feet,
+    s: &Lanes,
+) -> Result<Lanes, f64> {
+    let p = surface.eval_batch(&s.x, &s.y);
+    let mut d = Lanes::default();
+    let mut den = [0.0; LANES];
+    let mut ok = true;
+    for i in 0..LANES {
+        let dx = s.x[i] - feet.x[i];
+        let dy = s.y[i] - feet.y[i];
+        den[i] = p.h[i] - feet.z[i] - p.hx[i] * dx - p.hy[i] * dy;
+        // `!(den >= MIN)` also catches NaN, like `multiplier`.
+        ok &= den[i] >= MIN_DENOMINATOR;
+        let q = p.hxx[i] * s.xd[i] * s.xd[i]
+            + 2.0 * p.hxy[i] * s.xd[i] * s.yd[i]
+            + p.hyy[i] * s.yd[i] * s.yd[i];
+        let lambda = (GRAVITY + q) / den[i];
+        d.x[i] = s.xd[i];
+        d.xd[i] = lambda * dx;
+        d.y[i] = s.yd[i];
+        d.yd[i] = lambda * dy;
+    }
+    if ok {
+        Ok(d)
+    } else {
+        Err(den.into_iter().find(|v| !(*v >= MIN_DENOMINATOR)).unwrap_or(f64::NAN))
+    }
+}
+
+/// [`rk4_step`] of every lane.
+#[inline(always)]
+fn rk4_step_batch<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &Feet,
+    s: &Lanes,
+    h: f64,
+) -> Result<Lanes, f64> {
+    let k1 = derivative_batch(surface, feet, s)?;
+    let k2 = derivative_batch(surface, feet, &s.axpy(0.5 * h, &k1))?;
+    let k3 = derivative_batch(surface, feet, &s.axpy(0.5 * h, &k2))?;
+    let k4 = derivative_batch(surface, feet, &s.axpy(h, &k3))?;
+    let mut d = Lanes::default();
+    for i in 0..LANES {
+        d.x[i] = (k1.x[i] + 2.0 * k2.x[i] + 2.0 * k3.x[i] + k4.x[i]) / 6.0;
+        d.xd[i] = (k1.xd[i] + 2.0 * k2.xd[i] + 2.0 * k3.xd[i] + k4.xd[i]) / 6.0;
+        d.y[i] = (k1.y[i] + 2.0 * k2.y[i] + 2.0 * k3.y[i] + k4.y[i]) / 6.0;
+        d.yd[i] = (k1.yd[i] + 2.0 * k2.yd[i] + 2.0 * k3.yd[i] + k4.yd[i]) / 6.0;
+    }
+    Ok(s.axpy(h, &d))
+}
+
+/// [`integrate_observed`] of every lane, without an observer.
+#[inline(always)]
+fn integrate_batch<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &Feet,
+    s0: &Lanes,
+    t0: f64,
+    duration: f64,
+    dt: f64,
+) -> Result<Lanes, PipError> {
+    let n = step_count(duration, dt);
+    if n == 0 {
+        return Ok(*s0);
+    }
+    let h = duration / n as f64;
+    let mut s = *s0;
+    for k in 0..n {
+        let t = t0 + k as f64 * h;
+        s = rk4_step_batch(surface, feet, &s, h)
+            .map_err(|denominator| PipError::Infeasible { time: t, denominator })?;
+        if !s.all_finite() {
+            return Err(PipError::NonFinite { time: t + h });
+        }
+    }
+    Ok(s)
+}
+
+/// [`reversal_velocities_generic`] for [`LANES`] feet at once, from the same
+/// switching state: the trajectories advance in lockstep, so their
+/// independent dependency chains overlap and the surface is evaluated for all
+/// lanes together ([`HeightSurface::eval_batch`], which vectorizes).
+///
+/// Lane `i` equals `reversal_velocities_generic(surface, &feet[i], ..)` bit
+/// for bit. If any lane is infeasible the whole batch fails, with the error
+/// of the first lane (in lane order) to fail in the earliest step; the
+/// scalar calls made one after the other could report a different lane's
+/// error, never a different outcome.
+#[inline]
+pub fn reversal_velocities_batch_generic<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &[[f64; 3]; LANES],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[[f64; 2]; LANES], PipError> {
+    let f = Feet { x: feet.map(|p| p[0]), y: feet.map(|p| p[1]), z: feet.map(|p| p[2]) };
+    let [tx, ty] = t_reversal;
+    let (first, second) = if tx <= ty { (tx, ty) } else { (ty, tx) };
+    let a = integrate_batch(surface, &f, &Lanes::splat(switch), 0.0, first, dt)?;
+    let b = integrate_batch(surface, &f, &a, first, second - first, dt)?;
+    let mut out = [[0.0; 2]; LANES];
+    for i in 0..LANES {
+        out[i] = if tx <= ty { [a.xd[i], b.yd[i]] } else { [b.xd[i], a.yd[i]] };
+    }
+    Ok(out)
+}
+
+/// [`reversal_velocities_batch_generic`] monomorphized per surface through
+/// [`HeightSurface::pip_reversal_velocities_batch`].
+#[inline]
+pub fn reversal_velocities_batch(
+    surface: &dyn HeightSurface,
+    feet: &[[f64; 3]; LANES],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[[f64; 2]; LANES], PipError> {
+    surface.pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
 }
 
 #[cfg(test)]

@@ -390,13 +390,25 @@ impl<'a> Problem<'a> {
         )
     }
 
-    /// Central-difference Jacobian of F at `p` (4 integrations), step `h` (m).
+    /// Central-difference Jacobian of F at `p`, step `h` (m): the four
+    /// perturbed trajectories are integrated together in lockstep
+    /// ([`pip::reversal_velocities_batch`]), each bit for bit what
+    /// [`Problem::residual`] gives for its foot.
     #[inline]
     pub fn jacobian(&self, p: [f64; 2], h: f64) -> Result<[[f64; 2]; 2], PipError> {
-        let fxp = self.residual([p[0] + h, p[1]])?;
-        let fxm = self.residual([p[0] - h, p[1]])?;
-        let fyp = self.residual([p[0], p[1] + h])?;
-        let fym = self.residual([p[0], p[1] - h])?;
+        let feet = [
+            self.foot([p[0] + h, p[1]]),
+            self.foot([p[0] - h, p[1]]),
+            self.foot([p[0], p[1] + h]),
+            self.foot([p[0], p[1] - h]),
+        ];
+        let [fxp, fxm, fyp, fym] = pip::reversal_velocities_batch(
+            self.surface,
+            &feet,
+            &self.switch_state,
+            self.t_reversal,
+            self.dt,
+        )?;
         let s = 0.5 / h;
         Ok([
             [(fxp[0] - fxm[0]) * s, (fyp[0] - fym[0]) * s],
@@ -464,6 +476,24 @@ impl<'a> Problem<'a> {
         failure: Option<PlanFailure>,
     ) -> FootstepPlan {
         self.finish_with(common, goal, root, iterations, failure, |p| self.residual(p))
+    }
+
+    /// [`Problem::finish`] when the solver already knows F at `root`
+    /// (`known`): that value is reused instead of integrating again, which
+    /// gives the same plan (F is a deterministic function of the foot).
+    pub fn finish_known(
+        &self,
+        common: &CommonParams,
+        goal: Option<[f64; 2]>,
+        root: [f64; 2],
+        known: Option<[f64; 2]>,
+        iterations: u32,
+        failure: Option<PlanFailure>,
+    ) -> FootstepPlan {
+        self.finish_with(common, goal, root, iterations, failure, |p| match known {
+            Some(r) if p[0] == root[0] && p[1] == root[1] => Ok(r),
+            _ => self.residual(p),
+        })
     }
 
     /// [`Problem::finish`] with another residual (the closed form for `lipm`).

@@ -35,10 +35,63 @@ pub struct SurfacePoint {
     pub hyy: f64,
 }
 
+/// Points evaluated together by [`HeightSurface::eval_batch`] (and
+/// trajectories integrated together by the batch PIP kernels).
+pub const LANES: usize = 4;
+
+/// [`SurfacePoint`]s at [`LANES`] points, one array per quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SurfaceBatch {
+    pub h: [f64; LANES],
+    pub hx: [f64; LANES],
+    pub hy: [f64; LANES],
+    pub hxx: [f64; LANES],
+    pub hxy: [f64; LANES],
+    pub hyy: [f64; LANES],
+}
+
+impl SurfaceBatch {
+    /// Store `p` as lane `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, p: SurfacePoint) {
+        self.h[i] = p.h;
+        self.hx[i] = p.hx;
+        self.hy[i] = p.hy;
+        self.hxx[i] = p.hxx;
+        self.hxy[i] = p.hxy;
+        self.hyy[i] = p.hyy;
+    }
+    /// Lane `i`.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> SurfacePoint {
+        SurfacePoint {
+            h: self.h[i],
+            hx: self.hx[i],
+            hy: self.hy[i],
+            hxx: self.hxx[i],
+            hxy: self.hxy[i],
+            hyy: self.hyy[i],
+        }
+    }
+}
+
 /// A height surface: immutable after construction, shareable across threads.
 pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     /// h, ∇h and the Hessian at (x, y).
     fn eval(&self, x: f64, y: f64) -> SurfacePoint;
+
+    /// [`HeightSurface::eval`] at [`LANES`] points. Lane `i` must be exactly
+    /// (bit for bit) `eval(x[i], y[i])`: the batch PIP kernels rely on it to
+    /// reproduce the scalar trajectories. The default calls `eval` per lane;
+    /// surfaces override it with a form that vectorizes.
+    #[inline]
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        let mut b = SurfaceBatch::default();
+        for i in 0..LANES {
+            b.set(i, self.eval(x[i], y[i]));
+        }
+        b
+    }
 
     /// h(x, y).
     fn height(&self, x: f64, y: f64) -> f64 {
@@ -88,6 +141,19 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     ) -> Result<[f64; 2], PipError> {
         pip::reversal_velocities_generic(self, foot, switch, t_reversal, dt)
     }
+
+    /// The reversal residual for [`LANES`] feet at once (see
+    /// [`crate::pip::reversal_velocities_batch`]), monomorphized like
+    /// [`HeightSurface::pip_integrate`].
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        pip::reversal_velocities_batch_generic(self, feet, switch, t_reversal, dt)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
@@ -115,6 +181,18 @@ impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
     ) -> Result<[f64; 2], PipError> {
         (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
     }
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
+    }
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        (**self).eval_batch(x, y)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
@@ -141,6 +219,18 @@ impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
         dt: f64,
     ) -> Result<[f64; 2], PipError> {
         (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
+    }
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
+    }
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        (**self).eval_batch(x, y)
     }
 }
 

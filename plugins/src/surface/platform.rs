@@ -11,9 +11,10 @@ use std::f64::consts::PI;
 
 use serde::{Deserialize, Serialize};
 
-use super::{HeightSurface, SurfacePlugin, SurfacePoint};
+use super::{HeightSurface, LANES, SurfaceBatch, SurfacePlugin, SurfacePoint};
 use crate::error::PluginError;
 use crate::params::{ParamKind, ParamSpec, PluginParams};
+use crate::trig;
 
 /// The paper's raised platform surface.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -28,11 +29,31 @@ pub struct Platform {
     /// `direction` normalized at build time.
     #[serde(skip)]
     unit: [f64; 2],
+    /// Derived at build time, so that an evaluation does no division.
+    #[serde(skip)]
+    knots: Knots,
+}
+
+/// π/ramp and the piece boundaries along s.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Knots {
+    k: f64,
+    up_end: f64,
+    down_start: f64,
+    down_end: f64,
+}
+
+impl Knots {
+    fn of(p: &Platform) -> Self {
+        let up_end = p.start + p.ramp;
+        let down_start = up_end + p.top;
+        Self { k: PI / p.ramp, up_end, down_start, down_end: down_start + p.ramp }
+    }
 }
 
 impl Default for Platform {
     fn default() -> Self {
-        Self {
+        let mut p = Self {
             z0: 0.85,
             rise: 0.07,
             direction: [1.0, 0.0],
@@ -40,7 +61,10 @@ impl Default for Platform {
             ramp: 0.3,
             top: 0.6,
             unit: [1.0, 0.0],
-        }
+            knots: Knots::default(),
+        };
+        p.knots = Knots::of(&p);
+        p
     }
 }
 
@@ -78,6 +102,7 @@ impl SurfacePlugin for Platform {
     fn prepare(mut self) -> Result<Self, PluginError> {
         let n = self.direction[0].hypot(self.direction[1]);
         self.unit = [self.direction[0] / n, self.direction[1] / n];
+        self.knots = Knots::of(&self);
         Ok(self)
     }
 }
@@ -92,7 +117,16 @@ impl Platform {
         ramp: f64,
         top: f64,
     ) -> Result<Self, PluginError> {
-        let p = Self { z0, rise, direction, start, ramp, top, unit: [1.0, 0.0] };
+        let p = Self {
+            z0,
+            rise,
+            direction,
+            start,
+            ramp,
+            top,
+            unit: [1.0, 0.0],
+            knots: Knots::default(),
+        };
         p.check("platform")?;
         p.prepare()
     }
@@ -100,30 +134,24 @@ impl Platform {
     /// The profile f(s) and its first two derivatives.
     #[inline]
     fn profile(&self, s: f64) -> (f64, f64, f64) {
-        let k = PI / self.ramp;
-        let up_end = self.start + self.ramp;
-        let down_start = up_end + self.top;
-        let down_end = down_start + self.ramp;
+        let Knots { k, up_end, down_start, down_end } = self.knots;
         let r = self.rise;
         if s <= self.start || s >= down_end {
             (0.0, 0.0, 0.0)
         } else if s < up_end {
-            let (sn, cs) = (k * (s - self.start)).sin_cos();
+            let (sn, cs) = trig::sin_cos(k * (s - self.start));
             (r * (1.0 - cs) / 2.0, r * k * sn / 2.0, r * k * k * cs / 2.0)
         } else if s <= down_start {
             (r, 0.0, 0.0)
         } else {
-            let (sn, cs) = (k * (s - down_start)).sin_cos();
+            let (sn, cs) = trig::sin_cos(k * (s - down_start));
             (r * (1.0 + cs) / 2.0, -r * k * sn / 2.0, -r * k * k * cs / 2.0)
         }
     }
-}
 
-impl HeightSurface for Platform {
-    #[inline]
-    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+    #[inline(always)]
+    fn point(&self, (f, f1, f2): (f64, f64, f64)) -> SurfacePoint {
         let [dx, dy] = self.unit;
-        let (f, f1, f2) = self.profile(dx * x + dy * y);
         SurfacePoint {
             h: self.z0 + f,
             hx: f1 * dx,
@@ -132,6 +160,51 @@ impl HeightSurface for Platform {
             hxy: f2 * dx * dy,
             hyy: f2 * dy * dy,
         }
+    }
+}
+
+impl HeightSurface for Platform {
+    #[inline]
+    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+        let [dx, dy] = self.unit;
+        self.point(self.profile(dx * x + dy * y))
+    }
+
+    /// [`Platform::profile`] without branches: every lane takes one
+    /// (sin, cos) of its ramp argument (0 off the ramps), then selects its
+    /// piece. Lane by lane the same operations as `eval`.
+    #[inline]
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        let [dx, dy] = self.unit;
+        let Knots { k, up_end, down_start, down_end } = self.knots;
+        let r = self.rise;
+        let mut s = [0.0; LANES];
+        let mut u = [0.0; LANES];
+        for i in 0..LANES {
+            s[i] = dx * x[i] + dy * y[i];
+            let off =
+                s[i] <= self.start || s[i] >= down_end || (s[i] >= up_end && s[i] <= down_start);
+            let ramp =
+                if s[i] < up_end { k * (s[i] - self.start) } else { k * (s[i] - down_start) };
+            u[i] = if off { 0.0 } else { ramp };
+        }
+        let (sn, cs) = trig::sin_cos_batch(&u);
+        let mut b = SurfaceBatch::default();
+        for i in 0..LANES {
+            let up = (r * (1.0 - cs[i]) / 2.0, r * k * sn[i] / 2.0, r * k * k * cs[i] / 2.0);
+            let down = (r * (1.0 + cs[i]) / 2.0, -r * k * sn[i] / 2.0, -r * k * k * cs[i] / 2.0);
+            let f = if s[i] <= self.start || s[i] >= down_end {
+                (0.0, 0.0, 0.0)
+            } else if s[i] < up_end {
+                up
+            } else if s[i] <= down_start {
+                (r, 0.0, 0.0)
+            } else {
+                down
+            };
+            b.set(i, self.point(f));
+        }
+        b
     }
     fn flat_height(&self) -> Option<f64> {
         (self.rise == 0.0).then_some(self.z0)
@@ -172,6 +245,42 @@ mod tests {
         assert!((p.height(0.9, -2.0) - 0.92).abs() < 1e-15);
         assert!((p.height(0.525, 0.0) - 0.885).abs() < 1e-12);
         assert!((p.height(5.0, 0.0) - 0.85).abs() < 1e-15);
+    }
+
+    /// The batch evaluation is the scalar one, lane by lane, bit for bit, in
+    /// every piece, at the boundaries and for a NaN coordinate.
+    #[test]
+    fn batch_equals_scalar_bitwise() {
+        let p = diagonal();
+        let r2 = 2f64.sqrt();
+        let mut pts: Vec<(f64, f64)> = [0.1, 0.4, 0.5, 0.65, 0.9, 1.15, 1.3, 1.4, 1.6, 1e7]
+            .iter()
+            .map(|s| (s / r2 + 0.05, s / r2 - 0.05))
+            .collect();
+        pts.extend([(0.4 / r2, 0.4 / r2), (1.4 / r2, 1.4 / r2), (f64::NAN, 0.0), (-3.0, 1.0)]);
+        let same = |a: SurfacePoint, b: SurfacePoint| {
+            let bits = |p: SurfacePoint| [p.h, p.hx, p.hy, p.hxx, p.hxy, p.hyy].map(f64::to_bits);
+            bits(a) == bits(b)
+        };
+        for w in pts.windows(LANES) {
+            let xs = [w[0].0, w[1].0, w[2].0, w[3].0];
+            let ys = [w[0].1, w[1].1, w[2].1, w[3].1];
+            let b = p.eval_batch(&xs, &ys);
+            for i in 0..LANES {
+                assert!(same(b.get(i), p.eval(xs[i], ys[i])), "lane {i} at {:?}", (xs[i], ys[i]));
+            }
+        }
+    }
+
+    /// Against the direct formula with libm's cos (issue 3 table), on the ramps.
+    #[test]
+    fn close_to_libm_formula() {
+        let p = Platform::new(0.85, 0.07, [1.0, 0.0], 0.4, 0.25, 0.5).unwrap();
+        for i in 0..=100 {
+            let s = 0.4 + 0.25 * i as f64 / 100.0;
+            let direct = 0.85 + 0.07 * (1.0 - (PI * (s - 0.4) / 0.25).cos()) / 2.0;
+            assert!((p.height(s, 0.3) - direct).abs() <= 1e-15, "{s}");
+        }
     }
 
     #[test]

@@ -4,8 +4,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{HeightSurface, SurfacePlugin, SurfacePoint};
+use super::{HeightSurface, LANES, SurfaceBatch, SurfacePlugin, SurfacePoint};
 use crate::params::{ParamKind, ParamSpec, PluginParams};
+use crate::trig;
 
 /// h(x, y) = z0 + amplitude·sin(kx·x + phase_x)·sin(ky·y + phase_y).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -44,11 +45,11 @@ impl SurfacePlugin for Waves {
         "z0 + amplitude sin(kx x + phase_x) sin(ky y + phase_y), coupled in x and y";
 }
 
-impl HeightSurface for Waves {
-    #[inline]
-    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
-        let (sa, ca) = (self.kx * x + self.phase_x).sin_cos();
-        let (sb, cb) = (self.ky * y + self.phase_y).sin_cos();
+impl Waves {
+    /// h and its derivatives from the two (sin, cos) pairs; shared by the
+    /// scalar and the batch evaluation so that they agree bit for bit.
+    #[inline(always)]
+    fn point(&self, (sa, ca): (f64, f64), (sb, cb): (f64, f64)) -> SurfacePoint {
         let a = self.amplitude;
         SurfacePoint {
             h: self.z0 + a * sa * sb,
@@ -58,6 +59,30 @@ impl HeightSurface for Waves {
             hxy: a * self.kx * self.ky * ca * cb,
             hyy: -a * self.ky * self.ky * sa * sb,
         }
+    }
+}
+
+impl HeightSurface for Waves {
+    #[inline]
+    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+        // Both pairs in one two-lane sin_cos (lane by lane `trig::sin_cos`).
+        let (s, c) = trig::sin_cos_batch(&[self.kx * x + self.phase_x, self.ky * y + self.phase_y]);
+        self.point((s[0], c[0]), (s[1], c[1]))
+    }
+    #[inline]
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        // One 2·LANES-wide sin_cos for both arguments.
+        let mut u = [0.0; 2 * LANES];
+        for i in 0..LANES {
+            u[i] = self.kx * x[i] + self.phase_x;
+            u[LANES + i] = self.ky * y[i] + self.phase_y;
+        }
+        let (s, c) = trig::sin_cos_batch(&u);
+        let mut b = SurfaceBatch::default();
+        for i in 0..LANES {
+            b.set(i, self.point((s[i], c[i]), (s[LANES + i], c[LANES + i])));
+        }
+        b
     }
     fn flat_height(&self) -> Option<f64> {
         (self.amplitude == 0.0).then_some(self.z0)
@@ -74,6 +99,29 @@ mod tests {
         let w = Waves { kx: 4.0, ky: -2.5, phase_x: 0.3, ..Waves::default() };
         for &(x, y) in &[(0.0, 0.0), (0.3, -0.7), (1.9, 2.2), (-3.0, 0.1)] {
             check_derivatives(&w, x, y, 1e-6);
+        }
+    }
+
+    /// The batch evaluation is the scalar one, lane by lane, bit for bit.
+    #[test]
+    fn batch_equals_scalar_bitwise() {
+        let w = Waves { kx: 4.0, ky: -2.5, phase_x: 0.3, ..Waves::default() };
+        let xs = [0.0, 0.3, 1.9, -3.0];
+        let ys = [0.0, -0.7, 2.2, 0.1];
+        let b = w.eval_batch(&xs, &ys);
+        for i in 0..LANES {
+            assert_eq!(b.get(i), w.eval(xs[i], ys[i]));
+        }
+    }
+
+    /// The vectorizable sin/cos changes h by at most a few ulp against libm.
+    #[test]
+    fn close_to_libm_evaluation() {
+        let w = Waves::default();
+        for &(x, y) in &[(0.0, 0.0), (0.3, -0.7), (1.9, 2.2), (-3.0, 0.1)] {
+            let p = w.eval(x, y);
+            let (sa, sb) = ((w.kx * x + w.phase_x).sin(), (w.ky * y + w.phase_y).sin());
+            assert!((p.h - (w.z0 + w.amplitude * sa * sb)).abs() <= 1e-15, "{x} {y}");
         }
     }
 }
