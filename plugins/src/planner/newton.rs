@@ -74,6 +74,8 @@ impl PlannerPlugin for Newton {
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Root {
     pub p: [f64; 2],
+    /// F(p), when it was evaluated.
+    pub residual: Option<[f64; 2]>,
     pub iterations: u32,
     pub failure: Option<PlanFailure>,
 }
@@ -91,6 +93,7 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
                 Err(_) => {
                     return Root {
                         p,
+                        residual: None,
                         iterations: 0,
                         failure: Some(PlanFailure::InfeasibleSurface),
                     };
@@ -102,10 +105,15 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
     let mut reuse: Option<[[f64; 2]; 2]> = None;
     loop {
         if norm_inf(r) <= pr.tolerance {
-            return Root { p, iterations, failure: None };
+            return Root { p, residual: Some(r), iterations, failure: None };
         }
         if iterations >= pr.max_iterations {
-            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+            return Root {
+                p,
+                residual: Some(r),
+                iterations,
+                failure: Some(PlanFailure::NotConverged),
+            };
         }
         let fresh = reuse.is_none();
         let j = match reuse.take() {
@@ -113,13 +121,23 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
             None => match pr.jacobian(p, params.fd_step) {
                 Ok(j) => j,
                 Err(_) => {
-                    return Root { p, iterations, failure: Some(PlanFailure::InfeasibleSurface) };
+                    return Root {
+                        p,
+                        residual: Some(r),
+                        iterations,
+                        failure: Some(PlanFailure::InfeasibleSurface),
+                    };
                 }
             },
         };
         let det = j[0][0] * j[1][1] - j[0][1] * j[1][0];
         if det.is_nan() || det.abs() <= 1e-14 {
-            return Root { p, iterations, failure: Some(PlanFailure::NotConverged) };
+            return Root {
+                p,
+                residual: Some(r),
+                iterations,
+                failure: Some(PlanFailure::NotConverged),
+            };
         }
         let mut d =
             [-(j[1][1] * r[0] - j[0][1] * r[1]) / det, -(-j[1][0] * r[0] + j[0][0] * r[1]) / det];
@@ -146,7 +164,14 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
         match accepted {
             // A reused Jacobian that no longer gives descent: retry with a fresh one.
             None if !fresh => continue,
-            None => return Root { p, iterations, failure: Some(PlanFailure::NotConverged) },
+            None => {
+                return Root {
+                    p,
+                    residual: Some(r),
+                    iterations,
+                    failure: Some(PlanFailure::NotConverged),
+                };
+            }
             // Keep the Jacobian while Newton contracts fast (a full step cut |F| tenfold).
             Some(0) if params.reuse_jacobian && r[0].hypot(r[1]) <= 0.1 * norm => reuse = Some(j),
             Some(_) => {}
@@ -170,7 +195,14 @@ impl FootstepPlanner for Newton {
     ) -> Result<FootstepPlan, PlanError> {
         let pr = Problem::new(&self.common, request, surface, terrain)?;
         let root = newton_root(&pr, pr.lipm_guess(), &self.params);
-        Ok(pr.finish(&self.common, request.goal, root.p, root.iterations, root.failure))
+        Ok(pr.finish_known(
+            &self.common,
+            request.goal,
+            root.p,
+            root.residual,
+            root.iterations,
+            root.failure,
+        ))
     }
 }
 
