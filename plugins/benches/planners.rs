@@ -4,8 +4,10 @@
 //! Run: `cargo bench -p pointfoot-plugins --bench planners`.
 
 use divan::{Bencher, black_box};
+use pointfoot_plugins::surface::LANES;
 use pointfoot_plugins::{
     FootstepPlanner, HeightSurface, PLANNERS, PipState, PlanRequest, PluginSpec, SURFACES, Side,
+    pip,
 };
 use serde_json::json;
 
@@ -60,6 +62,30 @@ fn bisection(b: Bencher, kind: &str) {
 #[divan::bench(args = ["flat"])]
 fn lipm(b: Bencher, kind: &str) {
     run(b, "lipm", kind);
+}
+
+/// One reversal residual (40 RK4 steps at the bench request's t′ = (0.2,
+/// 0.17) s and dt = 5 ms), scalar: the cost of one Newton line-search trial.
+#[divan::bench(args = ["flat", "platform", "waves"])]
+fn residual_scalar(b: Bencher, kind: &str) {
+    let s = surface(kind);
+    let switch = PipState::new(0.06, 0.38, -0.02, 0.1);
+    let foot = [0.3, 0.05, 0.0];
+    b.bench(|| {
+        pip::reversal_velocities(s.as_ref(), black_box(&foot), &switch, [0.2, 0.17], 0.005).unwrap()
+    });
+}
+
+/// The same for `LANES` feet integrated together (the Jacobian batch).
+#[divan::bench(args = ["flat", "platform", "waves"])]
+fn residual_batch(b: Bencher, kind: &str) {
+    let s = surface(kind);
+    let switch = PipState::new(0.06, 0.38, -0.02, 0.1);
+    let feet: [[f64; 3]; LANES] = std::array::from_fn(|i| [0.3 + 1e-6 * i as f64, 0.05, 0.0]);
+    b.bench(|| {
+        pip::reversal_velocities_batch(s.as_ref(), black_box(&feet), &switch, [0.2, 0.17], 0.005)
+            .unwrap()
+    });
 }
 
 fn run(b: Bencher, planner_kind: &str, surface_kind: &str) {

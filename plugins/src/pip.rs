@@ -347,7 +347,7 @@ fn integrate_batch<S: HeightSurface + ?Sized>(
 /// of the first lane (in lane order) to fail in the earliest step; the
 /// scalar calls made one after the other could report a different lane's
 /// error, never a different outcome.
-#[inline]
+#[inline(always)]
 pub fn reversal_velocities_batch_generic<S: HeightSurface + ?Sized>(
     surface: &S,
     feet: &[[f64; 3]; LANES],
@@ -367,7 +367,42 @@ pub fn reversal_velocities_batch_generic<S: HeightSurface + ?Sized>(
     Ok(out)
 }
 
-/// [`reversal_velocities_batch_generic`] monomorphized per surface through
+/// [`reversal_velocities_batch_generic`], compiled a second time for AVX2 and
+/// chosen at run time when the CPU has it (the lane loops then use 4-wide
+/// registers instead of SSE2's 2-wide ones). Rust never fuses a multiply
+/// and an add on its own, so both versions perform the same IEEE operations
+/// and return the same bits.
+#[inline]
+pub fn reversal_velocities_batch_dispatch<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &[[f64; 3]; LANES],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[[f64; 2]; LANES], PipError> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        #[allow(unsafe_code)]
+        // SAFETY: the only requirement of a `target_feature` function is that
+        // the CPU supports the feature, checked just above.
+        return unsafe { reversal_velocities_batch_avx2(surface, feet, switch, t_reversal, dt) };
+    }
+    reversal_velocities_batch_generic(surface, feet, switch, t_reversal, dt)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn reversal_velocities_batch_avx2<S: HeightSurface + ?Sized>(
+    surface: &S,
+    feet: &[[f64; 3]; LANES],
+    switch: &PipState,
+    t_reversal: [f64; 2],
+    dt: f64,
+) -> Result<[[f64; 2]; LANES], PipError> {
+    reversal_velocities_batch_generic(surface, feet, switch, t_reversal, dt)
+}
+
+/// [`reversal_velocities_batch_dispatch`] monomorphized per surface through
 /// [`HeightSurface::pip_reversal_velocities_batch`].
 #[inline]
 pub fn reversal_velocities_batch(

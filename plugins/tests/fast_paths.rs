@@ -111,7 +111,9 @@ fn every_surface() -> Vec<Box<dyn HeightSurface>> {
 #[test]
 fn batch_residual_equals_scalar_bitwise() {
     let switch = PipState::new(0.05, 0.4, -0.03, 0.2);
-    let feet = [[0.31, 0.02, 0.0], [0.29, 0.02, 0.01], [0.3, 0.05, -0.02], [0.6, -0.01, 0.0]];
+    let some = [[0.31, 0.02, 0.0], [0.29, 0.02, 0.01], [0.3, 0.05, -0.02], [0.6, -0.01, 0.0]];
+    let feet: [[f64; 3]; LANES] =
+        std::array::from_fn(|i| [some[i % 4][0] + 0.01 * i as f64, some[i % 4][1], some[i % 4][2]]);
     for s in every_surface() {
         for t in [[0.2, 0.17], [0.15, 0.25], [0.2, 0.2]] {
             for dt in [0.005, 0.0013] {
@@ -123,6 +125,26 @@ fn batch_residual_equals_scalar_bitwise() {
                     assert_eq!(batch[i].map(f64::to_bits), one.map(f64::to_bits), "{s:?} lane {i}");
                 }
             }
+        }
+    }
+}
+
+/// The baseline (SSE2) build of the batch kernel and the copy the run-time
+/// dispatch picks on this CPU (AVX2 when present) return the same bits.
+#[test]
+fn dispatched_batch_equals_baseline_build() {
+    let switch = PipState::new(0.05, 0.4, -0.03, 0.2);
+    let feet: [[f64; 3]; LANES] = std::array::from_fn(|i| [0.25 + 0.01 * i as f64, 0.03, 0.0]);
+    for s in every_surface() {
+        // The generic kernel on `dyn HeightSurface`: compiled for the
+        // baseline target, calling the surface's baseline `eval_batch`.
+        let base =
+            pip::reversal_velocities_batch_generic(s.as_ref(), &feet, &switch, [0.2, 0.17], 0.005)
+                .unwrap();
+        let fast =
+            pip::reversal_velocities_batch(s.as_ref(), &feet, &switch, [0.2, 0.17], 0.005).unwrap();
+        for i in 0..LANES {
+            assert_eq!(base[i].map(f64::to_bits), fast[i].map(f64::to_bits), "{s:?} lane {i}");
         }
     }
 }

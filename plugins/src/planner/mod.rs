@@ -16,7 +16,7 @@ use crate::params::{
 };
 use crate::pip::{self, PipError, PipState};
 use crate::registry::{PluginEntry, Registry};
-use crate::surface::HeightSurface;
+use crate::surface::{HeightSurface, LANES};
 
 mod bisection;
 mod lipm;
@@ -390,30 +390,70 @@ impl<'a> Problem<'a> {
         )
     }
 
-    /// Central-difference Jacobian of F at `p`, step `h` (m): the four
-    /// perturbed trajectories are integrated together in lockstep
-    /// ([`pip::reversal_velocities_batch`]), each bit for bit what
-    /// [`Problem::residual`] gives for its foot.
+    /// F at `M ≤ LANES` points, integrated together in lockstep
+    /// ([`pip::reversal_velocities_batch`]); each result is bit for bit what
+    /// [`Problem::residual`] gives for its point. Unused lanes repeat the
+    /// first point. Fails if any point is infeasible.
     #[inline]
-    pub fn jacobian(&self, p: [f64; 2], h: f64) -> Result<[[f64; 2]; 2], PipError> {
-        let feet = [
-            self.foot([p[0] + h, p[1]]),
-            self.foot([p[0] - h, p[1]]),
-            self.foot([p[0], p[1] + h]),
-            self.foot([p[0], p[1] - h]),
-        ];
-        let [fxp, fxm, fyp, fym] = pip::reversal_velocities_batch(
+    pub fn residuals<const M: usize>(
+        &self,
+        points: [[f64; 2]; M],
+    ) -> Result<[[f64; 2]; M], PipError> {
+        const { assert!(M >= 1 && M <= LANES) };
+        let mut feet = [self.foot(points[0]); LANES];
+        for i in 1..M {
+            feet[i] = self.foot(points[i]);
+        }
+        let out = pip::reversal_velocities_batch(
             self.surface,
             &feet,
             &self.switch_state,
             self.t_reversal,
             self.dt,
         )?;
+        Ok(std::array::from_fn(|i| out[i]))
+    }
+
+    /// Central-difference Jacobian of F at `p`, step `h` (m), from the four
+    /// perturbed trajectories integrated together ([`Problem::residuals`]).
+    #[inline]
+    pub fn jacobian(&self, p: [f64; 2], h: f64) -> Result<[[f64; 2]; 2], PipError> {
+        let [fxp, fxm, fyp, fym] = self.residuals(Self::stencil(p, h))?;
+        Ok(Self::central_difference(h, fxp, fxm, fyp, fym))
+    }
+
+    /// F(p) and the Jacobian at `p` in one lockstep batch of five
+    /// trajectories: the same values as [`Problem::residual`] and
+    /// [`Problem::jacobian`], for the latency of about one.
+    #[inline]
+    pub fn residual_and_jacobian(
+        &self,
+        p: [f64; 2],
+        h: f64,
+    ) -> Result<([f64; 2], [[f64; 2]; 2]), PipError> {
+        let [xp, xm, yp, ym] = Self::stencil(p, h);
+        let [r, fxp, fxm, fyp, fym] = self.residuals([p, xp, xm, yp, ym])?;
+        Ok((r, Self::central_difference(h, fxp, fxm, fyp, fym)))
+    }
+
+    #[inline(always)]
+    fn stencil(p: [f64; 2], h: f64) -> [[f64; 2]; 4] {
+        [[p[0] + h, p[1]], [p[0] - h, p[1]], [p[0], p[1] + h], [p[0], p[1] - h]]
+    }
+
+    #[inline(always)]
+    fn central_difference(
+        h: f64,
+        fxp: [f64; 2],
+        fxm: [f64; 2],
+        fyp: [f64; 2],
+        fym: [f64; 2],
+    ) -> [[f64; 2]; 2] {
         let s = 0.5 / h;
-        Ok([
+        [
             [(fxp[0] - fxm[0]) * s, (fyp[0] - fym[0]) * s],
             [(fxp[1] - fxm[1]) * s, (fyp[1] - fym[1]) * s],
-        ])
+        ]
     }
 
     /// The nearest point of the reachable box (the "closest reachable step" of paper §III).

@@ -80,26 +80,33 @@ pub(crate) struct Root {
     pub failure: Option<PlanFailure>,
 }
 
-/// Damped Newton from `p`; shared with `qp` for its first iterate.
+/// F at the start, or at the nearest reachable point when the start is
+/// infeasible (then `p` moves there); the failed [`Root`] when neither works.
+fn start_residual(pr: &Problem, p: &mut [f64; 2]) -> Result<[f64; 2], Root> {
+    if let Ok(r) = pr.residual(*p) {
+        return Ok(r);
+    }
+    *p = pr.clamp(*p);
+    pr.residual(*p).map_err(|_| Root {
+        p: *p,
+        residual: None,
+        iterations: 0,
+        failure: Some(PlanFailure::InfeasibleSurface),
+    })
+}
+
+/// Damped Newton from `p`.
 pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) -> Root {
     let mut p = start;
-    let mut r = match pr.residual(p) {
-        Ok(r) => r,
-        Err(_) => {
-            // Try the nearest reachable point before giving up.
-            p = pr.clamp(p);
-            match pr.residual(p) {
-                Ok(r) => r,
-                Err(_) => {
-                    return Root {
-                        p,
-                        residual: None,
-                        iterations: 0,
-                        failure: Some(PlanFailure::InfeasibleSurface),
-                    };
-                }
-            }
-        }
+    // F and the Jacobian at the start in one batch (the Jacobian goes unused
+    // when the start already solves F). If anything in it is infeasible, the
+    // scalar path below decides what to do, as without the batch.
+    let (mut r, mut first_jacobian) = match pr.residual_and_jacobian(p, params.fd_step) {
+        Ok((r, j)) => (r, Some(j)),
+        Err(_) => match start_residual(pr, &mut p) {
+            Ok(r) => (r, None),
+            Err(root) => return root,
+        },
     };
     let mut iterations = 0;
     let mut reuse: Option<[[f64; 2]; 2]> = None;
@@ -116,7 +123,7 @@ pub(crate) fn newton_root(pr: &Problem, start: [f64; 2], params: &NewtonParams) 
             };
         }
         let fresh = reuse.is_none();
-        let j = match reuse.take() {
+        let j = match reuse.take().or(first_jacobian.take()) {
             Some(j) => j,
             None => match pr.jacobian(p, params.fd_step) {
                 Ok(j) => j,

@@ -36,8 +36,10 @@ pub struct SurfacePoint {
 }
 
 /// Points evaluated together by [`HeightSurface::eval_batch`] (and
-/// trajectories integrated together by the batch PIP kernels).
-pub const LANES: usize = 4;
+/// trajectories integrated together by the batch PIP kernels). Eight: the
+/// Newton start needs five (F and the four central differences); measured
+/// on the 2-core AVX2 VM, 8 lanes (two AVX2 registers) beat 6 and 4.
+pub const LANES: usize = 8;
 
 /// [`SurfacePoint`]s at [`LANES`] points, one array per quantity.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -83,8 +85,10 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     /// [`HeightSurface::eval`] at [`LANES`] points. Lane `i` must be exactly
     /// (bit for bit) `eval(x[i], y[i])`: the batch PIP kernels rely on it to
     /// reproduce the scalar trajectories. The default calls `eval` per lane;
-    /// surfaces override it with a form that vectorizes.
-    #[inline]
+    /// surfaces override it with a form that vectorizes (and mark it
+    /// `#[inline(always)]`, so that it is compiled into the AVX2 copy of the
+    /// batch kernel, see [`crate::pip::reversal_velocities_batch_dispatch`]).
+    #[inline(always)]
     fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
         let mut b = SurfaceBatch::default();
         for i in 0..LANES {
@@ -152,7 +156,7 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
         t_reversal: [f64; 2],
         dt: f64,
     ) -> Result<[[f64; 2]; LANES], PipError> {
-        pip::reversal_velocities_batch_generic(self, feet, switch, t_reversal, dt)
+        pip::reversal_velocities_batch_dispatch(self, feet, switch, t_reversal, dt)
     }
 }
 

@@ -173,36 +173,49 @@ impl HeightSurface for Platform {
     /// [`Platform::profile`] without branches: every lane takes one
     /// (sin, cos) of its ramp argument (0 off the ramps), then selects its
     /// piece. Lane by lane the same operations as `eval`.
-    #[inline]
+    #[inline(always)]
     fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
         let [dx, dy] = self.unit;
         let Knots { k, up_end, down_start, down_end } = self.knots;
-        let r = self.rise;
+        let (r, start) = (self.rise, self.start);
+        // Non-short-circuiting `&`/`|` and selects only, so that the lane
+        // loops vectorize.
         let mut s = [0.0; LANES];
         let mut u = [0.0; LANES];
         for i in 0..LANES {
             s[i] = dx * x[i] + dy * y[i];
-            let off =
-                s[i] <= self.start || s[i] >= down_end || (s[i] >= up_end && s[i] <= down_start);
-            let ramp =
-                if s[i] < up_end { k * (s[i] - self.start) } else { k * (s[i] - down_start) };
-            u[i] = if off { 0.0 } else { ramp };
+            let outside = (s[i] <= start) | (s[i] >= down_end);
+            let on_top = (s[i] >= up_end) & (s[i] <= down_start);
+            let ramp = if s[i] < up_end { k * (s[i] - start) } else { k * (s[i] - down_start) };
+            u[i] = if outside | on_top { 0.0 } else { ramp };
         }
         let (sn, cs) = trig::sin_cos_batch(&u);
         let mut b = SurfaceBatch::default();
         for i in 0..LANES {
-            let up = (r * (1.0 - cs[i]) / 2.0, r * k * sn[i] / 2.0, r * k * k * cs[i] / 2.0);
-            let down = (r * (1.0 + cs[i]) / 2.0, -r * k * sn[i] / 2.0, -r * k * k * cs[i] / 2.0);
-            let f = if s[i] <= self.start || s[i] >= down_end {
-                (0.0, 0.0, 0.0)
-            } else if s[i] < up_end {
-                up
-            } else if s[i] <= down_start {
-                (r, 0.0, 0.0)
-            } else {
-                down
+            let outside = (s[i] <= start) | (s[i] >= down_end);
+            let rising = s[i] < up_end;
+            let on_top = s[i] <= down_start;
+            let (uf, uf1, uf2) =
+                (r * (1.0 - cs[i]) / 2.0, r * k * sn[i] / 2.0, r * k * k * cs[i] / 2.0);
+            let (df, df1, df2) =
+                (r * (1.0 + cs[i]) / 2.0, -r * k * sn[i] / 2.0, -r * k * k * cs[i] / 2.0);
+            let pick = |up: f64, top: f64, down: f64| {
+                let v = if rising {
+                    up
+                } else if on_top {
+                    top
+                } else {
+                    down
+                };
+                if outside { 0.0 } else { v }
             };
-            b.set(i, self.point(f));
+            let (f, f1, f2) = (pick(uf, r, df), pick(uf1, 0.0, df1), pick(uf2, 0.0, df2));
+            b.h[i] = self.z0 + f;
+            b.hx[i] = f1 * dx;
+            b.hy[i] = f1 * dy;
+            b.hxx[i] = f2 * dx * dx;
+            b.hxy[i] = f2 * dx * dy;
+            b.hyy[i] = f2 * dy * dy;
         }
         b
     }
@@ -263,8 +276,8 @@ mod tests {
             bits(a) == bits(b)
         };
         for w in pts.windows(LANES) {
-            let xs = [w[0].0, w[1].0, w[2].0, w[3].0];
-            let ys = [w[0].1, w[1].1, w[2].1, w[3].1];
+            let xs: [f64; LANES] = std::array::from_fn(|i| w[i].0);
+            let ys: [f64; LANES] = std::array::from_fn(|i| w[i].1);
             let b = p.eval_batch(&xs, &ys);
             for i in 0..LANES {
                 assert!(same(b.get(i), p.eval(xs[i], ys[i])), "lane {i} at {:?}", (xs[i], ys[i]));

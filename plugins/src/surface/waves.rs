@@ -69,7 +69,7 @@ impl HeightSurface for Waves {
         let (s, c) = trig::sin_cos_batch(&[self.kx * x + self.phase_x, self.ky * y + self.phase_y]);
         self.point((s[0], c[0]), (s[1], c[1]))
     }
-    #[inline]
+    #[inline(always)]
     fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
         // One 2·LANES-wide sin_cos for both arguments.
         let mut u = [0.0; 2 * LANES];
@@ -106,8 +106,9 @@ mod tests {
     #[test]
     fn batch_equals_scalar_bitwise() {
         let w = Waves { kx: 4.0, ky: -2.5, phase_x: 0.3, ..Waves::default() };
-        let xs = [0.0, 0.3, 1.9, -3.0];
-        let ys = [0.0, -0.7, 2.2, 0.1];
+        let pts = [(0.0, 0.0), (0.3, -0.7), (1.9, 2.2), (-3.0, 0.1), (1e7, 2.0)];
+        let xs: [f64; LANES] = std::array::from_fn(|i| pts[i % pts.len()].0 + i as f64);
+        let ys: [f64; LANES] = std::array::from_fn(|i| pts[i % pts.len()].1);
         let b = w.eval_batch(&xs, &ys);
         for i in 0..LANES {
             assert_eq!(b.get(i), w.eval(xs[i], ys[i]));
