@@ -64,7 +64,7 @@ pub enum PipError {
 
 /// λ of BRIEF §1 at state `s` with the foot at `foot`, or the offending
 /// denominator when it is not positive.
-#[inline]
+#[inline(always)]
 pub fn multiplier<S: HeightSurface + ?Sized>(
     surface: &S,
     foot: &[f64; 3],
@@ -82,7 +82,7 @@ pub fn multiplier<S: HeightSurface + ?Sized>(
 }
 
 /// Time derivative of the state: [ẋ, ẍ, ẏ, ÿ].
-#[inline]
+#[inline(always)]
 pub fn derivative<S: HeightSurface + ?Sized>(
     surface: &S,
     foot: &[f64; 3],
@@ -93,7 +93,7 @@ pub fn derivative<S: HeightSurface + ?Sized>(
 }
 
 /// One classical RK4 step of length `h`.
-#[inline]
+#[inline(always)]
 pub fn rk4_step<S: HeightSurface + ?Sized>(
     surface: &S,
     foot: &[f64; 3],

@@ -132,7 +132,7 @@ impl Platform {
     }
 
     /// The profile f(s) and its first two derivatives.
-    #[inline]
+    #[inline(always)]
     fn profile(&self, s: f64) -> (f64, f64, f64) {
         let Knots { k, up_end, down_start, down_end } = self.knots;
         let r = self.rise;
@@ -164,7 +164,7 @@ impl Platform {
 }
 
 impl HeightSurface for Platform {
-    #[inline]
+    #[inline(always)]
     fn eval(&self, x: f64, y: f64) -> SurfacePoint {
         let [dx, dy] = self.unit;
         self.point(self.profile(dx * x + dy * y))

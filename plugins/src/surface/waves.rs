@@ -63,7 +63,7 @@ impl Waves {
 }
 
 impl HeightSurface for Waves {
-    #[inline]
+    #[inline(always)]
     fn eval(&self, x: f64, y: f64) -> SurfacePoint {
         // Both pairs in one two-lane sin_cos (lane by lane `trig::sin_cos`).
         let (s, c) = trig::sin_cos_batch(&[self.kx * x + self.phase_x, self.ky * y + self.phase_y]);
