@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{HeightSurface, SurfacePlugin, SurfacePoint};
+use super::{HeightSurface, LANES, SurfaceBatch, SurfacePlugin, SurfacePoint};
 use crate::params::{ParamKind, ParamSpec, PluginParams};
 
 /// h(x, y) = z0.
@@ -32,6 +32,10 @@ impl HeightSurface for Flat {
     #[inline]
     fn eval(&self, _x: f64, _y: f64) -> SurfacePoint {
         SurfacePoint { h: self.z0, ..SurfacePoint::default() }
+    }
+    #[inline(always)]
+    fn eval_batch(&self, _x: &[f64; LANES], _y: &[f64; LANES]) -> SurfaceBatch {
+        SurfaceBatch { h: [self.z0; LANES], ..SurfaceBatch::default() }
     }
     fn flat_height(&self) -> Option<f64> {
         Some(self.z0)

@@ -88,11 +88,19 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     /// surfaces override it with a form that vectorizes (and mark it
     /// `#[inline(always)]`, so that it is compiled into the AVX2 copy of the
     /// batch kernel, see [`crate::pip::reversal_velocities_batch_dispatch`]).
+    ///
+    /// The default also skips lanes that repeat lane 0's point bit for bit
+    /// (the padding of a batch with fewer trajectories than lanes), which
+    /// matters for surfaces as costly as `grid`.
     #[inline(always)]
     fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
         let mut b = SurfaceBatch::default();
-        for i in 0..LANES {
-            b.set(i, self.eval(x[i], y[i]));
+        let first = self.eval(x[0], y[0]);
+        b.set(0, first);
+        let (x0, y0) = (x[0].to_bits(), y[0].to_bits());
+        for i in 1..LANES {
+            let repeat = x[i].to_bits() == x0 && y[i].to_bits() == y0;
+            b.set(i, if repeat { first } else { self.eval(x[i], y[i]) });
         }
         b
     }

@@ -3,7 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::{HeightSurface, SurfacePlugin, SurfacePoint};
+use super::{HeightSurface, LANES, SurfaceBatch, SurfacePlugin, SurfacePoint};
 use crate::params::{ParamKind, ParamSpec, PluginParams};
 
 /// h(x, y) = z0 + slope_x·x + slope_y·y.
@@ -43,6 +43,15 @@ impl HeightSurface for Plane {
             hy: self.slope_y,
             ..SurfacePoint::default()
         }
+    }
+    /// Lane by lane `eval`, in a loop that vectorizes.
+    #[inline(always)]
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        let mut b = SurfaceBatch::default();
+        for i in 0..LANES {
+            b.set(i, self.eval(x[i], y[i]));
+        }
+        b
     }
     fn flat_height(&self) -> Option<f64> {
         (self.slope_x == 0.0 && self.slope_y == 0.0).then_some(self.z0)
