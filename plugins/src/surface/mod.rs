@@ -35,10 +35,75 @@ pub struct SurfacePoint {
     pub hyy: f64,
 }
 
+/// Points evaluated together by [`HeightSurface::eval_batch`] (and
+/// trajectories integrated together by the batch PIP kernels). Eight: the
+/// Newton start needs five (F and the four central differences); measured
+/// on the 2-core AVX2 VM, 8 lanes (two AVX2 registers) beat 6 and 4.
+pub const LANES: usize = 8;
+
+/// [`SurfacePoint`]s at [`LANES`] points, one array per quantity.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SurfaceBatch {
+    pub h: [f64; LANES],
+    pub hx: [f64; LANES],
+    pub hy: [f64; LANES],
+    pub hxx: [f64; LANES],
+    pub hxy: [f64; LANES],
+    pub hyy: [f64; LANES],
+}
+
+impl SurfaceBatch {
+    /// Store `p` as lane `i`.
+    #[inline(always)]
+    pub fn set(&mut self, i: usize, p: SurfacePoint) {
+        self.h[i] = p.h;
+        self.hx[i] = p.hx;
+        self.hy[i] = p.hy;
+        self.hxx[i] = p.hxx;
+        self.hxy[i] = p.hxy;
+        self.hyy[i] = p.hyy;
+    }
+    /// Lane `i`.
+    #[inline(always)]
+    pub fn get(&self, i: usize) -> SurfacePoint {
+        SurfacePoint {
+            h: self.h[i],
+            hx: self.hx[i],
+            hy: self.hy[i],
+            hxx: self.hxx[i],
+            hxy: self.hxy[i],
+            hyy: self.hyy[i],
+        }
+    }
+}
+
 /// A height surface: immutable after construction, shareable across threads.
 pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     /// h, ∇h and the Hessian at (x, y).
     fn eval(&self, x: f64, y: f64) -> SurfacePoint;
+
+    /// [`HeightSurface::eval`] at [`LANES`] points. Lane `i` must be exactly
+    /// (bit for bit) `eval(x[i], y[i])`: the batch PIP kernels rely on it to
+    /// reproduce the scalar trajectories. The default calls `eval` per lane;
+    /// surfaces override it with a form that vectorizes (and mark it
+    /// `#[inline(always)]`, so that it is compiled into the AVX2 copy of the
+    /// batch kernel, see [`crate::pip::reversal_velocities_batch_dispatch`]).
+    ///
+    /// The default also skips lanes that repeat lane 0's point bit for bit
+    /// (the padding of a batch with fewer trajectories than lanes), which
+    /// matters for surfaces as costly as `grid`.
+    #[inline(always)]
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        let mut b = SurfaceBatch::default();
+        let first = self.eval(x[0], y[0]);
+        b.set(0, first);
+        let (x0, y0) = (x[0].to_bits(), y[0].to_bits());
+        for i in 1..LANES {
+            let repeat = x[i].to_bits() == x0 && y[i].to_bits() == y0;
+            b.set(i, if repeat { first } else { self.eval(x[i], y[i]) });
+        }
+        b
+    }
 
     /// h(x, y).
     fn height(&self, x: f64, y: f64) -> f64 {
@@ -88,6 +153,19 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     ) -> Result<[f64; 2], PipError> {
         pip::reversal_velocities_generic(self, foot, switch, t_reversal, dt)
     }
+
+    /// The reversal residual for [`LANES`] feet at once (see
+    /// [`crate::pip::reversal_velocities_batch`]), monomorphized like
+    /// [`HeightSurface::pip_integrate`].
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        pip::reversal_velocities_batch_dispatch(self, feet, switch, t_reversal, dt)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
@@ -115,6 +193,18 @@ impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
     ) -> Result<[f64; 2], PipError> {
         (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
     }
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
+    }
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        (**self).eval_batch(x, y)
+    }
 }
 
 impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
@@ -141,6 +231,18 @@ impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
         dt: f64,
     ) -> Result<[f64; 2], PipError> {
         (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
+    }
+    fn pip_reversal_velocities_batch(
+        &self,
+        feet: &[[f64; 3]; LANES],
+        switch: &PipState,
+        t_reversal: [f64; 2],
+        dt: f64,
+    ) -> Result<[[f64; 2]; LANES], PipError> {
+        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
+    }
+    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+        (**self).eval_batch(x, y)
     }
 }
 
