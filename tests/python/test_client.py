@@ -537,8 +537,7 @@ def test_remote_planner_then_fallback_when_killed(server: Server) -> None:
         try:
             r = c.set_plugin("planner", "remote", key=key, timeout=PLAN_DEADLINE_S)
         except NotFound as e:
-            # Interim, until the server's `remote` planner plugin lands (issue 6 item 3).
-            pytest.skip(f"the server has no `remote` planner plugin yet: {e}")
+            pytest.fail(f"the server has no `remote` planner plugin: {e}")
         assert r.active.kind == "remote" and r.active.params["key"] == key
         assert c.status().plugins["planner"].kind == "remote"
         # The server learns of the planner's queryable asynchronously: plan until it
