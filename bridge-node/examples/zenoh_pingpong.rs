@@ -50,7 +50,7 @@ fn message_sizes() -> (usize, usize) {
     }
     let joints = (0..bridge.actuators())
         .map(|k| JointCommand {
-            tau: -3.215_041_836_561_273_7 * (k as f64 + 1.0),
+            tau: -3.215_041_836_561_274 * (k as f64 + 1.0),
             schedule: GainSchedule::Stance,
             ..Default::default()
         })
