@@ -19,6 +19,9 @@ use clap::{Parser, Subcommand, ValueEnum};
 
 use crate::transport::{ClientError, Transport};
 
+/// Where `pointfoot serve` answers HTTP by default.
+const DEFAULT_URL: &str = "http://127.0.0.1:8080";
+
 #[derive(Debug, Parser)]
 #[command(
     name = "pointfootctl",
@@ -28,28 +31,46 @@ use crate::transport::{ClientError, Transport};
 )]
 pub struct Cli {
     /// Which API to talk to.
-    #[arg(long, value_enum, default_value_t = Via::Http, global = true)]
+    #[arg(long, value_enum, default_value_t = Via::Http, global = true, help_heading = "Global options")]
     via: Via,
     /// The server's HTTP address.
-    #[arg(long, env = "POINTFOOT_URL", default_value = "http://127.0.0.1:8080", global = true)]
+    #[arg(long, env = "POINTFOOT_URL", default_value = DEFAULT_URL, global = true, help_heading = "Global options")]
     url: String,
     /// A Zenoh JSON5 config for the client's session (multicast scouting and gossip are forced off).
-    #[arg(long, value_name = "FILE", global = true)]
+    #[arg(long, value_name = "FILE", global = true, help_heading = "Global options")]
     zenoh_config: Option<PathBuf>,
     /// The Zenoh endpoint to connect to [default: tcp/127.0.0.1:7447, or the config file's].
-    #[arg(long, value_name = "ENDPOINT", global = true)]
+    #[arg(long, value_name = "ENDPOINT", global = true, help_heading = "Global options")]
     connect: Option<String>,
     /// The robot's Zenoh key namespace.
-    #[arg(long, value_name = "NS", default_value = "hume", global = true)]
+    #[arg(
+        long,
+        value_name = "NS",
+        default_value = "hume",
+        global = true,
+        help_heading = "Global options"
+    )]
     robot: String,
     /// API token for mutating requests (HTTP `Authorization: Bearer`, Zenoh attachment `Bearer TOKEN`).
-    #[arg(long, env = "POINTFOOT_API_TOKEN", hide_env_values = true, global = true)]
+    #[arg(
+        long,
+        env = "POINTFOOT_API_TOKEN",
+        hide_env_values = true,
+        global = true,
+        help_heading = "Global options"
+    )]
     token: Option<String>,
     /// Seconds to wait for a connection and for each answer.
-    #[arg(long, value_name = "SECONDS", default_value_t = 5.0, global = true)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 5.0,
+        global = true,
+        help_heading = "Global options"
+    )]
     timeout: f64,
     /// Print the server's JSON answer (one document; `watch`: one line per refresh).
-    #[arg(long, global = true)]
+    #[arg(long, global = true, help_heading = "Global options")]
     json: bool,
     #[command(subcommand)]
     command: Command,
@@ -174,12 +195,15 @@ fn connect(cli: &Cli) -> Result<Box<dyn Transport>, ClientError> {
         )));
     }
     let timeout = Duration::from_secs_f64(cli.timeout);
+    // An empty variable in the environment counts as unset.
+    let token = cli.token.clone().filter(|t| !t.is_empty());
+    let url = if cli.url.is_empty() { DEFAULT_URL } else { cli.url.as_str() };
     Ok(match cli.via {
-        Via::Http => Box::new(http::HttpTransport::new(&cli.url, cli.token.clone(), timeout)?),
+        Via::Http => Box::new(http::HttpTransport::new(url, token, timeout)?),
         Via::Zenoh => {
             let config =
                 zenoh::client_config(cli.zenoh_config.as_deref(), cli.connect.as_deref(), timeout)?;
-            Box::new(zenoh::ZenohTransport::open(config, &cli.robot, cli.token.clone(), timeout)?)
+            Box::new(zenoh::ZenohTransport::open(config, &cli.robot, token, timeout)?)
         }
     })
 }
