@@ -49,6 +49,10 @@ impl Drop for Server {
     fn drop(&mut self) {
         let _ = self.child.kill();
         let _ = self.child.wait();
+        // The scratch directory of this server's test (its log, the test's files).
+        if let Some(dir) = self.log.parent() {
+            let _ = std::fs::remove_dir_all(dir);
+        }
     }
 }
 
@@ -512,4 +516,5 @@ fn dead_endpoints_are_transport_failures_and_bad_usage_is_2() {
     let mut a = strings(&["--url", &url, "goal", "set", "--waypoints"]);
     a.push(missing.to_str().unwrap().into());
     ctl(&a, &[]).fails(2, "missing waypoints file", "missing.json");
+    let _ = std::fs::remove_dir_all(missing.parent().unwrap());
 }
