@@ -89,6 +89,8 @@ pub struct ControlSection {
     pub max_joint_speed: f64,
     /// A plan later than this is replaced by the LIPM fallback, s.
     pub plan_deadline: f64,
+    /// SCHED_FIFO priority of the control thread in real-time timing (1-99; 0: off).
+    pub rt_priority: u8,
 }
 
 impl Default for ControlSection {
@@ -98,6 +100,7 @@ impl Default for ControlSection {
             stale_timeout: 0.01,
             max_joint_speed: 100.0,
             plan_deadline: 0.02,
+            rt_priority: 80,
         }
     }
 }
@@ -212,6 +215,9 @@ impl ServeConfig {
                 format!("{} s is outside [0.0001, 1]", c.plan_deadline),
             );
         }
+        if c.rt_priority > 99 {
+            return err("control.rt_priority", format!("{} is outside [0, 99]", c.rt_priority));
+        }
         if !(c.max_joint_speed.is_finite() && c.max_joint_speed > 0.0) {
             return err("control.max_joint_speed", format!("{} must be > 0", c.max_joint_speed));
         }
@@ -246,6 +252,7 @@ impl ServeConfig {
             period: Duration::from_secs_f64(self.control.period),
             stale_timeout: Duration::from_secs_f64(self.control.stale_timeout),
             max_joint_speed: self.control.max_joint_speed,
+            rt_priority: self.control.rt_priority,
         }
     }
 

@@ -45,6 +45,10 @@ fn start_up_reaches_the_posture_through_the_loop() {
     assert_eq!(s.mode, LoopMode::Active);
     let err = s.joint_position.iter().zip(&posture).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
     assert!(err < 1e-4, "posture error {err} rad after 2 s");
+    // One tick per 1 ms exchange of the lockstep mock: the count matches robot time.
+    let expected = s.time / 1e-3;
+    assert!((s.tick as f64 - expected).abs() <= 2.0, "tick {} after {} s", s.tick, s.time);
+    assert_eq!(s.timing.ticks, s.tick);
     handle.stop();
 }
 

@@ -55,6 +55,9 @@ pub struct LoopConfig {
     pub stale_timeout: Duration,
     /// Joint speed above which a sample is out of range, rad/s.
     pub max_joint_speed: f64,
+    /// SCHED_FIFO priority of the loop thread in real-time timing (1-99); 0 keeps
+    /// the default scheduler. Refused (no CAP_SYS_NICE) means the default one.
+    pub rt_priority: u8,
 }
 
 impl Default for LoopConfig {
@@ -63,8 +66,25 @@ impl Default for LoopConfig {
             period: Duration::from_millis(1),
             stale_timeout: Duration::from_millis(10),
             max_joint_speed: 100.0,
+            rt_priority: 0,
         }
     }
+}
+
+/// Puts the calling thread under SCHED_FIFO at `priority`, so builds, HTTP
+/// clients and the simulated bridge cannot preempt the loop for long.
+#[cfg(target_os = "linux")]
+fn set_fifo_priority(priority: u8) -> Result<(), String> {
+    let param = libc::sched_param { sched_priority: i32::from(priority) };
+    // SAFETY: sched_setscheduler on the calling thread (pid 0) reads only `param`, a valid local.
+    #[allow(unsafe_code)]
+    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
+    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+}
+
+#[cfg(not(target_os = "linux"))]
+fn set_fifo_priority(_priority: u8) -> Result<(), String> {
+    Err("real-time priority is only implemented on Linux".into())
 }
 
 /// What the loop publishes every tick, copied in place (no allocation).
@@ -246,11 +266,30 @@ pub fn spawn(
         safe_entries: 0,
         safe_entry_after_fresh: 0.0,
         last_fresh: Instant::now(),
+        ticks: 0,
     };
+    // Only a paced loop sleeps every period; a lockstep one spins on the link,
+    // and under SCHED_FIFO that would starve the processes it waits for.
+    let priority = match rt.hardware.timing() {
+        Timing::RealTime => rt.config.rt_priority,
+        Timing::Lockstep => 0,
+    };
+    let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
     let thread = std::thread::Builder::new()
         .name("pointfoot-rt".into())
-        .spawn(move || rt.run())
+        .spawn(move || {
+            let sched = (priority > 0).then(|| set_fifo_priority(priority));
+            let _ = started_tx.send(sched);
+            rt.run()
+        })
         .map_err(|e| SwapError::Refused(format!("cannot start the control thread: {e}")))?;
+    match started_rx.recv() {
+        Ok(Some(Ok(()))) => tracing::info!(priority, "control thread under SCHED_FIFO"),
+        Ok(Some(Err(e))) => {
+            tracing::warn!(priority, "control thread keeps the default scheduler: {e}")
+        }
+        _ => {}
+    }
     Ok(LoopHandle {
         swaps: swaps_tx,
         retired: retired_rx,
@@ -280,6 +319,7 @@ struct ControlLoop {
     safe_entries: u64,
     safe_entry_after_fresh: f64,
     last_fresh: Instant,
+    ticks: u64,
 }
 
 impl ControlLoop {
@@ -398,7 +438,10 @@ impl ControlLoop {
     fn publish(&mut self) {
         let e = self.estimator.estimate();
         let s = self.status.input_buffer_mut();
-        s.tick += 1;
+        // The count lives in the loop: the triple buffer rotates three slots, so
+        // a count kept in a slot would advance once per three ticks.
+        self.ticks += 1;
+        s.tick = self.ticks;
         s.time = self.measurement.time;
         s.mode = self.mode;
         s.safe_entries = self.safe_entries;

@@ -94,10 +94,18 @@ impl Server {
 
     /// `pointfoot serve --bridge external` with the given timing.
     pub fn external(timing: &str, extra: &[&str]) -> Server {
+        Server::external_with(timing, "", extra)
+    }
+
+    /// The same, with more server config (TOML) appended.
+    pub fn external_with(timing: &str, more_toml: &str, extra: &[&str]) -> Server {
         let dir = scratch(&format!("serve-{}", free_port()));
         let cfg = dir.join("server.toml");
-        std::fs::write(&cfg, format!("[bridge]\nmode = \"external\"\ntiming = \"{timing}\"\n"))
-            .unwrap();
+        std::fs::write(
+            &cfg,
+            format!("[bridge]\nmode = \"external\"\ntiming = \"{timing}\"\n{more_toml}"),
+        )
+        .unwrap();
         let cfg = cfg.to_str().unwrap().to_owned();
         let mut args = vec!["--config", cfg.as_str()];
         args.extend_from_slice(extra);
