@@ -121,6 +121,11 @@ pub struct StatusResponse {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal: Option<Goal>,
     pub planner_fallbacks: u64,
+    /// The last footstep plan: where it came from (planner or fallback), the
+    /// planner, the footstep and how long it took.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub last_plan: Option<Value>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -155,6 +160,7 @@ pub struct App {
     terrain: (PluginSpecBody, Arc<dyn HeightSurface>),
     /// The session remote planners are queried on; `None`: no `remote` planner.
     zenoh: Option<zenoh::Session>,
+    last_plan: Mutex<Option<Value>>,
 }
 
 impl std::fmt::Debug for App {
@@ -253,6 +259,7 @@ impl App {
                 Arc::from(SURFACES.build(&PluginSpec::with_params(&terrain.kind, terrain.params))?),
             ),
             zenoh,
+            last_plan: Mutex::new(None),
         })
     }
 
@@ -322,6 +329,7 @@ impl App {
             },
             goal: lock(&self.goal).as_ref().map(|(g, _)| g.clone()),
             planner_fallbacks: self.counters.planner_fallbacks.load(Ordering::Relaxed),
+            last_plan: lock(&self.last_plan).clone(),
         }
     }
 
@@ -466,6 +474,14 @@ impl App {
         if matches!(outcome.source, PlanSource::Fallback { .. }) {
             self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
         }
+        let mut summary = serde_json::to_value(&outcome.source).unwrap_or(Value::Null);
+        if let Some(m) = summary.as_object_mut() {
+            m.insert("planner".into(), Value::from(outcome.planner));
+            m.insert("footstep".into(), serde_json::json!(outcome.plan.footstep));
+            m.insert("converged".into(), Value::from(outcome.plan.converged));
+            m.insert("elapsed_us".into(), Value::from(outcome.elapsed_us));
+        }
+        *lock(&self.last_plan) = Some(summary);
         Ok(outcome)
     }
 

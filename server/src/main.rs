@@ -31,7 +31,17 @@ enum Command {
     Bridge(cli::bridge::BridgeArgs),
 }
 
+/// Logs go to stderr (stdout carries the tools' JSON); `RUST_LOG` overrides the filter.
+fn init_logging() {
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| {
+        tracing_subscriber::EnvFilter::new("warn,pointfoot=info,pointfoot_server=info")
+    });
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
 fn main() -> std::process::ExitCode {
+    init_logging();
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Serve(args) => cli::serve::run(args),

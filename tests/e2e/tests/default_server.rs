@@ -125,6 +125,10 @@ fn every_route_round_trips_over_http_and_zenoh() {
     let over_zenoh = zq("plan", Some(request), None);
     assert_eq!(stable(over_http["plan"].clone()), stable(over_zenoh["plan"].clone()));
     assert_eq!(over_zenoh["source"], "planner");
+    let last = &server.get("/api/v1/status")["last_plan"];
+    assert_eq!(last["source"], "planner", "{last}");
+    assert_eq!(last["planner"], "bisection", "{last}");
+    assert_eq!(last["footstep"], over_zenoh["plan"]["footstep"], "{last}");
 
     let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"walking": true}"#), None);
     assert_eq!(code, 409, "{text}");
