@@ -108,6 +108,7 @@ fn session(a: &Args) -> zenoh::Session {
         mode: "peer".into(),
         listen: a.listen.clone(),
         connect: a.connect.clone(),
+        ..Default::default()
     };
     zenoh::open(zenoh_config(&net).expect("valid config")).wait().expect("opening the session")
 }

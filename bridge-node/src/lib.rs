@@ -45,6 +45,18 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
 /// A Zenoh config from the plain network section: mode, explicit endpoints,
 /// multicast scouting off (never left at Zenoh's default).
 pub fn zenoh_config(net: &NetworkConfig) -> Result<zenoh::Config, NodeError> {
+    if !net.zenoh_config.as_os_str().is_empty() {
+        let path = &net.zenoh_config;
+        let mut c = zenoh::Config::from_file(path).map_err(|e| NodeError::Config {
+            key: "network.zenoh_config".into(),
+            reason: format!("{}: {e}", path.display()),
+        })?;
+        for key in ["scouting/multicast/enabled", "scouting/gossip/enabled"] {
+            c.insert_json5(key, "false")
+                .map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })?;
+        }
+        return Ok(c);
+    }
     let mut c = zenoh::Config::default();
     let mut set = |key: &str, value: String| {
         c.insert_json5(key, &value)

@@ -502,3 +502,41 @@ fn mtls_access_control_lets_only_the_bridge_state_and_the_server_command_through
     set(&mut plain, "connect/timeout_ms", json!(0));
     assert!(zenoh::open(plain).wait().is_err(), "a plain TCP session was accepted");
 }
+
+/// `network.zenoh_config` in a bridge TOML: the JSON5 file (relative to the
+/// TOML) replaces mode/listen/connect, and multicast stays off whatever it says.
+#[test]
+fn a_bridge_toml_can_name_a_zenoh_json5_file() {
+    let dir = std::env::temp_dir().join(format!("pointfoot-bridge-zcfg-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json5 = std::fs::read_to_string(zenoh_dir().join("two-machine/bridge.json5")).unwrap();
+    // A file that asks for multicast: the bridge must turn it off.
+    let json5 = json5.replacen("multicast: { enabled: false }", "multicast: { enabled: true }", 1);
+    assert!(json5.contains("multicast: { enabled: true }"), "the fixture changed: {json5}");
+    std::fs::write(dir.join("session.json5"), &json5).unwrap();
+    let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml");
+    std::fs::write(
+        dir.join("bridge.toml"),
+        format!("robot = \"{robot}\"\n[network]\nzenoh_config = \"session.json5\"\n"),
+    )
+    .unwrap();
+    let cfg = BridgeConfig::from_file(dir.join("bridge.toml")).unwrap();
+    assert_eq!(cfg.network.zenoh_config, dir.join("session.json5"));
+    let c = zenoh_config(&cfg.network).unwrap();
+    let reference = Config::from_file(zenoh_dir().join("two-machine/bridge.json5")).unwrap();
+    for key in ["mode", "connect/endpoints", "listen/endpoints"] {
+        assert_eq!(c.get_json(key).unwrap(), reference.get_json(key).unwrap(), "{key}");
+    }
+    assert_eq!(c.get_json("scouting/multicast/enabled").unwrap(), "false");
+    assert_eq!(c.get_json("scouting/gossip/enabled").unwrap(), "false");
+    // A missing file is an error naming the key and the path.
+    std::fs::write(
+        dir.join("bad.toml"),
+        format!("robot = \"{robot}\"\n[network]\nzenoh_config = \"nope.json5\"\n"),
+    )
+    .unwrap();
+    let bad = BridgeConfig::from_file(dir.join("bad.toml")).unwrap();
+    let e = zenoh_config(&bad.network).unwrap_err().to_string();
+    assert!(e.contains("network.zenoh_config") && e.contains("nope.json5"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

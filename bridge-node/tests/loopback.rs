@@ -32,6 +32,7 @@ fn client_holds_the_robot_in_the_harness_for_ten_seconds() {
         mode: "peer".into(),
         listen: vec![format!("tcp/127.0.0.1:{PORT}")],
         connect: vec![],
+        ..Default::default()
     };
     let bridge = Bridge::from_config(&cfg).unwrap();
     let node = BridgeNode::start(bridge, &cfg, "loopback_test").unwrap();
@@ -41,6 +42,7 @@ fn client_holds_the_robot_in_the_harness_for_ten_seconds() {
         mode: "peer".into(),
         listen: vec![],
         connect: vec![format!("tcp/127.0.0.1:{PORT}")],
+        ..Default::default()
     };
     let session = zenoh::open(zenoh_config(&client_net).unwrap()).wait().unwrap();
     let keys = Keys::new("loopback_test");

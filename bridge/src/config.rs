@@ -393,6 +393,10 @@ pub struct NetworkConfig {
     pub listen: Vec<String>,
     /// Endpoints to connect to (the server listens on tcp/127.0.0.1:7447).
     pub connect: Vec<String>,
+    /// A Zenoh JSON5 config replacing `mode`, `listen` and `connect` (for TLS,
+    /// user/password auth, routers); multicast scouting is forced off. Relative
+    /// to this file. Empty: the three keys above.
+    pub zenoh_config: PathBuf,
 }
 
 impl Default for NetworkConfig {
@@ -402,6 +406,7 @@ impl Default for NetworkConfig {
             mode: "peer".into(),
             listen: vec!["tcp/127.0.0.1:7448".into()],
             connect: vec!["tcp/127.0.0.1:7447".into()],
+            zenoh_config: PathBuf::new(),
         }
     }
 }
@@ -444,10 +449,14 @@ impl BridgeConfig {
         let text = std::fs::read_to_string(path)
             .map_err(|e| BridgeError::Parse { file: file.clone(), reason: e.to_string() })?;
         let mut cfg = Self::from_toml_str(&text, &file)?;
-        if cfg.robot.is_relative()
-            && let Some(dir) = path.parent()
-        {
-            cfg.robot = dir.join(&cfg.robot);
+        if let Some(dir) = path.parent() {
+            if cfg.robot.is_relative() {
+                cfg.robot = dir.join(&cfg.robot);
+            }
+            let z = &mut cfg.network.zenoh_config;
+            if !z.as_os_str().is_empty() && z.is_relative() {
+                *z = dir.join(&*z);
+            }
         }
         Ok(cfg)
     }
