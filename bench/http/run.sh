@@ -12,6 +12,8 @@
 # 2. loaded: the same, fresh processes; once the loop is active, ticks
 #    (before), then CLIENTS keep-alive connections poll GET /api/v1/status for
 #    SECONDS (server/examples/http_load.rs), then ticks (after).
+# Beside both windows an empty 1 kHz loop (server/examples/pacer.rs, lib.sh
+# start_pacer) counts the misses the machine itself causes.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/../zenoh/lib.sh"
 SECS=${1:-60}
@@ -36,6 +38,7 @@ run() {
     rt_prio "$BRIDGE_PID"
     sleep 2
     ticks "$h" > "$dir/ticks_before.json"
+    start_pacer "$SECS" "$dir/pacer.json"
     if [ "$load" = 1 ]; then
         $(pin load) "$EX/http_load" --addr "127.0.0.1:$h" --clients "$CLIENTS" --seconds "$SECS" \
             --threads "${LOAD_THREADS:-1}" > "$dir/load.json"
@@ -43,6 +46,7 @@ run() {
         sleep "$SECS"
     fi
     ticks "$h" > "$dir/ticks_after.json"
+    wait "$PACER_PID" || true
     kill -INT "$BRIDGE_PID" 2>/dev/null || true
     wait "$BRIDGE_PID" || true
     kill "$SERVER_PID" 2>/dev/null || true
@@ -68,7 +72,9 @@ for run in ("idle", "loaded"):
         print(f"| {run} | {when} | {t['ticks']} | {t['deadline_misses']} | {t['compute_p50_us']:.1f} | {t['compute_p99_us']:.1f} | {t['compute_max_us']:.0f} | {t['jitter_p99_us']:.0f} | {t['jitter_max_us']:.0f} |")
 for run in ("idle", "loaded"):
     a, b = load(f"{run}/ticks_after.json"), load(f"{run}/ticks_before.json")
-    print(f"{run}: deadline misses during the {'load' if run == 'loaded' else 'idle window'}: {a['deadline_misses'] - b['deadline_misses']} in {a['ticks'] - b['ticks']} ticks")
+    pc = load(f"{run}/pacer.json")["pacer"]
+    print(f"{run}: deadline misses during the {'load' if run == 'loaded' else 'idle window'}: {a['deadline_misses'] - b['deadline_misses']} in {a['ticks'] - b['ticks']} ticks; "
+          f"the machine's empty 1 kHz loop beside it: {pc['deadline_misses']} misses in {pc['ticks']} ticks, {pc['stalled_ms']:.0f} ms stalled, jitter max {pc['jitter_max_us']:.0f} µs")
 print("\n| run | RTT samples | RTT p50 µs | RTT p99 µs | RTT max µs | bridge overruns |\n|---|---:|---:|---:|---:|---:|")
 for run in ("idle", "loaded"):
     try:

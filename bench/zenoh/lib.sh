@@ -20,6 +20,7 @@ trap cleanup EXIT
 build() {
     [ -n "${SKIP_BUILD:-}" ] && return 0
     (cd "$ROOT" && cargo build --release -q -p pointfoot --bin pointfoot --example http_load \
+            --example pacer \
         && cargo build --release -q -p pointfoot-bridge-node --example zenoh_pingpong)
 }
 
@@ -60,6 +61,16 @@ start_bridge() {
         > "$dir/bridge.out" 2> "$dir/bridge.err" &
     BRIDGE_PID=$!
     PIDS+=("$BRIDGE_PID")
+}
+
+# start_pacer SECONDS FILE: the machine's baseline beside a measurement: an
+# empty 1 kHz loop paced like the control loop, at the loop's SCHED_FIFO
+# priority (RT_PRIO, else the server's default 80), writing its misses to FILE
+# (server/examples/pacer.rs). Misses it shares with the loop are the machine's.
+start_pacer() {
+    "$EX/pacer" --seconds "$1" --priority "${RT_PRIO:-80}" > "$2" 2> "$2.err" &
+    PACER_PID=$!
+    PIDS+=("$PACER_PID")
 }
 
 # wait_status HTTP_PORT: until GET /api/v1/status answers (30 s at most).

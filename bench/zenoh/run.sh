@@ -13,6 +13,7 @@
 # 1. zenoh_pingpong: pong (listens) and ping (connects) at 1 kHz for SECONDS.
 # 2. pointfoot serve (external bridge, real_time) + pointfoot bridge
 #    (realtime) for SECONDS: the bridge's RTT summary and the server's ticks.
+#    Beside 1. and 2., an empty 1 kHz loop (pacer) counts the machine's own misses.
 # 3. the same in lockstep for LOCKSTEP_SECONDS.
 set -euo pipefail
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -31,9 +32,11 @@ $(pin server) "$EX/zenoh_pingpong" pong --listen "tcp/127.0.0.1:$P" --seconds $(
     2> "$OUT/pong.err" &
 PONG=$!
 PIDS+=("$PONG")
+start_pacer "$SECS" "$OUT/pacer-pingpong.json"
 $(pin bridge) "$EX/zenoh_pingpong" ping --connect "tcp/127.0.0.1:$P" --seconds "$SECS" \
     > "$OUT/ping.json" 2> "$OUT/ping.err"
 kill "$PONG" 2>/dev/null || true
+wait "$PACER_PID" || true
 
 # 2. and 3. Bridge + server.
 run_link() {
@@ -48,7 +51,9 @@ run_link() {
     start_bridge "$br_timing" "$z" "$secs" "$dir"
     sleep 1
     rt_prio "$BRIDGE_PID"
-    sleep $((secs - 2))
+    ticks "$h" > "$dir/ticks_before.json"
+    start_pacer $((secs - 2)) "$dir/pacer.json"
+    wait "$PACER_PID" || true
     ticks "$h" > "$dir/ticks.json"
     wait "$BRIDGE_PID" || true
     kill "$SERVER_PID" 2>/dev/null || true
@@ -76,7 +81,7 @@ for mode in ("realtime", "lockstep"):
     if b:
         r = b["bridge"]["rtt"]
         rows.append((f"bridge→server→bridge, {mode}", r["count"], r["p50_us"], r["p99_us"], r["max_us"]))
-        ticks[mode] = (load(f"{mode}/ticks.json"), b["bridge"])
+        ticks[mode] = (load(f"{mode}/ticks.json"), b["bridge"], load(f"{mode}/ticks_before.json"), load(f"{mode}/pacer.json"))
 print(f"\npayloads: state {sizes['state_bytes']} B, command {sizes['command_bytes']} B; lost pings {pp['lost']} of {pp['sent']}")
 print("\n| round trip | samples | p50 µs | p99 µs | max µs |\n|---|---:|---:|---:|---:|")
 for name, n, p50, p99, mx in rows:
@@ -88,8 +93,18 @@ if len(rows) > 2:
     ls = rows[2]
     print(f"lockstep / ping-pong: p50 {ls[2] / pp['p50_us']:.2f}×, p99 {ls[3] / pp['p99_us']:.2f}×")
 print("\n| run | ticks | deadline misses | compute p50 µs | compute p99 µs | jitter p99 µs | jitter max µs | bridge periods | bridge overruns | rtt repeats | rtt unmatched |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-for mode, (t, b) in ticks.items():
+for mode, (t, b, _, _) in ticks.items():
     r = b["rtt"]
     print(f"| {mode} | {t['ticks']} | {t['deadline_misses']} | {t['compute_p50_us']:.1f} | {t['compute_p99_us']:.1f} | {t['jitter_p99_us']:.0f} | {t['jitter_max_us']:.0f} | {b['periods']} | {b['overruns']} | {r['repeats']} | {r['unmatched']} |")
+print("\nThe machine's baseline (an empty 1 kHz loop at the same priority, same window):")
+print("\n| window | loop misses | empty-loop misses | empty-loop ticks | empty-loop stalled ms | empty-loop jitter max µs |\n|---|---:|---:|---:|---:|---:|")
+pc = load("pacer-pingpong.json")
+if pc:
+    pc = pc["pacer"]
+    print(f"| ping/pong | — | {pc['deadline_misses']} | {pc['ticks']} | {pc['stalled_ms']:.0f} | {pc['jitter_max_us']:.0f} |")
+for mode, (t, _, t0, pc) in ticks.items():
+    if pc and t0:
+        pc = pc["pacer"]
+        print(f"| {mode} | {t['deadline_misses'] - t0['deadline_misses']} | {pc['deadline_misses']} | {pc['ticks']} | {pc['stalled_ms']:.0f} | {pc['jitter_max_us']:.0f} |")
 print(f"\nraw: {out}")
 PY

@@ -572,6 +572,12 @@ impl App {
             s.timing.compute_max_us * 1e-6,
         );
         metric(
+            "controller_swap_max_seconds",
+            "gauge",
+            "Longest controller swap on the control thread.",
+            s.timing.swap_max_us * 1e-6,
+        );
+        metric(
             "tick_jitter_p99_seconds",
             "gauge",
             "99th percentile tick start lateness.",

@@ -71,6 +71,11 @@ pub fn server_zenoh_config(
 struct Shared {
     alive: AtomicBool,
     rejected: AtomicU64,
+    /// When the newest sample was handed over, ns since `epoch`.
+    arrived_ns: AtomicU64,
+    epoch: Instant,
+    /// The control thread, woken by each sample in real-time timing.
+    rt_thread: std::sync::OnceLock<Thread>,
 }
 
 /// The server's end of the link: what the control thread holds.
@@ -85,6 +90,8 @@ pub struct ZenohHardware {
     seq: u64,
     timing: Timing,
     damp_next: bool,
+    /// `send_now` already sent this tick's command.
+    sent: bool,
     actuators: usize,
     shared: Arc<Shared>,
     _session: Arc<ZenohSession>,
@@ -189,7 +196,13 @@ pub fn connect(
     };
     let (input, output) = triple_buffer::triple_buffer(&blank);
     let input = Mutex::new(input);
-    let shared = Arc::new(Shared { alive: AtomicBool::new(false), rejected: AtomicU64::new(0) });
+    let shared = Arc::new(Shared {
+        alive: AtomicBool::new(false),
+        rejected: AtomicU64::new(0),
+        arrived_ns: AtomicU64::new(0),
+        epoch: Instant::now(),
+        rt_thread: std::sync::OnceLock::new(),
+    });
     let sh = shared.clone();
     let state_sub = session
         .declare_subscriber(&keys.state)
@@ -204,6 +217,11 @@ pub fn connect(
                     let mut input = input.lock().unwrap_or_else(|e| e.into_inner());
                     *input.input_buffer_mut() = s;
                     input.publish();
+                    let ns = u64::try_from(sh.epoch.elapsed().as_nanos()).unwrap_or(u64::MAX);
+                    sh.arrived_ns.store(ns, Ordering::Release);
+                    if let Some(t) = sh.rt_thread.get() {
+                        t.unpark();
+                    }
                 }
                 _ => {
                     sh.rejected.fetch_add(1, Ordering::Relaxed);
@@ -284,6 +302,7 @@ pub fn connect(
         seq: 0,
         timing,
         damp_next: false,
+        sent: false,
         actuators: n,
         shared: shared.clone(),
         _session: zs.clone(),
@@ -296,6 +315,25 @@ pub fn connect(
 }
 
 impl ZenohHardware {
+    /// Hands the command to the publisher thread (no allocation: a `Copy` frame).
+    fn push_command(&mut self, command: &JointCommand) {
+        self.seq += 1;
+        // `command` was computed from the newest sample the last exchange handed over.
+        let state_seq = self.last_seq;
+        fill_command(command, &self.legs, self.damp_next, self.seq, state_seq, &mut self.wire);
+        self.damp_next = false;
+        let mut frame = CommandFrame {
+            seq: self.seq,
+            state_seq,
+            n: self.actuators,
+            joints: [wire::JointCommand::default(); MAX_ACTUATORS],
+        };
+        frame.joints[..self.actuators].copy_from_slice(&self.wire.joints);
+        // A full ring means the publisher is behind: this command is dropped like a congested sample.
+        let _ = self.commands.push(frame);
+        self.publisher.unpark();
+    }
+
     fn newest(&mut self) -> Option<&HardwareState> {
         let last = self.last_seq;
         let s = self.latest.read();
@@ -317,21 +355,10 @@ impl Hardware for ZenohHardware {
         command: &JointCommand,
         m: &mut Measurement,
     ) -> Result<Link, HardwareError> {
-        self.seq += 1;
-        // `command` was computed from the sample the previous exchange handed over.
-        let state_seq = self.last_seq;
-        fill_command(command, &self.legs, self.damp_next, self.seq, state_seq, &mut self.wire);
-        self.damp_next = false;
-        let mut frame = CommandFrame {
-            seq: self.seq,
-            state_seq,
-            n: self.actuators,
-            joints: [wire::JointCommand::default(); MAX_ACTUATORS],
-        };
-        frame.joints[..self.actuators].copy_from_slice(&self.wire.joints);
-        // A full ring means the publisher is behind: this command is dropped like a congested sample.
-        let _ = self.commands.push(frame);
-        self.publisher.unpark();
+        if !self.sent {
+            self.push_command(command);
+        }
+        self.sent = false;
         let deadline = Instant::now() + LOCKSTEP_TIMEOUT;
         loop {
             if let Some(state) = self.newest() {
@@ -357,5 +384,33 @@ impl Hardware for ZenohHardware {
 
     fn damp(&mut self) {
         self.damp_next = true;
+    }
+
+    fn send_now(&mut self, command: &JointCommand) {
+        self.push_command(command);
+        self.sent = true;
+    }
+
+    /// Real time: the bridge keeps the clock. The tick starts when its sample
+    /// arrives (woken by the subscriber), or at `next + period / 2` without one.
+    fn wait_for_tick(&mut self, next: Instant, period: Duration) -> Instant {
+        if self.timing != Timing::RealTime {
+            return next;
+        }
+        if self.shared.rt_thread.get().is_none() {
+            let _ = self.shared.rt_thread.set(std::thread::current());
+        }
+        let timeout = next + period / 2;
+        loop {
+            if self.latest.updated() {
+                let ns = self.shared.arrived_ns.load(Ordering::Acquire);
+                return self.shared.epoch + Duration::from_nanos(ns);
+            }
+            let now = Instant::now();
+            if now >= timeout {
+                return next;
+            }
+            std::thread::park_timeout(timeout - now);
+        }
     }
 }

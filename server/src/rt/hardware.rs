@@ -48,4 +48,27 @@ pub trait Hardware: Send {
 
     /// Tells the robot to hold every joint in damping (safe mode).
     fn damp(&mut self);
+
+    /// Sends `command` now, as soon as the tick has computed it, rather than
+    /// with the next `exchange` (which then does not send it again). A link to
+    /// a robot on its own clock saves a period of sensor→command latency this
+    /// way. Default: nothing; the command goes with the next exchange.
+    fn send_now(&mut self, _command: &JointCommand) {}
+
+    /// Real-time timing: blocks until the next tick should start and returns
+    /// the instant the tick is due at. Default: the loop's own clock (sleep
+    /// until `next`). A link whose robot keeps the clock returns when a new
+    /// sample arrives (its arrival time), so the tick follows the robot's
+    /// clock instead of a free-running one.
+    fn wait_for_tick(
+        &mut self,
+        next: std::time::Instant,
+        _period: std::time::Duration,
+    ) -> std::time::Instant {
+        let now = std::time::Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        next
+    }
 }

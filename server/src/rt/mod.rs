@@ -74,7 +74,7 @@ impl Default for LoopConfig {
 /// Puts the calling thread under SCHED_FIFO at `priority`, so builds, HTTP
 /// clients and the simulated bridge cannot preempt the loop for long.
 #[cfg(target_os = "linux")]
-fn set_fifo_priority(priority: u8) -> Result<(), String> {
+pub fn set_fifo_priority(priority: u8) -> Result<(), String> {
     let param = libc::sched_param { sched_priority: i32::from(priority) };
     // SAFETY: sched_setscheduler on the calling thread (pid 0) reads only `param`, a valid local.
     #[allow(unsafe_code)]
@@ -83,7 +83,7 @@ fn set_fifo_priority(priority: u8) -> Result<(), String> {
 }
 
 #[cfg(not(target_os = "linux"))]
-fn set_fifo_priority(_priority: u8) -> Result<(), String> {
+pub fn set_fifo_priority(_priority: u8) -> Result<(), String> {
     Err("real-time priority is only implemented on Linux".into())
 }
 
@@ -329,11 +329,12 @@ impl ControlLoop {
         let mut next = Instant::now();
         while !self.stop.load(Ordering::Acquire) {
             let late = if paced {
-                let now = Instant::now();
-                if next > now {
-                    std::thread::sleep(next - now);
-                }
-                Instant::now().saturating_duration_since(next)
+                // The tick is due at `next` on our clock, or when the robot's
+                // sample arrives if the link follows the robot's clock; the
+                // schedule then re-anchors on that arrival.
+                let due = self.hardware.wait_for_tick(next, period);
+                next = due;
+                Instant::now().saturating_duration_since(due)
             } else {
                 Duration::ZERO
             };
@@ -391,7 +392,9 @@ impl ControlLoop {
                 }
                 if let Ok(swap) = self.swaps.pop() {
                     let ticket = swap.ticket;
+                    let t = Instant::now();
                     Self::apply_swap(&mut self.controller, &mut self.retired, swap, estimate);
+                    self.stats.record_swap(t.elapsed().as_nanos() as u64);
                     self.applied.store(ticket, Ordering::Release);
                 }
                 if self.controller.update(estimate, &mut self.command).is_err() {
@@ -399,6 +402,8 @@ impl ControlLoop {
                     self.safe_entries += 1;
                     self.command.torque.fill(0.0);
                     self.hardware.damp();
+                } else {
+                    self.hardware.send_now(&self.command);
                 }
             }
         }

@@ -16,6 +16,9 @@ pub struct TickSummary {
     /// Lateness of the tick start against its schedule, µs.
     pub jitter_p99_us: f64,
     pub jitter_max_us: f64,
+    /// Longest controller swap on the control thread (activate the new one,
+    /// retire the old), µs: what a swap adds to its tick.
+    pub swap_max_us: f64,
 }
 
 #[derive(Debug)]
@@ -24,6 +27,7 @@ pub struct TickStats {
     jitter: Histogram<u64>,
     ticks: u64,
     misses: u64,
+    swap_max_ns: u64,
 }
 
 impl Default for TickStats {
@@ -37,7 +41,7 @@ impl TickStats {
         // 1 ns … 10 s, 3 significant digits.
         let make =
             || Histogram::new_with_bounds(1, 10_000_000_000, 3).expect("static bounds are valid");
-        TickStats { compute: make(), jitter: make(), ticks: 0, misses: 0 }
+        TickStats { compute: make(), jitter: make(), ticks: 0, misses: 0, swap_max_ns: 0 }
     }
 
     /// Records one tick: its compute time and its start's lateness, both in ns.
@@ -46,6 +50,11 @@ impl TickStats {
         self.jitter.saturating_record(late_ns.max(1));
         self.ticks += 1;
         self.misses += u64::from(missed);
+    }
+
+    /// Records the time a controller swap took on the control thread, ns.
+    pub fn record_swap(&mut self, ns: u64) {
+        self.swap_max_ns = self.swap_max_ns.max(ns);
     }
 
     pub fn summary(&self) -> TickSummary {
@@ -58,6 +67,7 @@ impl TickStats {
             compute_max_us: us(self.compute.max()),
             jitter_p99_us: us(self.jitter.value_at_quantile(0.99)),
             jitter_max_us: us(self.jitter.max()),
+            swap_max_us: us(self.swap_max_ns),
         }
     }
 
@@ -66,6 +76,7 @@ impl TickStats {
         self.jitter.reset();
         self.ticks = 0;
         self.misses = 0;
+        self.swap_max_ns = 0;
     }
 }
 
@@ -86,5 +97,17 @@ mod tests {
         assert!((sum.compute_p50_us - 500.0).abs() <= 0.5, "{}", sum.compute_p50_us);
         assert!((sum.compute_p99_us - 990.0).abs() <= 1.0, "{}", sum.compute_p99_us);
         assert!((sum.compute_max_us - 1000.0).abs() <= 1.0);
+        assert_eq!(sum.swap_max_us, 0.0);
+    }
+
+    #[test]
+    fn the_longest_swap_is_kept_until_a_reset() {
+        let mut s = TickStats::new();
+        for ns in [4_000, 12_500, 7_000] {
+            s.record_swap(ns);
+        }
+        assert_eq!(s.summary().swap_max_us, 12.5);
+        s.reset();
+        assert_eq!(s.summary().swap_max_us, 0.0);
     }
 }
