@@ -8,11 +8,14 @@
 //! the RT thread is an `activate` and two pointer moves, with no allocation,
 //! free or lock. How long ticks take is measured in the benchmarks.
 
+mod common;
+
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 use std::sync::atomic::{AtomicU64, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
+use common::{hume, wait_for};
 use pointfoot_control::damping::{Damping, DampingParams};
 use pointfoot_control::{
     ControlError, Estimate, JointCommand, JointImpedance, JointImpedanceParams, Measurement,
@@ -99,26 +102,6 @@ impl Hardware for Marked {
     }
     fn damp(&mut self) {
         Self::outside(|| self.0.damp())
-    }
-}
-
-fn hume() -> Robot {
-    Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
-}
-
-fn wait_for(
-    handle: &mut rt::LoopHandle,
-    what: &str,
-    mut cond: impl FnMut(&rt::LoopStatus) -> bool,
-) -> rt::LoopStatus {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let s = handle.status();
-        if cond(&s) {
-            return s;
-        }
-        assert!(Instant::now() < deadline, "timed out waiting for {what}; last status {s:?}");
-        std::thread::sleep(Duration::from_millis(2));
     }
 }
 

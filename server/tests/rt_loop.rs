@@ -3,33 +3,15 @@
 //! bumpless controller swaps, safe mode on a stale or insane link and
 //! recovery.
 
-use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant};
+mod common;
 
+use std::sync::atomic::Ordering;
+use std::time::Duration;
+
+use common::{hume, wait_for};
 use pointfoot_control::{JointImpedance, JointImpedanceParams};
-use pointfoot_model::config::Robot;
 use pointfoot_server::rt::mock::{DOWN, HEALTHY, HeldLegs, NAN, STALE};
 use pointfoot_server::rt::{self, LoopConfig, LoopMode, SafeReason};
-
-fn hume() -> Robot {
-    Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
-}
-
-fn wait_for(
-    handle: &mut rt::LoopHandle,
-    what: &str,
-    mut cond: impl FnMut(&rt::LoopStatus) -> bool,
-) -> rt::LoopStatus {
-    let deadline = Instant::now() + Duration::from_secs(20);
-    loop {
-        let s = handle.status();
-        if cond(&s) {
-            return s;
-        }
-        assert!(Instant::now() < deadline, "timed out waiting for {what}; last status {s:?}");
-        std::thread::sleep(Duration::from_millis(2));
-    }
-}
 
 fn impedance(rise_time: f64) -> Box<JointImpedance> {
     Box::new(JointImpedance::new(JointImpedanceParams { rise_time, ..Default::default() }).unwrap())

@@ -1,8 +1,10 @@
 //! Fixtures shared by the API tests: an [`App`] over a running control loop
 //! with the mock robot, an e-stop that records its calls, a link that is
-//! always alive.
+//! always alive; the control loop's `wait_for`. Each test binary uses a part.
+#![allow(dead_code)]
 
 use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
 
 use pointfoot_control::{JointImpedance, JointImpedanceParams};
 use pointfoot_model::config::Robot;
@@ -14,6 +16,23 @@ use serde_json::{Value, json};
 
 pub fn hume() -> Robot {
     Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml")).unwrap()
+}
+
+/// Polls the loop's status until `cond` holds (20 s at most).
+pub fn wait_for(
+    handle: &mut rt::LoopHandle,
+    what: &str,
+    mut cond: impl FnMut(&rt::LoopStatus) -> bool,
+) -> rt::LoopStatus {
+    let deadline = Instant::now() + Duration::from_secs(20);
+    loop {
+        let s = handle.status();
+        if cond(&s) {
+            return s;
+        }
+        assert!(Instant::now() < deadline, "timed out waiting for {what}; last status {s:?}");
+        std::thread::sleep(Duration::from_millis(2));
+    }
 }
 
 #[derive(Default)]
