@@ -550,6 +550,11 @@ def test_remote_planner_then_fallback_when_killed(server: Server) -> None:
             time.sleep(0.1)
         assert remote.source == "planner", f"never answered by the remote planner: {remote.raw}"
         assert remote.planner == "remote" and remote.converged
+        # The robot is controlled meanwhile, and the status shows the remote's plan.
+        st = c.status()
+        assert st.mode == "active", st.raw
+        assert st.last_plan is not None and st.last_plan.source == "planner", st.raw
+        assert st.last_plan.planner == "remote" and st.last_plan.footstep == remote.footstep
         # The remote's lines: one per plan it answered (--verbose).
         time.sleep(0.2)
         assert any(key in line and "converged=True" in line for line in planner.lines())
@@ -571,7 +576,10 @@ def test_remote_planner_then_fallback_when_killed(server: Server) -> None:
         # Bounded by the deadline (plus a debug server's overhead), never a hang.
         assert time.monotonic() - t0 < PLAN_DEADLINE_S + 2.0
         assert dead.source == "fallback" and dead.reason, dead.raw
-        assert c.status().planner_fallbacks == fallbacks + 1
+        st = c.status()
+        assert st.planner_fallbacks == fallbacks + 1
+        assert st.last_plan is not None and st.last_plan.source == "fallback", st.raw
+        assert st.last_plan.reason and st.mode == "active", st.raw
         # The fallback is the LIPM closed form at the CoM height: still a sane step.
         assert all(math.isfinite(v) for v in dead.footstep)
     finally:

@@ -26,7 +26,7 @@ from .errors import (
     Unavailable,
 )
 from .http import HttpClient
-from .types import Goal, PlanOutcome, PluginInfo, PluginSpec, SlotView, Status, SwapResult, WalkParams, Waypoint
+from .types import Goal, LastPlan, PlanOutcome, PluginInfo, PluginSpec, SlotView, Status, SwapResult, WalkParams, Waypoint
 from .zenoh_client import StatusSubscription, ZenohClient, zenoh_config
 
 __version__ = "0.1.0"
@@ -38,6 +38,7 @@ __all__ = [
     "ConnectionFailed",
     "Goal",
     "HttpClient",
+    "LastPlan",
     "InvalidField",
     "NotFound",
     "PlanOutcome",

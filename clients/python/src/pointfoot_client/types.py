@@ -135,6 +135,35 @@ class WalkParams:
 
 
 @dataclass(frozen=True)
+class LastPlan:
+    """The newest footstep plan the server made (``status.last_plan``).
+
+    ``source`` is ``planner`` or ``fallback`` (then ``reason`` says why);
+    ``planner`` is the active planner's kind (``remote`` for a planner behind
+    a Zenoh query).
+    """
+
+    source: str
+    reason: str | None
+    planner: str
+    footstep: tuple[float, float, float]
+    converged: bool
+    elapsed_us: float
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> LastPlan:
+        f = d["footstep"]
+        return cls(
+            source=str(d["source"]),
+            reason=d.get("reason"),
+            planner=str(d.get("planner", "")),
+            footstep=(float(f[0]), float(f[1]), float(f[2])),
+            converged=bool(d.get("converged", False)),
+            elapsed_us=float(d.get("elapsed_us", 0.0)),
+        )
+
+
+@dataclass(frozen=True)
 class Status:
     """The ``/api/v1/status`` body (also what ``<ns>/data/server/status`` publishes).
 
@@ -156,6 +185,7 @@ class Status:
     safe_entries: int
     safe_reason: str | None
     goal: Goal | None
+    last_plan: LastPlan | None
     raw: dict[str, Any] = field(repr=False, compare=False)
 
     @classmethod
@@ -165,6 +195,7 @@ class Status:
             slot, _, kind = str(p["kind"]).partition(":")
             plugins[slot] = PluginSpec(kind=kind, params=dict(p.get("params") or {}))
         goal = d.get("goal")
+        last_plan = d.get("last_plan")
         return cls(
             mode=str(d["mode"]),
             phase=str(d["phase"]),
@@ -179,6 +210,7 @@ class Status:
             safe_entries=int(d.get("safe_entries", 0)),
             safe_reason=d.get("safe_reason"),
             goal=Goal.from_json(goal) if goal is not None else None,
+            last_plan=LastPlan.from_json(last_plan) if last_plan is not None else None,
             raw=d,
         )
 
