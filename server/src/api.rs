@@ -62,10 +62,11 @@ pub struct SwapResult {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct Goal {
-    /// Goal position [x, y], m, world frame (with `waypoints`: unused, may be omitted).
+    /// Goal position [x, y], m, world frame, each within ±10 000 m (with
+    /// `waypoints`: unused, may be omitted).
     #[serde(default)]
     pub point: Option<[f64; 2]>,
-    /// Velocity of the goal [vx, vy], m/s, from the time it is set.
+    /// Velocity of the goal [vx, vy], m/s, each within ±2 m/s, from the time it is set.
     #[serde(default)]
     pub velocity: Option<[f64; 2]>,
     /// Timed waypoints, times in seconds from the time the goal is set, increasing.
@@ -97,6 +98,22 @@ fn finite(field: &str, v: &[f64]) -> Result<(), FieldError> {
     }
 }
 
+/// How far from the world origin a goal may lie, m: beyond it a goal is a
+/// typo or a unit error, not a place to walk to.
+pub const GOAL_RANGE: f64 = 10_000.0;
+
+/// A finite goal position within [`GOAL_RANGE`] of the origin on each axis.
+fn position(field: &str, p: &[f64]) -> Result<(), FieldError> {
+    finite(field, p)?;
+    match p.iter().position(|x| x.abs() > GOAL_RANGE) {
+        Some(i) => Err(FieldError {
+            field: format!("{field}[{i}]"),
+            reason: format!("{} m is outside ±{GOAL_RANGE} m", p[i]),
+        }),
+        None => Ok(()),
+    }
+}
+
 impl Goal {
     pub fn validate(&self) -> Result<(), FieldError> {
         match (&self.point, &self.waypoints) {
@@ -115,7 +132,7 @@ impl Goal {
             _ => {}
         }
         if let Some(p) = &self.point {
-            finite("point", p)?;
+            position("point", p)?;
         }
         if let Some(v) = &self.velocity {
             if self.point.is_none() {
@@ -147,7 +164,7 @@ impl Goal {
             }
             let mut last = f64::NEG_INFINITY;
             for (i, p) in w.iter().enumerate() {
-                finite(&format!("waypoints[{i}].point"), &p.point)?;
+                position(&format!("waypoints[{i}].point"), &p.point)?;
                 if !p.t.is_finite() || p.t < 0.0 || p.t <= last {
                     return Err(FieldError {
                         field: format!("waypoints[{i}].t"),

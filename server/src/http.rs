@@ -80,7 +80,18 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     serde_path_to_error::deserialize(de).map_err(|e| {
         let path = e.path().to_string();
         let inner = e.into_inner();
-        let field = (path != ".").then_some(path);
+        // A missing field is reported at its parent's path: name the field itself.
+        let missing = inner
+            .to_string()
+            .strip_prefix("missing field `")
+            .and_then(|rest| rest.split_once('`'))
+            .map(|(name, _)| name.to_owned());
+        let field = match (path.as_str(), missing) {
+            (".", Some(name)) => Some(name),
+            (_, Some(name)) => Some(format!("{path}.{name}")),
+            (".", None) => None,
+            (_, None) => Some(path),
+        };
         if inner.is_syntax() || inner.is_eof() {
             ApiError::new(400, "bad_request", format!("malformed JSON: {inner}"), None)
         } else {
@@ -136,6 +147,15 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/openapi.json", get(openapi))
         .fallback(|| async {
             ApiError::new(404, "not_found", "no such route (see /openapi.json)", None)
+        })
+        // axum keeps the `Allow` header on this answer.
+        .method_not_allowed_fallback(|method: Method| async move {
+            ApiError::new(
+                405,
+                "method_not_allowed",
+                format!("{method} is not allowed on this route (see the Allow header)"),
+                None,
+            )
         })
         .layer(middleware::from_fn_with_state(app.clone(), require_token))
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
@@ -263,8 +283,15 @@ async fn telemetry(
     State(app): State<Arc<App>>,
     query: Result<Query<TelemetryQuery>, axum::extract::rejection::QueryRejection>,
 ) -> Result<Sse<impl futures_core::Stream<Item = Result<Event, Infallible>>>, ApiError> {
-    let Query(q) = query
-        .map_err(|e| ApiError::new(400, "bad_request", e.body_text(), Some("rate_hz".into())))?;
+    let Query(q) = query.map_err(|e| {
+        let text = e.body_text();
+        // Name the offending parameter: an unknown one by its name, else `rate_hz`.
+        let field = text
+            .split_once("unknown field `")
+            .and_then(|(_, rest)| rest.split_once('`'))
+            .map_or("rate_hz", |(name, _)| name);
+        ApiError::new(400, "bad_request", text.clone(), Some(field.into()))
+    })?;
     let rate = q.rate_hz.unwrap_or(20.0);
     if !(1.0..=200.0).contains(&rate) {
         return Err(ApiError::field("rate_hz", format!("{rate} is outside [1, 200]")));

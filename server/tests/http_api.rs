@@ -144,6 +144,22 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
             Some("params.kd"),
         ),
         ("PUT", "/api/v1/goal", r#"{"point": [1.0]}"#, 422, Some("point")),
+        ("PUT", "/api/v1/goal", r#"{"point": [1e308, 0]}"#, 422, Some("point[0]")),
+        (
+            "PUT",
+            "/api/v1/goal",
+            r#"{"waypoints": [{"t": 0, "point": [0, 0]}, {"t": 1, "point": [0, -2e4]}]}"#,
+            422,
+            Some("waypoints[1].point[1]"),
+        ),
+        ("POST", "/api/v1/plan", r#"{"stance": [0, 0, 0]}"#, 422, Some("state")),
+        (
+            "POST",
+            "/api/v1/plan",
+            r#"{"state": {"x": 0, "xd": 0, "y": 0}, "stance": [0, 0, 0], "time_to_switch": 0.1, "swing_side": "left"}"#,
+            422,
+            Some("state.yd"),
+        ),
         (
             "PUT",
             "/api/v1/goal",
@@ -155,7 +171,11 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
         ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2]}"#, 422, Some("t_reversal")),
         ("PUT", "/api/v1/mode", r#"{"walking": true}"#, 409, Some("walking")),
         ("GET", "/api/v1/telemetry?rate_hz=1000", "", 422, Some("rate_hz")),
+        ("GET", "/api/v1/telemetry?rate=5", "", 400, Some("rate")),
+        ("GET", "/api/v1/telemetry?rate_hz=fast", "", 400, Some("rate_hz")),
         ("GET", "/api/v1/nowhere", "", 404, None),
+        ("POST", "/api/v1/status", "", 405, None),
+        ("DELETE", "/api/v1/plugins/planner", "", 405, None),
     ];
     for &(method, uri, body, code, field) in cases {
         let r = call(&app, method, uri, (!body.is_empty()).then_some(body), None).await;
@@ -166,6 +186,11 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
             assert!(got.starts_with(f), "{uri} {body}: field {got:?}, wanted {f:?}: {}", r.text);
         }
     }
+    // A wrong method still says which ones the route takes.
+    let req = Request::builder().method("DELETE").uri("/api/v1/estop").body(Body::empty()).unwrap();
+    let resp = router(app.clone()).oneshot(req).await.unwrap();
+    assert_eq!(resp.status(), 405);
+    assert_eq!(resp.headers()["allow"], "GET,HEAD,PUT,POST");
     // Oversized body and wrong media type.
     let huge = format!(
         "{{\"kind\": \"flat\", \"params\": {{\"z0\": 0.8}}, \"pad\": \"{}\"}}",
