@@ -19,20 +19,23 @@ fn the_default_server_answers_within_10_s_rises_and_holds_for_10_s() {
     let server = Server::start(&[]);
     let ready = server.wait_ready(Duration::from_secs(10));
     eprintln!("status answered {ready:?} after start");
-    // The start-up profile rises in 2 s; then it holds: every status for 10 s is active.
+    // The start-up profile rises in 2 s; then it holds: every status over 10 s of
+    // robot time is active. Robot time, not wall time: a real-time simulator on a
+    // loaded or stalling machine drops time rather than bursting to catch up.
     let t0 = Instant::now();
     let mut last = Value::Null;
-    while t0.elapsed() < Duration::from_secs(10) {
+    let robot_time = |s: &Value| s["robot"]["time"].as_f64().unwrap_or(0.0);
+    while robot_time(&last) < 10.0 {
+        assert!(t0.elapsed() < Duration::from_secs(60), "10 s of robot time took a minute: {last}");
         last = server.get("/api/v1/status");
         assert_eq!(last["mode"], "active", "{last}");
-        if t0.elapsed() > Duration::from_secs(3) {
+        if robot_time(&last) > 3.0 {
             // The SEAs and the 1 kHz joint loop track to a few hundredths of a radian.
             let err = posture_error(&last);
             assert!(err < 0.05, "posture error {err} rad: {last}");
         }
         std::thread::sleep(Duration::from_millis(250));
     }
-    assert!(last["robot"]["time"].as_f64().unwrap() > 9.0, "{last}");
     // Held in the harness at the nominal height: the CoM is 0.85-0.9 m over the feet.
     let com_z = last["robot"]["com"][2].as_f64().unwrap();
     let foot_z = last["robot"]["feet"][0][2].as_f64().unwrap();

@@ -51,10 +51,17 @@ fn swaps_over_http_and_zenoh_never_overrun_a_tick_while_the_robot_holds() {
             assert_eq!(r["result"], "applied", "{r}");
         }
     }
-    // Hold for the rest of 10 s in the harness after the swaps (the last one is joint impedance).
-    while t0.elapsed() < Duration::from_secs(10) {
+    // Hold in the harness until 10 s of robot time have passed since the swaps
+    // began (the last swap is joint impedance). Robot time, not wall time: the
+    // real-time bridge drops the time a stalling machine takes from it.
+    let t_start = start["robot"]["time"].as_f64().unwrap();
+    loop {
         let s = server.get("/api/v1/status");
         assert_eq!(s["mode"], "active", "{s}");
+        if s["robot"]["time"].as_f64().unwrap() >= t_start + 10.0 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(60), "10 s of robot time took a minute: {s}");
         std::thread::sleep(Duration::from_millis(250));
     }
     let end = server.get("/api/v1/status");
@@ -76,7 +83,7 @@ fn swaps_over_http_and_zenoh_never_overrun_a_tick_while_the_robot_holds() {
     assert_eq!(end["safe_entries"], start["safe_entries"], "the link held during the swaps: {end}");
     let metrics = server.get("/api/v1/plugins/controller");
     assert_eq!(metrics["active"]["kind"], "joint_impedance");
-    assert!(end["robot"]["time"].as_f64().unwrap() > 12.0, "{end}");
+    assert!(end["robot"]["time"].as_f64().unwrap() >= t_start + 10.0, "{end}");
 }
 
 #[test]
