@@ -168,83 +168,53 @@ pub trait HeightSurface: Send + Sync + std::fmt::Debug {
     }
 }
 
-impl<T: HeightSurface + ?Sized> HeightSurface for Box<T> {
-    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
-        (**self).eval(x, y)
-    }
-    fn flat_height(&self) -> Option<f64> {
-        (**self).flat_height()
-    }
-    fn pip_integrate(
-        &self,
-        foot: &[f64; 3],
-        s0: &PipState,
-        duration: f64,
-        dt: f64,
-    ) -> Result<PipState, PipError> {
-        (**self).pip_integrate(foot, s0, duration, dt)
-    }
-    fn pip_reversal_velocities(
-        &self,
-        foot: &[f64; 3],
-        switch: &PipState,
-        t_reversal: [f64; 2],
-        dt: f64,
-    ) -> Result<[f64; 2], PipError> {
-        (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
-    }
-    fn pip_reversal_velocities_batch(
-        &self,
-        feet: &[[f64; 3]; LANES],
-        switch: &PipState,
-        t_reversal: [f64; 2],
-        dt: f64,
-    ) -> Result<[[f64; 2]; LANES], PipError> {
-        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
-    }
-    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
-        (**self).eval_batch(x, y)
-    }
+/// Smart pointers to a surface are surfaces: every method forwards, so the
+/// fast paths (batch kernels, closed forms) of the pointee are kept.
+macro_rules! forward_height_surface {
+    ($($ptr:ident)::+) => {
+        impl<T: HeightSurface + ?Sized> HeightSurface for $($ptr)::+<T> {
+            fn eval(&self, x: f64, y: f64) -> SurfacePoint {
+                (**self).eval(x, y)
+            }
+            fn flat_height(&self) -> Option<f64> {
+                (**self).flat_height()
+            }
+            fn pip_integrate(
+                &self,
+                foot: &[f64; 3],
+                s0: &PipState,
+                duration: f64,
+                dt: f64,
+            ) -> Result<PipState, PipError> {
+                (**self).pip_integrate(foot, s0, duration, dt)
+            }
+            fn pip_reversal_velocities(
+                &self,
+                foot: &[f64; 3],
+                switch: &PipState,
+                t_reversal: [f64; 2],
+                dt: f64,
+            ) -> Result<[f64; 2], PipError> {
+                (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
+            }
+            fn pip_reversal_velocities_batch(
+                &self,
+                feet: &[[f64; 3]; LANES],
+                switch: &PipState,
+                t_reversal: [f64; 2],
+                dt: f64,
+            ) -> Result<[[f64; 2]; LANES], PipError> {
+                (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
+            }
+            fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
+                (**self).eval_batch(x, y)
+            }
+        }
+    };
 }
 
-impl<T: HeightSurface + ?Sized> HeightSurface for std::sync::Arc<T> {
-    fn eval(&self, x: f64, y: f64) -> SurfacePoint {
-        (**self).eval(x, y)
-    }
-    fn flat_height(&self) -> Option<f64> {
-        (**self).flat_height()
-    }
-    fn pip_integrate(
-        &self,
-        foot: &[f64; 3],
-        s0: &PipState,
-        duration: f64,
-        dt: f64,
-    ) -> Result<PipState, PipError> {
-        (**self).pip_integrate(foot, s0, duration, dt)
-    }
-    fn pip_reversal_velocities(
-        &self,
-        foot: &[f64; 3],
-        switch: &PipState,
-        t_reversal: [f64; 2],
-        dt: f64,
-    ) -> Result<[f64; 2], PipError> {
-        (**self).pip_reversal_velocities(foot, switch, t_reversal, dt)
-    }
-    fn pip_reversal_velocities_batch(
-        &self,
-        feet: &[[f64; 3]; LANES],
-        switch: &PipState,
-        t_reversal: [f64; 2],
-        dt: f64,
-    ) -> Result<[[f64; 2]; LANES], PipError> {
-        (**self).pip_reversal_velocities_batch(feet, switch, t_reversal, dt)
-    }
-    fn eval_batch(&self, x: &[f64; LANES], y: &[f64; LANES]) -> SurfaceBatch {
-        (**self).eval_batch(x, y)
-    }
-}
+forward_height_surface!(Box);
+forward_height_surface!(std::sync::Arc);
 
 /// A surface whose parameter struct is its own configuration.
 pub(crate) trait SurfacePlugin: PluginParams + HeightSurface + 'static {
