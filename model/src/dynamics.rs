@@ -475,6 +475,14 @@ pub fn minv<'d>(model: &Model, data: &'d mut Data, q: &[f64]) -> &'d DMatrix<f64
     &data.minv
 }
 
+/// `M⁻¹` into `data.minv` from the mass matrix already in `data` (after
+/// [`crba`] or [`compute_all_terms`]), without another CRBA pass.
+pub fn minv_from_mass_matrix<'d>(model: &Model, data: &'d mut Data) -> &'d DMatrix<f64> {
+    factor_ltdl(model, data);
+    invert_from_ltdl(model, data);
+    &data.minv
+}
+
 /// `M⁻¹ = L⁻¹ D⁻¹ L⁻ᵀ` column by column, using the symmetry of the result.
 ///
 /// Column `c` solves `M x = e_c`. The first substitution (`L⁻ᵀ e_c`) is zero
@@ -671,6 +679,22 @@ pub fn frame_acceleration_bias(
     let vf = f.placement.act_inv_motion(&data.v[f.parent_joint]);
     let r = data.o_m_i[f.parent_joint].rotation * f.placement.rotation;
     Motion { linear: r * (af.linear + vf.angular.cross(&vf.linear)), angular: r * af.angular }
+}
+
+/// [`frame_acceleration_bias`] from the zero-acceleration pass that
+/// [`compute_all_terms`] (or [`nonlinear_effects`]) already made: `data.v`
+/// and `data.a` hold the twists and the accelerations at `q̈ = 0`, the latter
+/// with gravity's offset, which is uniform (`−g` on every body's origin) and
+/// removed here. No pass of its own.
+pub fn frame_acceleration_bias_from_pass(model: &Model, data: &Data, frame: usize) -> Motion {
+    let f = &model.frames[frame];
+    let af = f.placement.act_inv_motion(&data.a[f.parent_joint]);
+    let vf = f.placement.act_inv_motion(&data.v[f.parent_joint]);
+    let r = data.o_m_i[f.parent_joint].rotation * f.placement.rotation;
+    Motion {
+        linear: r * (af.linear + vf.angular.cross(&vf.linear)) + model.gravity,
+        angular: r * af.angular,
+    }
 }
 
 /// Centre of mass in the world (`data.com`), after forward kinematics; also fills the subtree sums.

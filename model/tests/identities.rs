@@ -131,6 +131,10 @@ proptest! {
                 let jdv_fd = (&jac_p * &v - &jac_m * &v) / (2.0 * EPS);
                 let bias = d::frame_acceleration_bias(&model, &mut data, &s.q, &s.v, frame).to_vector();
                 prop_assert!(rel(bias.as_slice(), jdv_fd.as_slice()) <= FD, "{} frame {frame}", model.name);
+                // The same bias read off the fused control-tick pass.
+                d::compute_all_terms(&model, &mut data, &s.q, &s.v);
+                let fused = d::frame_acceleration_bias_from_pass(&model, &data, frame).to_vector();
+                prop_assert!(rel(fused.as_slice(), bias.as_slice()) <= EXACT, "{} frame {frame}", model.name);
             }
         }
     }
@@ -169,6 +173,9 @@ proptest! {
                 / (2.0 * EPS);
             let ddq = d::aba(&model, &mut data, &s.q, &s.v, &s.tau).clone();
             let m = d::crba(&model, &mut data, &s.q).clone();
+            // M⁻¹ from the mass matrix already there is M's inverse.
+            let minv = d::minv_from_mass_matrix(&model, &mut data).clone();
+            prop_assert!((&m * &minv - DMatrix::<f64>::identity(model.nv, model.nv)).amax() <= EXACT * m.amax());
             let v = DVector::from_vec(s.v.clone());
             let rate = de_dq + v.dot(&(&m * &ddq));
             let power = v.dot(&DVector::from_vec(s.tau.clone()));
