@@ -61,7 +61,7 @@ fn ten_thousand_flat_steps_stay_bounded() {
     let p = planner(
         "newton",
         json!({"t_reversal": [0.2, 0.17], "min_width": 0.08, "step_x": [-0.5, 0.5], "step_y": [0.0, 0.5],
-               "goal_gain": -0.2, "goal_saturation": 0.1}),
+               "goal_gain": -0.2, "goal_saturation": [0.1, 0.1]}),
     );
     let mut stance = [0.0, -0.1, 0.0];
     let mut state = PipState::new(0.0, 0.0, -0.05, 0.1);

@@ -229,7 +229,7 @@ fn lipm_refuses_non_flat_surfaces() {
 fn goal_bias_is_saturated_and_signed() {
     let com = surface("flat", json!({}));
     let ground = surface("flat", json!({"z0": 0.0}));
-    let p = planner("newton", json!({"goal_gain": -0.2, "goal_saturation": 0.05}));
+    let p = planner("newton", json!({"goal_gain": -0.2, "goal_saturation": [0.05, 0.05]}));
     let mut req = request(PipState::new(0.0, 0.3, 0.0, 0.1), [0.0, -0.1, 0.0], Side::Left);
     let plain = p.plan(&req, com.as_ref(), ground.as_ref()).unwrap();
     req.goal = Some([10.0, plain.switch_state.y + 0.1]);

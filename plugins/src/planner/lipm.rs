@@ -11,7 +11,7 @@ use super::{
 };
 use crate::error::PluginError;
 use crate::pip::{GRAVITY, PipError, PipState};
-use crate::surface::HeightSurface;
+use crate::surface::{Flat, HeightSurface};
 
 /// The closed-form planner.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -90,4 +90,20 @@ impl FootstepPlanner for Lipm {
         };
         Ok(plan)
     }
+}
+
+/// The fallback when a planner is late or fails (BRIEF §3: the plan must be
+/// there before the lift ends): the LIPM closed form on the flat surface at
+/// the CoM's current height and flat ground at the stance foot, with
+/// `common`'s limits and t′. Allocation-free, so the real-time loop may call
+/// it at the end of a lift.
+pub fn lipm_fallback(
+    request: &PlanRequest,
+    surface: &dyn HeightSurface,
+    common: &CommonParams,
+) -> Result<FootstepPlan, PlanError> {
+    let lipm = Lipm { common: *common };
+    let com_surface = Flat { z0: surface.height(request.state.x, request.state.y) };
+    let ground = Flat { z0: request.stance[2] };
+    lipm.plan(request, &com_surface, &ground)
 }

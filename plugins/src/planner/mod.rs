@@ -24,7 +24,7 @@ mod newton;
 mod qp;
 
 pub use bisection::Bisection;
-pub use lipm::Lipm;
+pub use lipm::{Lipm, lipm_fallback};
 pub use newton::{Newton, NewtonParams};
 pub use qp::{Qp, QpParams};
 
@@ -171,8 +171,11 @@ pub struct CommonParams {
     pub min_width: f64,
     /// κ of the goal bias (BRIEF §2 item 5), ≤ 0.
     pub goal_gain: f64,
-    /// Saturation of each axis of the goal offset (m).
-    pub goal_saturation: f64,
+    /// Saturation of the goal offset on [x, y] (m). Laterally a footstep
+    /// biased towards the CoM's inside shortens the sway's margin before the
+    /// CoM would cross the stance foot, which on a point-foot walk is a few
+    /// centimetres: hence the smaller lateral default.
+    pub goal_saturation: [f64; 2],
 }
 
 impl Default for CommonParams {
@@ -186,7 +189,7 @@ impl Default for CommonParams {
             step_y: [0.0, 1.0],
             min_width: 0.0,
             goal_gain: -0.2,
-            goal_saturation: 0.1,
+            goal_saturation: [0.08, 0.02],
         }
     }
 }
@@ -217,8 +220,8 @@ impl PluginParams for CommonParams {
             .range(-10.0, 0.0),
         ParamSpec::new(
             "goal_saturation",
-            ParamKind::Number,
-            "per-axis saturation of the goal offset (m)",
+            ParamKind::Pair,
+            "saturation of the goal offset on [x, y] (m)",
         )
         .range(0.0, 10.0),
     ];
@@ -547,10 +550,10 @@ impl<'a> Problem<'a> {
         residual: impl Fn([f64; 2]) -> Result<[f64; 2], PipError>,
     ) -> FootstepPlan {
         let offset = goal.map_or([0.0, 0.0], |g| {
-            let sat = common.goal_saturation;
+            let [sx, sy] = common.goal_saturation;
             [
-                (common.goal_gain * (g[0] - self.switch_state.x)).clamp(-sat, sat),
-                (common.goal_gain * (g[1] - self.switch_state.y)).clamp(-sat, sat),
+                (common.goal_gain * (g[0] - self.switch_state.x)).clamp(-sx, sx),
+                (common.goal_gain * (g[1] - self.switch_state.y)).clamp(-sy, sy),
             ]
         });
         let wanted = [root[0] + offset[0], root[1] + offset[1]];
