@@ -20,9 +20,11 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use hdrhistogram::Histogram;
-use pointfoot_bridge::config::{BridgeConfig, HarnessMode, NetworkConfig, TimingMode};
+use pointfoot_bridge::config::{BridgeConfig, NetworkConfig, TimingMode};
 use pointfoot_bridge::keys::{Keys, valid_namespace};
-use pointfoot_bridge::wire::{CommandMsg, DisturbanceMsg, EstopMsg, HarnessMsg, check_version};
+use pointfoot_bridge::wire::{
+    CommandMsg, DisturbanceMsg, EstopMsg, HarnessCommand, HarnessMsg, check_version,
+};
 use pointfoot_bridge::{Bridge, BridgeError};
 use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
@@ -77,7 +79,7 @@ pub fn zenoh_config(net: &NetworkConfig) -> Result<zenoh::Config, NodeError> {
 #[derive(Debug)]
 enum Inbound {
     Command(CommandMsg),
-    Harness(HarnessMode),
+    Harness(HarnessCommand),
     Disturbance(DisturbanceMsg),
 }
 
@@ -375,7 +377,7 @@ fn declare_inputs(
             ok
         })?,
         subscribe(session, &keys.harness, stats, move |m: HarnessMsg| {
-            check_version(m.version).is_ok() && harness.send(Inbound::Harness(m.mode)).is_ok()
+            m.command().is_ok_and(|c| harness.send(Inbound::Harness(c)).is_ok())
         })?,
         subscribe(session, &keys.disturbance, stats, move |m: DisturbanceMsg| {
             check_version(m.version).is_ok() && disturbances.send(Inbound::Disturbance(m)).is_ok()
@@ -410,8 +412,8 @@ impl Loop {
                 }
                 return ok;
             }
-            Inbound::Harness(mode) => {
-                self.bridge.set_harness(mode);
+            Inbound::Harness(command) => {
+                self.bridge.harness(command);
                 true
             }
             Inbound::Disturbance(d) => self.bridge.disturb(&d.disturbance).is_ok(),

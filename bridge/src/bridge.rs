@@ -14,7 +14,8 @@ use crate::sea::JointTarget;
 use crate::sensors::Sensors;
 use crate::sim::Simulator;
 use crate::wire::{
-    ActuatorMode, CommandMsg, Disturbance, FootTruth, GroundTruth, HardwareState, WIRE_VERSION,
+    ActuatorMode, CommandMsg, Disturbance, FootTruth, GroundTruth, HardwareState, HarnessCommand,
+    WIRE_VERSION,
 };
 
 /// Longest sensor delay or command latency, control periods.
@@ -151,6 +152,14 @@ impl Bridge {
 
     pub fn set_harness(&mut self, mode: HarnessMode) {
         self.sim.set_harness(mode);
+    }
+
+    /// A harness mode switch or move.
+    pub fn harness(&mut self, command: HarnessCommand) {
+        match command {
+            HarnessCommand::Mode(m) => self.sim.set_harness(m),
+            HarnessCommand::Action(a) => self.sim.harness_action(a),
+        }
     }
 
     /// Applies a run-time disturbance or fault.

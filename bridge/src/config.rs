@@ -284,6 +284,10 @@ pub struct HarnessConfig {
     pub rope_height: f64,
     pub rope_stiffness: f64,
     pub rope_damping: f64,
+    /// Speed of the held anchor when lowering or raising the robot, m/s.
+    pub lower_speed: f64,
+    /// A release fades the hold out over this time, then the rope is slack, s.
+    pub release_time: f64,
 }
 
 impl Default for HarnessConfig {
@@ -298,6 +302,8 @@ impl Default for HarnessConfig {
             rope_height: 0.6,
             rope_stiffness: 5_000.0,
             rope_damping: 400.0,
+            lower_speed: 0.1,
+            release_time: 0.1,
         }
     }
 }
@@ -575,6 +581,8 @@ impl BridgeConfig {
             ("harness.held_rotational_damping", h.held_rotational_damping),
             ("harness.rope_stiffness", h.rope_stiffness),
             ("harness.rope_damping", h.rope_damping),
+            ("harness.lower_speed", h.lower_speed),
+            ("harness.release_time", h.release_time),
         ] {
             non_negative(f, v)?;
         }

@@ -20,6 +20,7 @@ use crate::error::BridgeError;
 use crate::sea::{JointTarget, Sea, quantize};
 use crate::terrain::Terrain;
 use crate::wire::FootTruth;
+use crate::wire::HarnessAction;
 
 /// Most pushes active at once.
 pub const MAX_PUSHES: usize = 4;
@@ -73,6 +74,14 @@ pub struct Simulator {
     harness: HarnessMode,
     harness_cfg: crate::config::HarnessConfig,
     harness_force: Vector3<f64>,
+    /// Where the held harness pulls the base now (moves when lowering or raising).
+    harness_anchor: Vector3<f64>,
+    /// Yaw of the held orientation, rad (upright).
+    harness_yaw: f64,
+    /// Anchor height the harness is moving to (`None`: still).
+    harness_target: Option<f64>,
+    /// Time left of a release's fade-out.
+    harness_fade: Option<f64>,
     fallen: bool,
     pushes: [Option<Push>; MAX_PUSHES],
     t: f64,
@@ -130,6 +139,10 @@ impl Simulator {
             harness: cfg.harness.mode,
             harness_cfg: cfg.harness.clone(),
             harness_force: Vector3::zeros(),
+            harness_anchor: Vector3::from(cfg.harness.anchor),
+            harness_yaw: 0.0,
+            harness_target: None,
+            harness_fade: None,
             fallen: false,
             pushes: [None; MAX_PUSHES],
             t: 0.0,
@@ -166,6 +179,7 @@ impl Simulator {
         self.pushes = [None; MAX_PUSHES];
         self.fallen = false;
         self.harness_force = Vector3::zeros();
+        self.reset_harness_anchor();
         self.acc.fill(0.0);
         self.t = 0.0;
         self.steps = 0;
@@ -196,9 +210,69 @@ impl Simulator {
         self.damping = on;
     }
 
+    /// Switches the harness mode; `held` puts the anchor back at its configured pose.
     pub fn set_harness(&mut self, mode: HarnessMode) {
         self.harness = mode;
         self.fallen = false;
+        if mode == HarnessMode::Held {
+            self.reset_harness_anchor();
+        }
+    }
+
+    fn reset_harness_anchor(&mut self) {
+        self.harness_anchor = Vector3::from(self.harness_cfg.anchor);
+        self.harness_yaw = 0.0;
+        self.harness_target = None;
+        self.harness_fade = None;
+    }
+
+    /// One of the harness's moves (see [`HarnessAction`]).
+    pub fn harness_action(&mut self, action: HarnessAction) {
+        let held = |s: &mut Self| {
+            if s.harness != HarnessMode::Held {
+                s.harness = HarnessMode::Held;
+                s.fallen = false;
+            }
+            s.harness_fade = None;
+        };
+        match action {
+            HarnessAction::Lower => {
+                held(self);
+                self.harness_target = Some(f64::NEG_INFINITY);
+            }
+            HarnessAction::Freeze => {
+                held(self);
+                self.harness_target = None;
+            }
+            HarnessAction::Raise => {
+                held(self);
+                self.harness_target = Some(self.harness_cfg.anchor[2]);
+            }
+            HarnessAction::HoldHere => {
+                held(self);
+                let base = self.base_position();
+                self.harness_anchor = base;
+                let r = self.base_orientation().to_rotation_matrix();
+                self.harness_yaw = r[(1, 0)].atan2(r[(0, 0)]);
+                self.harness_target = None;
+            }
+            HarnessAction::Release => {
+                if self.harness == HarnessMode::Held {
+                    self.harness_target = None;
+                    self.harness_fade = Some(self.harness_cfg.release_time);
+                }
+            }
+        }
+    }
+
+    /// Where the held harness pulls the base to now.
+    pub fn harness_anchor(&self) -> Vector3<f64> {
+        self.harness_anchor
+    }
+
+    /// Base position (world).
+    pub fn base_position(&self) -> Vector3<f64> {
+        Vector3::new(self.q[0], self.q[1], self.q[2])
     }
 
     pub fn harness(&self) -> HarnessMode {
@@ -294,7 +368,7 @@ impl Simulator {
             self.tau[iv] += joint_torque + stop;
         }
         self.contacts(dt);
-        self.harness_wrench();
+        self.harness_wrench(dt);
         self.apply_pushes(dt);
         let model = &self.robot.model;
         match self.integrator {
@@ -396,9 +470,30 @@ impl Simulator {
         }
     }
 
-    /// The harness's wrench on the base (world), added to the base rows of `tau`.
-    fn harness_wrench(&mut self) {
+    /// The harness's wrench on the base (world), added to the base rows of
+    /// `tau`; moves the held anchor and the fade of a release by `dt`.
+    fn harness_wrench(&mut self, dt: f64) {
         let h = &self.harness_cfg;
+        if let Some(target) = self.harness_target {
+            let step = h.lower_speed * dt;
+            let z = &mut self.harness_anchor.z;
+            *z = if target < *z { (*z - step).max(target) } else { (*z + step).min(target) };
+            if *z == target {
+                self.harness_target = None;
+            }
+        }
+        let mut hold = 1.0;
+        if let Some(left) = self.harness_fade {
+            let left = left - dt;
+            if left <= 0.0 {
+                self.harness_fade = None;
+                self.harness = HarnessMode::Rope;
+                self.fallen = false;
+            } else {
+                self.harness_fade = Some(left);
+                hold = if h.release_time > 0.0 { left / h.release_time } else { 0.0 };
+            }
+        }
         let base = &self.data.o_m_i[1];
         let r = base.rotation;
         let p = base.translation;
@@ -407,11 +502,12 @@ impl Simulator {
         let (f, torque) = match self.harness {
             HarnessMode::Free => (Vector3::zeros(), Vector3::zeros()),
             HarnessMode::Held => {
-                let anchor = Vector3::from(h.anchor);
-                let f = (anchor - p) * h.held_stiffness - v_world * h.held_damping;
-                let t = -log_so3(&r) * h.held_rotational_stiffness
+                let f = (self.harness_anchor - p) * h.held_stiffness - v_world * h.held_damping;
+                let upright =
+                    nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), self.harness_yaw);
+                let t = -log_so3(&(r * upright.matrix().transpose())) * h.held_rotational_stiffness
                     - w_world * h.held_rotational_damping;
-                (f, t)
+                (f * hold, t * hold)
             }
             HarnessMode::Rope => {
                 if p.z < h.rope_height {

@@ -217,13 +217,61 @@ pub struct EstopMsg {
     pub engaged: bool,
 }
 
-/// `{"version":1,"mode":"rope"}`: switch the harness.
+/// A start-up or catch move of the harness (what an experimenter does by hand).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HarnessAction {
+    /// Hold, the anchor moving down at `harness.lower_speed`.
+    Lower,
+    /// Hold, the anchor stopping where it is.
+    Freeze,
+    /// Fade the hold out over `harness.release_time`; then the slack rope.
+    Release,
+    /// Hold the robot where it is now: the anchor at the base and its yaw.
+    HoldHere,
+    /// Hold, the anchor moving back up to its configured height.
+    Raise,
+}
+
+/// What a harness message asks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum HarnessCommand {
+    /// Switch the mode (`held` snaps the anchor back to its configured pose).
+    Mode(HarnessMode),
+    Action(HarnessAction),
+}
+
+/// `{"version":1,"mode":"rope"}` switches the harness;
+/// `{"version":1,"action":"lower"}` makes one of its moves. Exactly one of the two.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HarnessMsg {
     #[serde(default = "version")]
     pub version: u32,
-    pub mode: HarnessMode,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mode: Option<HarnessMode>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub action: Option<HarnessAction>,
+}
+
+impl HarnessMsg {
+    pub fn new(command: HarnessCommand) -> Self {
+        let (mode, action) = match command {
+            HarnessCommand::Mode(m) => (Some(m), None),
+            HarnessCommand::Action(a) => (None, Some(a)),
+        };
+        HarnessMsg { version: WIRE_VERSION, mode, action }
+    }
+
+    /// The command, after the version check; exactly one of `mode`, `action`.
+    pub fn command(&self) -> Result<HarnessCommand, BridgeError> {
+        check_version(self.version)?;
+        match (self.mode, self.action) {
+            (Some(m), None) => Ok(HarnessCommand::Mode(m)),
+            (None, Some(a)) => Ok(HarnessCommand::Action(a)),
+            _ => Err(BridgeError::message("mode", "give exactly one of `mode` and `action`")),
+        }
+    }
 }
 
 /// Refuses a message of another wire version.
