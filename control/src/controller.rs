@@ -5,6 +5,7 @@
 use pointfoot_model::config::Robot;
 
 use crate::estimator::Estimate;
+use crate::reference::Reference;
 
 /// Joint-level gain set the bridge's SEA loop uses for a leg (BRIEF §3, §5):
 /// stance legs want low torque gains and high position gains, swing legs high
@@ -60,12 +61,20 @@ pub trait WholeBodyController: Send + std::fmt::Debug {
     /// state so that the first command continues the previous one.
     fn activate(&mut self, estimate: &Estimate);
 
-    /// Every tick. Must not allocate, block or log.
+    /// Every tick: torques for the reference the state machine set (a
+    /// posture controller may ignore it). Must not allocate, block or log.
     fn update(
         &mut self,
         estimate: &Estimate,
+        reference: &Reference,
         command: &mut JointCommand,
     ) -> Result<(), ControlError>;
+
+    /// Whether it balances the robot on its feet from a [`Reference`] (and so
+    /// can walk), as opposed to holding a posture.
+    fn balances(&self) -> bool {
+        false
+    }
 
     /// When replaced or stopped.
     fn deactivate(&mut self) {}

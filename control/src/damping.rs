@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
 use crate::estimator::Estimate;
+use crate::reference::Reference;
 
 pub const NAME: &str = "damping";
 pub const SUMMARY: &str = "joint damping τ = −kd·q̇, clamped to the torque limits";
@@ -65,6 +66,7 @@ impl WholeBodyController for Damping {
     fn update(
         &mut self,
         estimate: &Estimate,
+        _reference: &Reference,
         command: &mut JointCommand,
     ) -> Result<(), ControlError> {
         if self.joints.is_empty() {

@@ -3,9 +3,12 @@
 //! (a foot in contact stays where it touched down), CoM and feet by
 //! kinematics. Allocation-free after [`Estimator::new`].
 
+use std::sync::Arc;
+
 use nalgebra::{DVector, Matrix6xX, Quaternion, UnitQuaternion, Vector3};
 use pointfoot_model::config::Robot;
 use pointfoot_model::{Data, dynamics as d};
+use pointfoot_plugins::HeightSurface;
 
 /// What the hardware reports each tick. Joint arrays are in actuator order.
 #[derive(Debug, Clone, PartialEq)]
@@ -63,6 +66,11 @@ pub struct Estimator {
     /// Where each foot in contact touched down; `None` in the air.
     anchors: [Option<Vector3<f64>>; 2],
     initialised: bool,
+    /// The ground, when known: a foot that touches down is anchored on it.
+    /// Without it each landing foot is anchored where it first touched,
+    /// before it sinks into the ground under load, and the height drifts up
+    /// by that sinking every step (about 1 mm per step on Hume).
+    ground: Option<Arc<dyn HeightSurface>>,
 }
 
 impl Estimator {
@@ -84,6 +92,7 @@ impl Estimator {
             },
             anchors: [None; 2],
             initialised: false,
+            ground: None,
             robot,
             data,
         }
@@ -93,11 +102,18 @@ impl Estimator {
         &self.robot
     }
 
+    /// The ground model (world heights); touchdowns are anchored on it from now on.
+    pub fn set_ground(&mut self, ground: Option<Arc<dyn HeightSurface>>) {
+        self.ground = ground;
+    }
+
     pub fn estimate(&self) -> &Estimate {
         &self.estimate
     }
 
     /// Forgets the base position: the next update puts the lowest foot on the ground plane z = 0.
+    /// Positions are of the foot centres (spheres of the robot's foot radius),
+    /// so a foot on flat ground at z = 0 has its centre at z = radius.
     pub fn reset(&mut self) {
         self.initialised = false;
         self.anchors = [None; 2];
@@ -140,10 +156,11 @@ impl Estimator {
             d::frame_jacobian(model, &self.data, frame, &mut self.jac);
             rel_vel[side] = self.jac.fixed_rows::<3>(0) * &e.v;
         }
+        let radius = self.robot.config.feet.radius;
         if !self.initialised {
-            // Start with the base above the origin and the lowest foot on z = 0.
+            // Start with the base above the origin and the lowest foot on the ground z = 0.
             let lowest = rel[0].z.min(rel[1].z);
-            let start = Vector3::new(0.0, 0.0, -lowest);
+            let start = Vector3::new(0.0, 0.0, radius - lowest);
             for side in 0..2 {
                 self.anchors[side] = m.foot_contact[side].then(|| start + rel[side]);
             }
@@ -152,9 +169,22 @@ impl Estimator {
         } else {
             let rotation = *quat.to_rotation_matrix().matrix();
             let (mut p_sum, mut v_sum, mut n) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+            // Touching down from the air (a harness let the robot down): the
+            // ground under the first foot is z = 0 again, x and y carry on.
+            let airborne = self.anchors.iter().all(Option::is_none);
+            let mut base = base;
+            if airborne && let Some(side) = (0..2).find(|&s| m.foot_contact[s]) {
+                base.z = radius - rel[side].z;
+            }
             for side in 0..2 {
                 if m.foot_contact[side] {
-                    let anchor = *self.anchors[side].get_or_insert(base + rel[side]);
+                    let anchor = *self.anchors[side].get_or_insert_with(|| {
+                        let mut a = base + rel[side];
+                        if let Some(g) = &self.ground {
+                            a.z = g.height(a.x, a.y) + radius;
+                        }
+                        a
+                    });
                     p_sum += anchor - rel[side];
                     // Foot velocity R v_b + rel_vel = 0 gives the base's body-frame velocity.
                     v_sum += -(rotation.transpose() * rel_vel[side]);
@@ -180,9 +210,11 @@ impl Estimator {
         for side in 0..2 {
             e.feet[side] = p + rel[side];
         }
-        d::compute_joint_jacobians(model, &mut self.data, e.q.as_slice());
+        // The CoM from the pass above (base orientation set, translation
+        // zero): a translation of the base moves it rigidly, and its Jacobian
+        // does not depend on it, so there is no second kinematics pass.
         d::com_jacobian(model, &mut self.data);
-        e.com = self.data.com;
+        e.com = self.data.com + p;
         e.com_velocity = d::com_velocity(&mut self.data, e.v.as_slice());
         &self.estimate
     }

@@ -21,6 +21,7 @@ use pointfoot_plugins::params::{ParamKind, ParamSpec, PluginParams};
 
 use crate::controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
 use crate::estimator::Estimate;
+use crate::reference::Reference;
 
 /// Parameters; the posture is per leg (abduction, hip, knee), the same for both legs.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -128,6 +129,35 @@ impl JointImpedance {
     pub fn params(&self) -> &JointImpedanceParams {
         &self.params
     }
+
+    /// Replaces the posture the parameters gave (after `configure`, off the
+    /// real-time thread), one angle per actuator; it takes effect at the next
+    /// activation. Refused outside the joint limits.
+    pub fn set_posture(&mut self, posture: &[f64]) -> Result<(), ControlError> {
+        let b = self.bound.as_mut().ok_or(ControlError::NotConfigured)?;
+        if posture.len() != b.posture.len() {
+            return Err(ControlError::Param {
+                field: "posture".into(),
+                reason: format!("{} angles for {} actuators", posture.len(), b.posture.len()),
+            });
+        }
+        for (q, a) in posture.iter().zip(&b.robot.config.actuators) {
+            let [lo, hi] = a.position_limits;
+            if !(lo..=hi).contains(q) {
+                return Err(ControlError::Param {
+                    field: "posture".into(),
+                    reason: format!("{q} rad is outside the limits [{lo}, {hi}] of {}", a.joint),
+                });
+            }
+        }
+        b.posture.copy_from_slice(posture);
+        Ok(())
+    }
+
+    /// The posture it rises to.
+    pub fn posture(&self) -> Option<&[f64]> {
+        self.bound.as_ref().map(|b| b.posture.as_slice())
+    }
 }
 
 /// Minimum-jerk progress s(τ) = 10τ³ − 15τ⁴ + 6τ⁵ and its rate, for τ ∈ [0, 1].
@@ -190,6 +220,7 @@ impl WholeBodyController for JointImpedance {
     fn update(
         &mut self,
         estimate: &Estimate,
+        _reference: &Reference,
         command: &mut JointCommand,
     ) -> Result<(), ControlError> {
         let b = self.bound.as_mut().ok_or(ControlError::NotConfigured)?;

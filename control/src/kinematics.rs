@@ -9,6 +9,12 @@ use pointfoot_model::{Data, Model, dynamics as d};
 /// from it (with the gravity offset in `data.a`, removed here).
 pub fn com_acceleration_bias(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> Vector3<f64> {
     d::nonlinear_effects(model, data, q, v);
+    com_acceleration_bias_from_pass(model, data)
+}
+
+/// [`com_acceleration_bias`] from a zero-acceleration pass already made
+/// ([`d::compute_all_terms`] or [`d::nonlinear_effects`]): no pass of its own.
+pub fn com_acceleration_bias_from_pass(model: &Model, data: &Data) -> Vector3<f64> {
     let mut sum = Vector3::zeros();
     let mut mass = 0.0;
     for i in 1..model.njoints() {

@@ -6,7 +6,12 @@
 //! - [`joint_impedance`]: the start-up controller (joint impedance with gravity compensation).
 //! - [`damping`]: joint damping, the safe controller.
 //! - [`registry`]: the controller slot of the plugin registry.
-//! - [`wbosc`]: Whole-Body Operational Space Control under point contacts (BRIEF §4).
+//! - [`reference`]: what the walking state machine asks of a whole-body controller.
+//! - [`tasks`]: PD + integral task feedback in natural units.
+//! - [`walking`]: the walking state machine (start-up, phases, planning requests, falls).
+//! - [`stack`]: estimator + state machine + controllers: one control tick.
+//! - [`wbosc`]: Whole-Body Operational Space Control under point contacts (BRIEF §4)
+//!   and the `wbosc` controller plugin.
 //!
 //! Everything here is synchronous and allocation-free per tick; the server
 //! owns the thread and the timing.
@@ -16,10 +21,16 @@ pub mod damping;
 pub mod estimator;
 pub mod joint_impedance;
 pub mod kinematics;
+pub mod reference;
 pub mod registry;
+pub mod stack;
+pub mod tasks;
+pub mod walking;
 pub mod wbosc;
 
 pub use controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};
 pub use estimator::{Estimate, Estimator, Measurement};
 pub use joint_impedance::{JointImpedance, JointImpedanceParams};
+pub use reference::{Drive, Reference, Support};
 pub use registry::CONTROLLERS;
+pub use stack::ControlStack;

@@ -7,7 +7,7 @@ use pointfoot_plugins::registry::{PluginEntry, Registry};
 use serde_json::Value;
 
 use crate::controller::{ControlError, WholeBodyController};
-use crate::{damping, joint_impedance};
+use crate::{damping, joint_impedance, wbosc};
 
 pub static CONTROLLERS: Registry<dyn WholeBodyController> = Registry::new("controller", &ENTRIES);
 
@@ -24,7 +24,18 @@ fn param_error(plugin: &'static str, e: ControlError) -> PluginError {
     }
 }
 
-static ENTRIES: [PluginEntry<dyn WholeBodyController>; 2] = [
+static ENTRIES: [PluginEntry<dyn WholeBodyController>; 3] = [
+    PluginEntry {
+        name: wbosc::controller::NAME,
+        summary: wbosc::controller::SUMMARY,
+        schema: || {
+            schema_for::<wbosc::WboscParams>(wbosc::controller::NAME, wbosc::controller::SUMMARY)
+        },
+        build: |v: &Value| {
+            let p = parse_params(wbosc::controller::NAME, v)?;
+            Ok(Box::new(wbosc::WboscController::new(p)) as Box<dyn WholeBodyController>)
+        },
+    },
     PluginEntry {
         name: joint_impedance::NAME,
         summary: joint_impedance::SUMMARY,
@@ -76,9 +87,9 @@ mod tests {
         let e = CONTROLLERS.build(&PluginSpec::new("pid")).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "unknown controller kind `pid` (known: joint_impedance, damping)"
+            "unknown controller kind `pid` (known: wbosc, joint_impedance, damping)"
         );
         let d = CONTROLLERS.describe();
-        assert_eq!(d[0].params["properties"]["frequency"]["default"], 3.0);
+        assert_eq!(d[1].params["properties"]["frequency"]["default"], 3.0);
     }
 }

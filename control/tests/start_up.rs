@@ -5,7 +5,7 @@
 use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, UnitQuaternion, Vector3};
 use pointfoot_control::{
     ControlError, Estimator, JointCommand, JointImpedance, JointImpedanceParams, Measurement,
-    WholeBodyController,
+    Reference, WholeBodyController,
 };
 use pointfoot_model::config::Robot;
 use pointfoot_model::spatial::log_so3;
@@ -78,9 +78,11 @@ fn leg_odometry_recovers_a_motion_with_a_fixed_stance_foot() {
         let e = est.update(&m).clone();
         let p = Vector3::new(e.q[0], e.q[1], e.q[2]);
         if step == 0 {
-            // The estimator starts with the base over the origin and the lowest foot on z = 0;
-            // from then on the estimate is the truth shifted by that choice.
-            assert!(e.feet[0].z.abs().min(e.feet[1].z.abs()) < 1e-12);
+            // The estimator starts with the base over the origin and the lowest foot
+            // on the ground z = 0 (its centre a radius above it); from then on the
+            // estimate is the truth shifted by that choice.
+            let radius = robot.config.feet.radius;
+            assert!((e.feet[0].z.min(e.feet[1].z) - radius).abs() < 1e-12);
             offset = base_at(&mut data, t) - p;
             first_foot = e.feet[0];
             continue;
@@ -120,7 +122,7 @@ fn simulate_held(params: JointImpedanceParams, seconds: f64) -> (Vec<f64>, Vec<f
         if step == 0 {
             ctrl.activate(&e);
         }
-        ctrl.update(&e, &mut cmd).unwrap();
+        ctrl.update(&e, &Reference::default(), &mut cmd).unwrap();
         if step == 0 {
             first_torque = cmd.torque.clone();
         }
@@ -187,5 +189,8 @@ fn bad_parameters_name_the_field() {
     let mut cmd = JointCommand::zeros(6);
     let est = Estimator::new(hume());
     let mut c = JointImpedance::new(JointImpedanceParams::default()).unwrap();
-    assert_eq!(c.update(est.estimate(), &mut cmd), Err(ControlError::NotConfigured));
+    assert_eq!(
+        c.update(est.estimate(), &Reference::default(), &mut cmd),
+        Err(ControlError::NotConfigured)
+    );
 }

@@ -1,0 +1,907 @@
+//! The walking state machine (BRIEF §3, paper §III and §V.B): start-up from
+//! the harness, the phases of each step, footstep planning requests, falls.
+//!
+//! Per step, the phases of the lab's own Hume controller:
+//! dual support → support-to-lift → lift → land → land-to-support, then the
+//! mirror image. Each tick it turns the estimate into a [`Reference`] for the
+//! whole-body controller. It does no I/O: plan requests leave as
+//! [`PlanTicket`]s for the host to serve off the real-time thread, the reply
+//! comes back through [`StateMachine::deliver_plan`], harness requests and
+//! events wait in small fixed queues. Nothing allocates per tick.
+//!
+//! Start-up (`start`): held in the harness under the start-up controller →
+//! the harness lowers the robot until both feet carry load → hand-over to
+//! dual-support balance with the torques blended, the harness still holding
+//! → the harness lets go and the first step begins. `hold` catches the robot
+//! in the harness again and hands back to the start-up controller.
+
+pub mod params;
+pub mod posture;
+pub mod swing;
+
+use std::sync::Arc;
+
+use nalgebra::{Matrix3, Vector3};
+use pointfoot_plugins::pip::{self, PipState};
+use pointfoot_plugins::planner::lipm_fallback;
+use pointfoot_plugins::{FootstepPlan, HeightSurface, PlanRequest, Side};
+use serde::Serialize;
+
+pub use params::GaitParams;
+use swing::{Swing, ramp};
+
+use crate::controller::GainSchedule;
+use crate::estimator::Estimate;
+use crate::reference::{Drive, PointSetpoint, Reference, Setpoint, Support, foot_index};
+
+/// Where the robot is in its life cycle and, while walking, in its step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Phase {
+    /// Held in the harness by the start-up controller.
+    Held,
+    /// The harness lowers the robot until both feet carry load.
+    Lowering,
+    /// Start-up controller → dual-support balance, the harness still holding.
+    Handover,
+    /// The harness lets go (its hold fades out) while dual support balances.
+    Releasing,
+    DualSupport,
+    SupportToLift,
+    Lift,
+    Land,
+    LandToSupport,
+    /// The torso tilted or the CoM dropped: joint damping, the rope catches.
+    Fallen,
+    /// Caught in the harness: balance → start-up controller.
+    Catching,
+}
+
+impl Phase {
+    /// The phases of a step, where the robot balances on its own.
+    pub fn is_walking(self) -> bool {
+        matches!(
+            self,
+            Phase::Releasing
+                | Phase::DualSupport
+                | Phase::SupportToLift
+                | Phase::Lift
+                | Phase::Land
+                | Phase::LandToSupport
+        )
+    }
+}
+
+/// What a user asks of the state machine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeCommand {
+    /// Lower, hand over, release, step.
+    Start,
+    /// Catch in the harness, back to the start-up controller.
+    Hold,
+}
+
+/// Whether `command` is allowed in `phase`, and why not. Shared by the state
+/// machine and the API, which answers 409 with the reason.
+pub fn check_command(phase: Phase, command: ModeCommand) -> Result<(), &'static str> {
+    match (command, phase) {
+        (ModeCommand::Start, Phase::Fallen) => {
+            Err("the robot has fallen: `hold` catches it in the harness first")
+        }
+        (ModeCommand::Start, Phase::Catching) => {
+            Err("the robot is being caught in the harness; `start` once it is held")
+        }
+        _ => Ok(()),
+    }
+}
+
+/// What the harness of a simulated robot should do (a real robot's
+/// experimenter does the same by hand).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HarnessRequest {
+    /// Keep holding, and move the anchor down at the harness's speed.
+    Lower,
+    /// Keep holding, the anchor where it is now.
+    Freeze,
+    /// Let go (the slack rope still catches a fall).
+    Release,
+    /// Catch the robot where it is.
+    HoldHere,
+    /// Holding, move the anchor back to its configured height.
+    Raise,
+}
+
+/// Why the state machine declared a fall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum FallReason {
+    /// The torso tilted past `max_tilt`.
+    Tilt,
+    /// The CoM dropped below `min_height_ratio` of the surface height.
+    Height,
+    /// The CoM got farther than `max_lean` from the stance foot.
+    Lean,
+}
+
+/// A footstep planning request, to be served off the real-time thread.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanTicket {
+    pub id: u64,
+    /// Robot time of the request, s.
+    pub time: f64,
+    /// The request; the host adds the goal.
+    pub request: PlanRequest,
+}
+
+/// Where an applied plan came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PlanOrigin {
+    /// The active planner, on time.
+    Planner,
+    /// The host's fallback (late or failed planner).
+    HostFallback,
+    /// No plan by the end of the lift: the state machine's own LIPM fallback.
+    LiftDeadline,
+}
+
+/// What happened, for status, logs and the walk summary.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum Event {
+    Phase {
+        time: f64,
+        phase: Phase,
+        stance: Side,
+    },
+    Harness {
+        time: f64,
+        request: HarnessRequest,
+    },
+    /// A plan became the landing target.
+    Plan {
+        time: f64,
+        id: u64,
+        origin: PlanOrigin,
+        footstep: [f64; 3],
+        switch_state: [f64; 4],
+    },
+    /// A foot touched down (or gave up on contact) and the step count rose.
+    Touchdown {
+        time: f64,
+        step: u64,
+        side: Side,
+        position: [f64; 3],
+        target: [f64; 3],
+        /// Contact was sensed (false: the landing timed out).
+        contact: bool,
+        /// The planning model's switch instant for this step (robot time).
+        switch_time: f64,
+    },
+    Fall {
+        time: f64,
+        reason: FallReason,
+        com: [f64; 3],
+        tilt: f64,
+    },
+}
+
+/// Capacity of the event queue; older events are dropped (and counted) when full.
+pub const EVENT_CAPACITY: usize = 32;
+
+#[derive(Debug, Clone)]
+struct Events {
+    buf: [Option<Event>; EVENT_CAPACITY],
+    head: usize,
+    len: usize,
+    dropped: u64,
+}
+
+impl Events {
+    fn new() -> Self {
+        Events { buf: [None; EVENT_CAPACITY], head: 0, len: 0, dropped: 0 }
+    }
+    fn push(&mut self, e: Event) {
+        if self.len == EVENT_CAPACITY {
+            self.head = (self.head + 1) % EVENT_CAPACITY;
+            self.len -= 1;
+            self.dropped += 1;
+        }
+        self.buf[(self.head + self.len) % EVENT_CAPACITY] = Some(e);
+        self.len += 1;
+    }
+    fn pop(&mut self) -> Option<Event> {
+        if self.len == 0 {
+            return None;
+        }
+        let e = self.buf[self.head].take();
+        self.head = (self.head + 1) % EVENT_CAPACITY;
+        self.len -= 1;
+        e
+    }
+}
+
+/// A request waiting for its reply.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Outstanding {
+    ticket: PlanTicket,
+    /// Robot time from which a reply may be applied (lockstep hosts make it
+    /// the same tick every run).
+    apply_from: f64,
+}
+
+/// The walking state machine of one robot.
+#[derive(Debug)]
+pub struct StateMachine {
+    params: GaitParams,
+    surface: Arc<dyn HeightSurface>,
+    terrain: Arc<dyn HeightSurface>,
+    foot_radius: f64,
+    /// Estimator height minus world height at the ground under the stance
+    /// foot: leg odometry drifts in z (a landing foot sinks into the ground
+    /// after it is anchored), so world heights (surface, terrain) enter the
+    /// estimator's frame through the stance foot, as `z = h(x, y) − ground`.
+    offset: f64,
+    /// The stance foot this tick (estimator frame).
+    stance_foot: Vector3<f64>,
+    /// Delay between a request and the tick its reply is applied, s (0: as
+    /// soon as it arrives). Lockstep hosts set it so runs repeat exactly.
+    plan_delay: f64,
+    phase: Phase,
+    stance: Side,
+    phase_start: f64,
+    liftoff: Vector3<f64>,
+    /// The swing of the current step, from the start of its lift.
+    swing: Option<Swing>,
+    lift_start: f64,
+    touchdown: Vector3<f64>,
+    touchdown_contact: bool,
+    next_id: u64,
+    posted: Option<PlanTicket>,
+    outstanding: Option<Outstanding>,
+    reply: Option<(u64, FootstepPlan, PlanOrigin)>,
+    planned: bool,
+    /// Robot time of the last plan request.
+    last_request: f64,
+    /// CoM height held through the hand-over (and a catch).
+    hold_height: f64,
+    /// CoM height where the start-up left it, and when the rise to the surface began.
+    rise: Option<(f64, f64)>,
+    yaw_target: f64,
+    reference: Reference,
+    harness: [Option<HarnessRequest>; 4],
+    events: Events,
+    steps: u64,
+    fall: Option<(f64, FallReason)>,
+    pending_command: Option<ModeCommand>,
+    lift_deadline_fallbacks: u64,
+}
+
+/// Yaw (about world z) of a rotation.
+fn yaw_of(r: &Matrix3<f64>) -> f64 {
+    r[(1, 0)].atan2(r[(0, 0)])
+}
+
+/// Torso tilt: the angle between its z axis and the world's.
+fn tilt_of(r: &Matrix3<f64>) -> f64 {
+    r[(2, 2)].clamp(-1.0, 1.0).acos()
+}
+
+/// Base rotation of an estimate.
+fn base_rotation(e: &Estimate) -> Matrix3<f64> {
+    let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        e.q[6], e.q[3], e.q[4], e.q[5],
+    ));
+    *q.to_rotation_matrix().matrix()
+}
+
+/// Minimum-jerk progress and its rate in units of 1/duration.
+fn min_jerk(s: f64) -> (f64, f64) {
+    let s = s.clamp(0.0, 1.0);
+    let s2 = s * s;
+    (s2 * s * (10.0 - 15.0 * s + 6.0 * s2), 30.0 * s2 * (1.0 - 2.0 * s + s2))
+}
+
+impl StateMachine {
+    /// A state machine for a robot whose feet are spheres of `foot_radius`,
+    /// tracking the CoM height `surface` over the ground `terrain`, starting held.
+    pub fn new(
+        params: GaitParams,
+        surface: Arc<dyn HeightSurface>,
+        terrain: Arc<dyn HeightSurface>,
+        foot_radius: f64,
+    ) -> Self {
+        StateMachine {
+            params,
+            surface,
+            terrain,
+            foot_radius,
+            offset: 0.0,
+            stance_foot: Vector3::zeros(),
+            plan_delay: 0.0,
+            phase: Phase::Held,
+            stance: Side::Right,
+            phase_start: 0.0,
+            liftoff: Vector3::zeros(),
+            swing: None,
+            lift_start: 0.0,
+            touchdown: Vector3::zeros(),
+            touchdown_contact: false,
+            next_id: 1,
+            posted: None,
+            outstanding: None,
+            reply: None,
+            planned: false,
+            last_request: 0.0,
+            hold_height: 0.0,
+            rise: None,
+            yaw_target: 0.0,
+            reference: Reference::default(),
+            harness: [None; 4],
+            events: Events::new(),
+            steps: 0,
+            fall: None,
+            pending_command: None,
+            lift_deadline_fallbacks: 0,
+        }
+    }
+
+    pub fn params(&self) -> &GaitParams {
+        &self.params
+    }
+
+    /// New gait parameters, from the next phase change on (durations) or at once (the rest).
+    pub fn set_params(&mut self, params: GaitParams) {
+        self.params = params;
+    }
+
+    /// A new height surface; the CoM target follows it from the next tick.
+    /// Returns the old one (drop it off the real-time thread).
+    pub fn set_surface(&mut self, surface: Arc<dyn HeightSurface>) -> Arc<dyn HeightSurface> {
+        std::mem::replace(&mut self.surface, surface)
+    }
+
+    pub fn surface(&self) -> &Arc<dyn HeightSurface> {
+        &self.surface
+    }
+
+    /// A new ground model (heights of footsteps); returns the old one.
+    pub fn set_terrain(&mut self, terrain: Arc<dyn HeightSurface>) -> Arc<dyn HeightSurface> {
+        std::mem::replace(&mut self.terrain, terrain)
+    }
+
+    /// See the field: 0 in real time, the plan deadline in lockstep.
+    pub fn set_plan_delay(&mut self, delay: f64) {
+        self.plan_delay = delay.max(0.0);
+    }
+
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The stance foot of the current or coming single support.
+    pub fn stance(&self) -> Side {
+        self.stance
+    }
+
+    /// Steps taken (touchdowns) since the start.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// The last fall: robot time and reason.
+    pub fn fall(&self) -> Option<(f64, FallReason)> {
+        self.fall
+    }
+
+    /// Lifts that ended without a plan, so that the state machine's own LIPM
+    /// fallback set the landing (a host's fallbacks are the host's to count).
+    pub fn lift_deadline_fallbacks(&self) -> u64 {
+        self.lift_deadline_fallbacks
+    }
+
+    /// The current landing target (foot centre, estimator frame), while one is set.
+    pub fn landing_target(&self) -> Option<Vector3<f64>> {
+        self.swing.and_then(|s| s.target())
+    }
+
+    pub fn reference(&self) -> &Reference {
+        &self.reference
+    }
+
+    /// Asks for a mode change; it takes effect at the next tick. Refused with
+    /// the reason where [`check_command`] refuses it.
+    pub fn command(&mut self, command: ModeCommand) -> Result<(), &'static str> {
+        check_command(self.phase, command)?;
+        self.pending_command = Some(command);
+        Ok(())
+    }
+
+    /// The request posted since the last call, if any.
+    pub fn take_plan_request(&mut self) -> Option<PlanTicket> {
+        self.posted.take()
+    }
+
+    /// The outstanding request and the robot time from which its reply will
+    /// be applied: a lockstep host makes sure the reply is delivered by then.
+    pub fn plan_due(&self) -> Option<(u64, f64)> {
+        self.outstanding.map(|o| (o.ticket.id, o.apply_from))
+    }
+
+    /// The reply to request `id`: applied at the first tick from its apply
+    /// time on, if the lift is still waiting for it; ignored otherwise.
+    /// `fallback` says the host replaced a late or failed planner.
+    pub fn deliver_plan(&mut self, id: u64, plan: FootstepPlan, fallback: bool) {
+        if self.outstanding.is_some_and(|o| o.ticket.id == id) {
+            let origin = if fallback { PlanOrigin::HostFallback } else { PlanOrigin::Planner };
+            self.reply = Some((id, plan, origin));
+        }
+    }
+
+    /// The next harness request, if any.
+    pub fn take_harness_request(&mut self) -> Option<HarnessRequest> {
+        let first = self.harness.iter().position(Option::is_some)?;
+        let r = self.harness[first].take();
+        self.harness[first..].rotate_left(1);
+        r
+    }
+
+    /// The next event, if any.
+    pub fn take_event(&mut self) -> Option<Event> {
+        self.events.pop()
+    }
+
+    /// Events dropped because nobody took them in time.
+    pub fn events_dropped(&self) -> u64 {
+        self.events.dropped
+    }
+
+    fn request_harness(&mut self, time: f64, request: HarnessRequest) {
+        if let Some(slot) = self.harness.iter_mut().find(|s| s.is_none()) {
+            *slot = Some(request);
+        }
+        self.events.push(Event::Harness { time, request });
+    }
+
+    fn enter(&mut self, phase: Phase, time: f64) {
+        self.phase = phase;
+        self.phase_start = time;
+        self.events.push(Event::Phase { time, phase, stance: self.stance });
+    }
+
+    /// Ground height (world) under the foot whose centre is at `p` (estimator frame).
+    fn ground_under(&self, p: &Vector3<f64>) -> f64 {
+        self.terrain.height(p.x, p.y)
+    }
+
+    /// One tick: the reference for this estimate.
+    pub fn update(&mut self, e: &Estimate) -> &Reference {
+        let t = e.time;
+        let elapsed = t - self.phase_start;
+        let rotation = base_rotation(e);
+        if let Some(command) = self.pending_command.take() {
+            self.apply_command(command, e, &rotation);
+        }
+        let stance_foot = e.feet[foot_index(self.stance)];
+        self.stance_foot = stance_foot;
+        self.offset = stance_foot.z - self.foot_radius - self.ground_under(&stance_foot);
+        if self.phase.is_walking() {
+            self.check_fall(e, &rotation);
+        }
+        let p = self.params;
+        let swing = self.stance.other();
+        let f_idx = foot_index(swing);
+        match self.phase {
+            Phase::Held | Phase::Fallen => {}
+            Phase::Lowering => {
+                if e.contact[0] && e.contact[1] {
+                    self.request_harness(t, HarnessRequest::Freeze);
+                    self.yaw_target = yaw_of(&rotation);
+                    self.hold_height = e.com.z;
+                    self.rise = None;
+                    self.enter(Phase::Handover, t);
+                }
+            }
+            Phase::Handover => {
+                if elapsed >= p.handover {
+                    self.rise = Some((self.hold_height, t));
+                    self.request_harness(t, HarnessRequest::Release);
+                    self.enter(Phase::Releasing, t);
+                }
+            }
+            Phase::Releasing => {
+                if elapsed >= p.release {
+                    // The first stance foot is the one the start-up posture
+                    // put beside the CoM (`posture`).
+                    self.stance = Side::Right;
+                    self.liftoff = e.feet[foot_index(Side::Left)];
+                    self.enter(Phase::SupportToLift, t);
+                }
+            }
+            Phase::DualSupport => {
+                if elapsed >= p.dual_support {
+                    self.liftoff = e.feet[f_idx];
+                    self.enter(Phase::SupportToLift, t);
+                }
+            }
+            Phase::SupportToLift => {
+                if elapsed >= p.transition {
+                    self.planned = false;
+                    self.swing = Some(Swing::new(
+                        self.liftoff,
+                        p.lift_height,
+                        p.lift,
+                        p.land,
+                        p.landing_depth,
+                    ));
+                    self.lift_start = t;
+                    self.enter(Phase::Lift, t);
+                }
+            }
+            Phase::Lift => {
+                if !self.planned && elapsed >= p.plan_ratio * p.lift {
+                    self.post_plan_request(e, t);
+                } else {
+                    self.maybe_replan(e, t);
+                }
+                self.take_reply(t);
+                if elapsed >= p.lift {
+                    if self.landing_target().is_none() {
+                        self.lift_deadline_fallback(e, t);
+                    }
+                    if self.landing_target().is_some() {
+                        self.enter(Phase::Land, t);
+                    }
+                }
+            }
+            Phase::Land => {
+                self.maybe_replan(e, t);
+                self.take_reply(t);
+                let sensed = e.contact[f_idx] && elapsed >= 0.5 * p.land;
+                if sensed || elapsed >= p.land + p.landing_timeout {
+                    self.touchdown = e.feet[f_idx];
+                    self.touchdown_contact = sensed;
+                    self.steps += 1;
+                    let target = self.landing_target().unwrap_or(self.touchdown);
+                    self.events.push(Event::Touchdown {
+                        time: t,
+                        step: self.steps,
+                        side: swing,
+                        position: self.touchdown.into(),
+                        target: target.into(),
+                        contact: sensed,
+                        switch_time: t + p.switch_after_touchdown(),
+                    });
+                    self.enter(Phase::LandToSupport, t);
+                }
+            }
+            Phase::LandToSupport => {
+                let timed_out = elapsed >= p.transition + p.landing_timeout;
+                if elapsed >= p.transition && (e.contact[f_idx] || timed_out) {
+                    self.stance = swing;
+                    self.swing = None;
+                    self.enter(Phase::DualSupport, t);
+                }
+            }
+            Phase::Catching => {
+                if elapsed >= p.handover {
+                    self.request_harness(t, HarnessRequest::Raise);
+                    self.enter(Phase::Held, t);
+                }
+            }
+        }
+        self.fill_reference(e);
+        &self.reference
+    }
+
+    fn apply_command(&mut self, command: ModeCommand, e: &Estimate, rotation: &Matrix3<f64>) {
+        let t = e.time;
+        match command {
+            ModeCommand::Start => {
+                if self.phase == Phase::Held {
+                    self.request_harness(t, HarnessRequest::Lower);
+                    self.enter(Phase::Lowering, t);
+                }
+            }
+            ModeCommand::Hold => match self.phase {
+                Phase::Held | Phase::Catching => {}
+                Phase::Lowering => {
+                    self.request_harness(t, HarnessRequest::Raise);
+                    self.enter(Phase::Held, t);
+                }
+                Phase::Handover => {
+                    // Still held: hand straight back.
+                    self.enter(Phase::Catching, t);
+                }
+                Phase::Fallen => {
+                    self.request_harness(t, HarnessRequest::HoldHere);
+                    self.request_harness(t, HarnessRequest::Raise);
+                    self.enter(Phase::Held, t);
+                }
+                _ => {
+                    self.request_harness(t, HarnessRequest::HoldHere);
+                    self.yaw_target = yaw_of(rotation);
+                    self.hold_height = e.com.z;
+                    self.outstanding = None;
+                    self.enter(Phase::Catching, t);
+                }
+            },
+        }
+    }
+
+    fn check_fall(&mut self, e: &Estimate, rotation: &Matrix3<f64>) {
+        let p = &self.params;
+        let tilt = tilt_of(rotation);
+        let stance = e.feet[foot_index(self.stance)];
+        let ground = self.ground_under(&stance);
+        let nominal = self.surface.height(e.com.x, e.com.y) - ground;
+        let lean = (e.com.xy() - stance.xy()).norm();
+        let reason = if tilt > p.max_tilt {
+            Some(FallReason::Tilt)
+        } else if e.com.z - self.offset - ground < p.min_height_ratio * nominal {
+            Some(FallReason::Height)
+        } else if lean > p.max_lean {
+            Some(FallReason::Lean)
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
+            let t = e.time;
+            self.fall = Some((t, reason));
+            self.events.push(Event::Fall { time: t, reason, com: e.com.into(), tilt });
+            self.outstanding = None;
+            self.swing = None;
+            self.enter(Phase::Fallen, t);
+        }
+    }
+
+    fn post_plan_request(&mut self, e: &Estimate, t: f64) {
+        self.planned = true;
+        self.last_request = t;
+        let stance = e.feet[foot_index(self.stance)];
+        // To the nominal switch: the rest of the swing, then the middle of
+        // the weight transfer.
+        let since_lift = t - self.lift_start;
+        let p = &self.params;
+        let time_to_switch = (p.lift + p.land - since_lift).max(0.0) + p.switch_after_touchdown();
+        let request = PlanRequest {
+            state: PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y),
+            stance: [stance.x, stance.y, self.ground_under(&stance)],
+            time_to_switch,
+            t_reversal: Some(self.params.t_reversal),
+            swing_side: self.stance.other(),
+            limits: Some(self.params.limits()),
+            goal: None,
+        };
+        let ticket = PlanTicket { id: self.next_id, time: t, request };
+        self.next_id += 1;
+        self.posted = Some(ticket);
+        self.outstanding = Some(Outstanding { ticket, apply_from: t + self.plan_delay });
+    }
+
+    /// Re-plans every `replan_period` while the swing has more than
+    /// `replan_until` left, from the measured state: the landing target then
+    /// absorbs what the PIP did not predict (the swing leg's own momentum,
+    /// tracking errors). The paper plans once (`replan_period` 0).
+    fn maybe_replan(&mut self, e: &Estimate, t: f64) {
+        let p = &self.params;
+        if p.replan_period <= 0.0 || !self.planned || self.outstanding.is_some() {
+            return;
+        }
+        let left = p.lift + p.land - (t - self.lift_start);
+        if left > p.replan_until && t - self.last_request >= p.replan_period - 1e-9 {
+            self.post_plan_request(e, t);
+        }
+    }
+
+    /// Applies a delivered reply once its apply time has come.
+    fn take_reply(&mut self, t: f64) {
+        let Some(o) = self.outstanding else { return };
+        if t + 1e-9 < o.apply_from {
+            return;
+        }
+        if let Some((id, plan, origin)) = self.reply.take()
+            && id == o.ticket.id
+        {
+            self.outstanding = None;
+            if plan.footstep.iter().all(|x| x.is_finite()) {
+                self.set_landing(plan, origin, t);
+            }
+        }
+    }
+
+    fn lift_deadline_fallback(&mut self, e: &Estimate, t: f64) {
+        let request = match self.outstanding.take() {
+            Some(o) => o.ticket.request,
+            None => {
+                self.post_plan_request(e, t);
+                self.posted = None;
+                match self.outstanding.take() {
+                    Some(o) => o.ticket.request,
+                    None => return,
+                }
+            }
+        };
+        let common = self.params.fallback_planner();
+        let plan = lipm_fallback(&request, self.surface.as_ref(), &common);
+        let plan = match plan {
+            Ok(p) if p.footstep.iter().all(|x| x.is_finite()) => p,
+            // Nothing better: step in place under the CoM, on its own side.
+            _ => {
+                let mut p = FootstepPlan {
+                    footstep: [e.com.x, e.com.y, request.stance[2]],
+                    switch_state: request.state,
+                    residual: [f64::INFINITY; 2],
+                    iterations: 0,
+                    converged: false,
+                    failure: None,
+                    goal_offset: [0.0; 2],
+                    root_residual: [f64::INFINITY; 2],
+                };
+                let sign = request.swing_side.lateral_sign();
+                p.footstep[1] = request.stance[1] + sign * self.params.step_y[0].max(0.0);
+                p
+            }
+        };
+        self.set_landing(plan, PlanOrigin::LiftDeadline, t);
+    }
+
+    /// Moves a footstep `width_bias` further out towards its own side
+    /// (across the heading), within the lateral step limits. On a walk whose
+    /// t′y exceeds half the step time the lateral sway contracts onto the
+    /// no-overlap width, where the switch velocity is so small that sensing
+    /// and placement errors decide the next step; a constant outward bias δ
+    /// instead gives the walk an attracting width `w = 2δ / (1 − tanh(ωT/2) /
+    /// tanh(ωt′y))` (the symmetric LIPM orbit of the CTVR placement),
+    /// approached at the same rate as without it.
+    fn bias_width(&self, target: &mut Vector3<f64>) {
+        let p = &self.params;
+        if p.width_bias == 0.0 {
+            return;
+        }
+        let sign = self.stance.other().lateral_sign();
+        let (s, c) = self.yaw_target.sin_cos();
+        // The heading's lateral axis, pointing to the swing foot's side.
+        let lateral = Vector3::new(-s, c, 0.0) * sign;
+        let current = (*target - self.stance_foot).dot(&lateral);
+        let room = (p.step_y[1] - current).max(0.0);
+        *target += lateral * p.width_bias.min(room);
+    }
+
+    fn set_landing(&mut self, plan: FootstepPlan, origin: PlanOrigin, t: f64) {
+        if origin == PlanOrigin::LiftDeadline {
+            self.lift_deadline_fallbacks += 1;
+        }
+        let f = plan.footstep;
+        let z = f[2] + self.offset + self.foot_radius;
+        let mut target = Vector3::new(f[0], f[1], z);
+        self.bias_width(&mut target);
+        let since_lift = t - self.lift_start;
+        if let Some(swing) = &mut self.swing {
+            swing.set_target(since_lift, target);
+        }
+        let s = plan.switch_state;
+        self.events.push(Event::Plan {
+            time: t,
+            id: self.next_id - 1,
+            origin,
+            footstep: f,
+            switch_state: [s.x, s.xd, s.y, s.yd],
+        });
+    }
+
+    fn fill_reference(&mut self, e: &Estimate) {
+        let p = &self.params;
+        let t = e.time;
+        let elapsed = t - self.phase_start;
+        let swing = self.stance.other();
+        let f_idx = foot_index(swing);
+        let r = &mut self.reference;
+        r.roll = 0.0;
+        r.pitch = 0.0;
+        r.yaw = self.yaw_target;
+        r.schedule = [GainSchedule::Stance; 2];
+        r.free_foot_load = 0.0;
+        let hold = |position: Vector3<f64>| PointSetpoint { position, ..PointSetpoint::default() };
+        let single = Support::Single { stance: self.stance };
+        match self.phase {
+            Phase::Held | Phase::Lowering => {
+                r.drive = Drive::StartUp;
+                r.support = Support::Dual;
+            }
+            Phase::Handover => {
+                r.drive = Drive::Blend { weight: ramp(elapsed / p.handover) };
+                r.support = Support::Dual;
+            }
+            Phase::Catching => {
+                r.drive = Drive::Blend { weight: 1.0 - ramp(elapsed / p.handover) };
+                r.support = Support::Dual;
+            }
+            Phase::Fallen => {
+                r.drive = Drive::Damping;
+                r.support = Support::Dual;
+            }
+            Phase::Releasing => {
+                r.drive = Drive::WholeBody;
+                r.support = Support::Dual;
+            }
+            Phase::DualSupport => {
+                r.drive = Drive::WholeBody;
+                r.support = Support::Dual;
+            }
+            Phase::SupportToLift => {
+                r.drive = Drive::WholeBody;
+                r.support = single;
+                r.free_foot_load = 1.0 - ramp(elapsed / p.transition);
+                r.free_foot = hold(self.liftoff);
+            }
+            Phase::Lift | Phase::Land => {
+                r.drive = Drive::WholeBody;
+                r.support = single;
+                r.schedule[f_idx] = GainSchedule::Swing;
+                if let Some(sw) = &self.swing {
+                    let since_lift = t - self.lift_start;
+                    r.free_foot = sw.at(since_lift);
+                    let late = since_lift - sw.duration() - 0.5 * p.land;
+                    if late > 0.0 {
+                        r.free_foot.position.z -= p.touchdown_speed * late;
+                        r.free_foot.velocity.z = -p.touchdown_speed;
+                    }
+                }
+            }
+            Phase::LandToSupport => {
+                r.drive = Drive::WholeBody;
+                r.support = single;
+                r.free_foot_load = ramp(elapsed / p.transition);
+                let mut sp = hold(self.touchdown);
+                sp.position.z -= p.touchdown_speed * elapsed;
+                sp.velocity.z = -p.touchdown_speed;
+                r.free_foot = sp;
+            }
+        }
+        // CoM height on the surface: z = h(x, y), ż = ∇h·(ẋ, ẏ), z̈ with the
+        // PIP's horizontal acceleration in single support.
+        let sp = self.surface.eval(e.com.x, e.com.y);
+        let (xd, yd) = (e.com_velocity.x, e.com_velocity.y);
+        let (mut xdd, mut ydd) = (0.0, 0.0);
+        if let Support::Single { stance } = r.support {
+            let foot = e.feet[foot_index(stance)];
+            let pivot = [foot.x, foot.y, self.ground_under(&foot)];
+            let state = PipState::new(e.com.x, xd, e.com.y, yd);
+            if let Ok(lambda) = pip::multiplier(self.surface.as_ref(), &pivot, &state) {
+                xdd = lambda * (e.com.x - pivot[0]);
+                ydd = lambda * (e.com.y - pivot[1]);
+            }
+        }
+        let q = sp.hxx * xd * xd + 2.0 * sp.hxy * xd * yd + sp.hyy * yd * yd;
+        let mut height = Setpoint {
+            position: sp.h + self.offset,
+            velocity: sp.hx * xd + sp.hy * yd,
+            acceleration: sp.hx * xdd + sp.hy * ydd + q,
+        };
+        match (self.phase, self.rise) {
+            (Phase::Held | Phase::Lowering | Phase::Fallen, _) => {
+                height = Setpoint { position: e.com.z, ..Setpoint::default() };
+            }
+            (Phase::Handover | Phase::Catching, _) => {
+                // Hold the height where the feet first carried load.
+                height = Setpoint { position: self.hold_height, ..Setpoint::default() };
+            }
+            (_, Some((z0, t0))) => {
+                let (s, ds) = min_jerk((t - t0) / p.height_rise);
+                if s >= 1.0 {
+                    self.rise = None;
+                } else {
+                    let goal = height.position;
+                    height.position = z0 + (goal - z0) * s;
+                    height.velocity = height.velocity * s + (goal - z0) * ds / p.height_rise;
+                    height.acceleration *= s;
+                }
+            }
+            _ => {}
+        }
+        self.reference.com_height = height;
+    }
+}

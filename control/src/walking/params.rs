@@ -1,0 +1,251 @@
+//! The gait's parameters: phase durations, swing profile, planning, start-up
+//! and fall detection, with their documented defaults (BRIEF §2.6, §3).
+
+use pointfoot_plugins::PluginError;
+use pointfoot_plugins::params::{ParamKind, ParamSpec, PluginParams, parse_params, schema_for};
+use pointfoot_plugins::planner::{CommonParams, StepLimits};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+/// Everything the walking state machine needs besides the robot and the
+/// height surface. One step (touchdown to touchdown) lasts
+/// `2·transition + dual_support + lift + land`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GaitParams {
+    /// Time to velocity reversal after the switch [t′x, t′y], s.
+    pub t_reversal: [f64; 2],
+    /// Where the planning model's instantaneous switch sits after a
+    /// touchdown, s. Negative: the middle of the weight transfer
+    /// (`transition + dual_support / 2`).
+    pub switch_time: f64,
+    /// Dual support between the two transitions, s.
+    pub dual_support: f64,
+    /// Each force-blend transition (support-to-lift, land-to-support), s.
+    pub transition: f64,
+    /// Lift phase: the foot rises with x, y held, s.
+    pub lift: f64,
+    /// Land phase (nominal): the foot moves to the target and descends, s.
+    pub land: f64,
+    /// How far the swing foot rises, m.
+    pub lift_height: f64,
+    /// Share of the lift after which the planner is asked (paper: 0.6-0.7).
+    pub plan_ratio: f64,
+    /// Re-plan this often during the swing, from the measured state (0: plan
+    /// once, as the paper), s.
+    pub replan_period: f64,
+    /// No re-planning once the nominal landing is this close, s.
+    pub replan_until: f64,
+    /// After the nominal landing, how long the foot may keep descending
+    /// before the landing gives up on contact, s.
+    pub landing_timeout: f64,
+    /// The landing aims this far below the ground, its descent stretched to
+    /// cross the ground at the nominal time, m: the foot lags its set-point,
+    /// and aiming at the surface itself makes touchdown late (the step then
+    /// lasts longer than the planner assumed).
+    pub landing_depth: f64,
+    /// Speed at which a foot not yet on the ground is pushed down, m/s (the
+    /// lab's 0.05).
+    pub touchdown_speed: f64,
+    /// Every footstep goes this much further out towards its own side than
+    /// the planner's velocity-reversal root, m: it gives the lateral sway an
+    /// attracting width instead of contracting onto the no-overlap limit
+    /// (see `StateMachine::bias_width`).
+    pub width_bias: f64,
+    /// Reachable steps relative to the stance foot: [min, max] forward, m.
+    pub step_x: [f64; 2],
+    /// [min, max] lateral distance towards the swing side, m; the minimum is
+    /// the no-overlap width (BRIEF §2.4).
+    pub step_y: [f64; 2],
+    /// Start-up: duration of the hand-over from the start-up controller to
+    /// dual-support balance while the harness still holds, s.
+    pub handover: f64,
+    /// Start-up: time to move the CoM from where the hand-over left it to the
+    /// height surface, s.
+    pub height_rise: f64,
+    /// Start-up: how far outside the CoM the first stance foot stands while
+    /// held (the weight shift, see [`super::posture`]), m.
+    pub start_offset: f64,
+    /// Start-up: dual support after the harness lets go, before the first step, s.
+    pub release: f64,
+    /// Fall: torso tilt beyond this, rad.
+    pub max_tilt: f64,
+    /// Fall: CoM height above the stance foot below this share of the surface's.
+    pub min_height_ratio: f64,
+    /// Fall: CoM farther than this from the stance foot, horizontally, m.
+    pub max_lean: f64,
+}
+
+impl Default for GaitParams {
+    fn default() -> Self {
+        GaitParams {
+            t_reversal: [0.24, 0.25],
+            switch_time: -1.0,
+            dual_support: 0.02,
+            transition: 0.03,
+            lift: 0.15,
+            land: 0.18,
+            lift_height: 0.05,
+            plan_ratio: 0.65,
+            replan_period: 0.0,
+            replan_until: 0.06,
+            landing_timeout: 0.08,
+            landing_depth: 0.01,
+            touchdown_speed: 0.05,
+            width_bias: 0.03,
+            step_x: [-0.4, 0.4],
+            step_y: [0.1, 0.6],
+            handover: 0.5,
+            height_rise: 1.0,
+            start_offset: 0.07,
+            release: 0.1,
+            max_tilt: 0.5,
+            min_height_ratio: 0.7,
+            max_lean: 0.6,
+        }
+    }
+}
+
+pub const NAME: &str = "gait";
+
+impl PluginParams for GaitParams {
+    const SPECS: &'static [ParamSpec] = &[
+        ParamSpec::new("t_reversal", ParamKind::Pair, "time to velocity reversal [t'x, t'y] (s)")
+            .positive_range(0.0, 2.0),
+        ParamSpec::new(
+            "switch_time",
+            ParamKind::Number,
+            "the planning model's switch after a touchdown (s); negative: the middle of the weight transfer",
+        )
+        .range(-1.0, 2.0),
+        ParamSpec::new("dual_support", ParamKind::Number, "dual support (s)").range(0.0, 2.0),
+        ParamSpec::new("transition", ParamKind::Number, "each force-blend transition (s)")
+            .positive_range(0.0, 1.0),
+        ParamSpec::new("lift", ParamKind::Number, "lift phase (s)").positive_range(0.0, 2.0),
+        ParamSpec::new("land", ParamKind::Number, "land phase, nominal (s)")
+            .positive_range(0.0, 2.0),
+        ParamSpec::new("lift_height", ParamKind::Number, "swing foot rise (m)").range(0.0, 0.3),
+        ParamSpec::new("plan_ratio", ParamKind::Number, "share of the lift before planning")
+            .range(0.0, 0.95),
+        ParamSpec::new(
+            "replan_period",
+            ParamKind::Number,
+            "re-plan this often during the swing (s); 0 plans once, as the paper",
+        )
+        .range(0.0, 1.0),
+        ParamSpec::new(
+            "replan_until",
+            ParamKind::Number,
+            "no re-planning once the nominal landing is this close (s)",
+        )
+        .range(0.0, 1.0),
+        ParamSpec::new(
+            "landing_timeout",
+            ParamKind::Number,
+            "extra descent allowed after the nominal landing (s)",
+        )
+        .range(0.0, 2.0),
+        ParamSpec::new(
+            "landing_depth",
+            ParamKind::Number,
+            "the landing aims this far below the ground (m)",
+        )
+        .range(0.0, 0.1),
+        ParamSpec::new(
+            "touchdown_speed",
+            ParamKind::Number,
+            "speed a foot not yet on the ground is pushed down (m/s)",
+        )
+        .range(0.0, 1.0),
+        ParamSpec::new(
+            "width_bias",
+            ParamKind::Number,
+            "each footstep this much further out towards its own side than the velocity-reversal root (m)",
+        )
+        .range(0.0, 0.3),
+        ParamSpec::new("step_x", ParamKind::Pair, "[min, max] forward step (m)").range(-2.0, 2.0),
+        ParamSpec::new(
+            "step_y",
+            ParamKind::Pair,
+            "[min, max] lateral step towards the swing side (m); min is the no-overlap width",
+        )
+        .range(-2.0, 2.0),
+        ParamSpec::new("handover", ParamKind::Number, "start-up hand-over (s)")
+            .positive_range(0.0, 10.0),
+        ParamSpec::new("height_rise", ParamKind::Number, "start-up move to the surface (s)")
+            .positive_range(0.0, 10.0),
+        ParamSpec::new(
+            "start_offset",
+            ParamKind::Number,
+            "start-up: the first stance foot stands this far outside the CoM (m)",
+        )
+        .range(0.0, 0.5),
+        ParamSpec::new("release", ParamKind::Number, "start-up: dual support as the harness lets go, before the first step (s)")
+            .range(0.0, 10.0),
+        ParamSpec::new("max_tilt", ParamKind::Number, "fall: torso tilt (rad)")
+            .positive_range(0.0, 1.5),
+        ParamSpec::new("min_height_ratio", ParamKind::Number, "fall: CoM height share")
+            .range(0.0, 1.0),
+        ParamSpec::new("max_lean", ParamKind::Number, "fall: CoM to stance foot (m)")
+            .positive_range(0.0, 5.0),
+    ];
+
+    fn check(&self, plugin: &'static str) -> Result<(), PluginError> {
+        for (field, v) in [("step_x", self.step_x), ("step_y", self.step_y)] {
+            if v[0] > v[1] {
+                return Err(PluginError::invalid(
+                    plugin,
+                    field,
+                    format!("min {} exceeds max {}", v[0], v[1]),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl GaitParams {
+    /// Validated parameters from JSON (`null` or `{}`: the defaults).
+    pub fn from_json(value: &Value) -> Result<GaitParams, PluginError> {
+        parse_params(NAME, value)
+    }
+
+    /// The JSON schema, with the defaults.
+    pub fn schema() -> Value {
+        schema_for::<GaitParams>(
+            NAME,
+            "walking state machine: phases, swing, planning, start-up, falls",
+        )
+    }
+
+    /// Time from a touchdown to the next: one step.
+    pub fn step_time(&self) -> f64 {
+        2.0 * self.transition + self.dual_support + self.lift + self.land
+    }
+
+    /// Where the planning model's instantaneous foot switch sits after a
+    /// touchdown: the middle of the weight transfer (land-to-support, dual
+    /// support, support-to-lift).
+    pub fn switch_after_touchdown(&self) -> f64 {
+        if self.switch_time >= 0.0 {
+            self.switch_time
+        } else {
+            self.transition + 0.5 * self.dual_support
+        }
+    }
+
+    pub fn limits(&self) -> StepLimits {
+        StepLimits { step_x: self.step_x, step_y: self.step_y }
+    }
+
+    /// The planner parameters the fallback uses: this gait's t′ and limits.
+    pub fn fallback_planner(&self) -> CommonParams {
+        CommonParams {
+            t_reversal: self.t_reversal,
+            step_x: self.step_x,
+            step_y: self.step_y,
+            min_width: self.step_y[0].max(0.0),
+            ..CommonParams::default()
+        }
+    }
+}

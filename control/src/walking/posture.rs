@@ -1,0 +1,124 @@
+//! The start-up posture: the weight shift done while the harness still holds.
+//!
+//! Lifting a foot from rest with the CoM midway between two point feet
+//! (0.14 m from the stance foot on Hume) lets the CoM fall towards the
+//! lifted side at about 0.8 m/s by the first switch, and the first steps are
+//! the widest of the walk. Right over the stance foot it is no better: the
+//! first step lands at the no-overlap width and the CoM then falls from the
+//! new stance foot. From rest at `d` from the stance foot the CoM reaches
+//! `d cosh ωT` at the switch, `T` from lift-off; at `d ≈ w/4` (w the stance
+//! width, `cosh ωT ≈ 2` on Hume) it reaches the midpoint moving towards the
+//! new stance foot, as in the walk's own orbit. So the robot stands with its
+//! first stance foot `lateral_offset` outside the CoM (its abduction) and
+//! both feet under the CoM fore and aft (the hips), so nothing tips about the
+//! line between the feet in dual support.
+
+use pointfoot_model::config::Robot;
+use pointfoot_model::{Data, dynamics as d};
+use pointfoot_plugins::Side;
+
+use crate::reference::foot_index;
+
+/// The role of actuator `k` (0 abduction, 1 hip, 2 knee) in actuator order:
+/// abduction, hip, knee per leg, right leg first.
+fn role(k: usize) -> usize {
+    k % 3
+}
+
+/// The nominal per-leg posture `[abduction, hip, knee]` adjusted so that,
+/// with the torso upright, both feet are under the CoM in x and the `stance`
+/// foot is `lateral_offset` outside it in y. Newton on forward kinematics
+/// with finite-difference slopes; `None` if it does not converge to 0.1 mm
+/// within the joint limits.
+pub fn start_posture(
+    robot: &Robot,
+    nominal: [f64; 3],
+    stance: Side,
+    lateral_offset: f64,
+) -> Option<Vec<f64>> {
+    let n = robot.config.actuators.len();
+    if n != 6 {
+        return None;
+    }
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut q = pointfoot_model::configuration::neutral(model);
+    let mut posture: Vec<f64> = (0..n).map(|k| nominal[role(k)]).collect();
+    // Where the stance foot goes relative to the CoM: outwards, on its own side.
+    let side_offset = [0.0, stance.lateral_sign() * lateral_offset];
+    let stance = foot_index(stance);
+    // The unknowns (actuator, leg, axis): each hip moves its foot in x, the
+    // stance abduction moves its foot in y.
+    let unknowns: [(usize, usize, usize); 3] = [(1, 0, 0), (4, 1, 0), (3 * stance, stance, 1)];
+    let residual = |posture: &[f64], q: &mut Vec<f64>, data: &mut Data| -> [f64; 3] {
+        for (k, &iq) in robot.q_index.iter().enumerate() {
+            q[iq] = posture[k];
+        }
+        d::forward_kinematics(model, data, q);
+        let com = d::center_of_mass(model, data);
+        let feet = robot.foot_frames.map(|f| d::frame_placement(model, data, f).translation);
+        std::array::from_fn(|i| {
+            let (_, leg, axis) = unknowns[i];
+            let offset = if axis == 1 { side_offset[1] } else { 0.0 };
+            com[axis] + offset - feet[leg][axis]
+        })
+    };
+    for _ in 0..20 {
+        let r = residual(&posture, &mut q, &mut data);
+        if r.iter().all(|e| e.abs() < 1e-4) {
+            let within = posture.iter().zip(&robot.config.actuators).all(|(p, a)| {
+                let [lo, hi] = a.position_limits;
+                (lo..=hi).contains(p)
+            });
+            return within.then_some(posture);
+        }
+        // Each unknown mostly moves its own residual: a diagonal Newton step.
+        for (i, &(k, _, _)) in unknowns.iter().enumerate() {
+            let h = 1e-6;
+            let mut p = posture.clone();
+            p[k] += h;
+            let slope = (residual(&p, &mut q, &mut data)[i] - r[i]) / h;
+            if slope.abs() < 1e-9 {
+                return None;
+            }
+            posture[k] -= r[i] / slope;
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn hume_stands_with_its_right_foot_under_the_com_or_beside_it() {
+        let robot =
+            Robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/../deploy/robots/hume/hume.toml"))
+                .unwrap();
+        let nominal = [0.0, (-25f64).to_radians(), 55f64.to_radians()];
+        let p = start_posture(&robot, nominal, Side::Right, 0.0).unwrap();
+        let model = &robot.model;
+        let mut data = Data::new(model);
+        let mut q = pointfoot_model::configuration::neutral(model);
+        for (k, &iq) in robot.q_index.iter().enumerate() {
+            q[iq] = p[k];
+        }
+        d::forward_kinematics(model, &mut data, &q);
+        let com = d::center_of_mass(model, &mut data);
+        let feet = robot.foot_frames.map(|f| d::frame_placement(model, &data, f).translation);
+        assert!((com.x - feet[0].x).abs() < 1e-3 && (com.x - feet[1].x).abs() < 1e-3);
+        assert!((com.y - feet[0].y).abs() < 1e-3);
+        // The left leg keeps its nominal abduction and knee; the right knee too.
+        assert_eq!([p[2], p[3], p[5]], [nominal[2], nominal[0], nominal[2]]);
+        assert!(p[0] > 0.1, "the right foot moved in under the body: {}", p[0]);
+        let p = start_posture(&robot, nominal, Side::Left, 0.07).unwrap();
+        for (k, &iq) in robot.q_index.iter().enumerate() {
+            q[iq] = p[k];
+        }
+        d::forward_kinematics(model, &mut data, &q);
+        let com = d::center_of_mass(model, &mut data);
+        let left = d::frame_placement(model, &data, robot.foot_frames[1]).translation;
+        assert!((left.y - com.y - 0.07).abs() < 1e-3, "{} {}", left.y, com.y);
+    }
+}
