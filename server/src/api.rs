@@ -202,59 +202,6 @@ impl Goal {
     }
 }
 
-/// The walking parameters (BRIEF §2.6, §3).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
-#[serde(deny_unknown_fields, default)]
-pub struct WalkParams {
-    /// Time to velocity reversal after the switch [t′x, t′y], s.
-    pub t_reversal: [f64; 2],
-    /// Swing (lift + land) duration, s.
-    pub swing_duration: f64,
-    /// Dual-support (transition) duration, s.
-    pub transition_duration: f64,
-    /// Fraction of the lift phase at which planning starts.
-    pub planning_start: f64,
-    /// Swing foot apex height, m.
-    pub swing_height: f64,
-    /// Goal bias κ (negative; BRIEF §2.5).
-    pub goal_gain: f64,
-}
-
-impl Default for WalkParams {
-    fn default() -> Self {
-        WalkParams {
-            t_reversal: [0.2, 0.18],
-            swing_duration: 0.33,
-            transition_duration: 0.05,
-            planning_start: 0.65,
-            swing_height: 0.06,
-            goal_gain: -0.2,
-        }
-    }
-}
-
-impl WalkParams {
-    pub fn validate(&self) -> Result<(), FieldError> {
-        let range = |field: &str, v: f64, lo: f64, hi: f64| {
-            if v.is_finite() && (lo..=hi).contains(&v) {
-                Ok(())
-            } else {
-                Err(FieldError {
-                    field: field.into(),
-                    reason: format!("{v} is outside [{lo}, {hi}]"),
-                })
-            }
-        };
-        range("t_reversal[0]", self.t_reversal[0], 0.01, 2.0)?;
-        range("t_reversal[1]", self.t_reversal[1], 0.01, 2.0)?;
-        range("swing_duration", self.swing_duration, 0.1, 2.0)?;
-        range("transition_duration", self.transition_duration, 0.0, 1.0)?;
-        range("planning_start", self.planning_start, 0.0, 0.95)?;
-        range("swing_height", self.swing_height, 0.0, 0.3)?;
-        range("goal_gain", self.goal_gain, -1.0, 0.0)
-    }
-}
-
 /// A footstep planning request for the active surface and planner
 /// (the same fields as a `pointfoot plan` request, without the plugins).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
@@ -282,11 +229,60 @@ pub struct PlanBody {
     pub goal: Option<[f64; 2]>,
 }
 
-/// Walking on or off.
+/// A mode change: `start` lowers the robot from the harness, hands it over to
+/// balance, lets go and steps; `stop` steps in place where the robot is;
+/// `hold` catches it in the harness and returns to the start-up controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
-pub struct ModeBody {
+pub struct ModeRequest {
+    pub mode: ModeName,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum ModeName {
+    Start,
+    Stop,
+    Hold,
+}
+
+/// Where the walk stands.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ModeView {
+    /// The state machine's phase (`held`, `lowering`, `handover`, `releasing`,
+    /// a step phase, `fallen`, `catching`).
+    pub phase: String,
+    /// The robot balances by stepping.
     pub walking: bool,
+    /// The controller in the slot can walk.
+    pub can_walk: bool,
+}
+
+/// A fall the state machine detected.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct FallView {
+    /// Robot time, s.
+    pub time: f64,
+    /// `tilt`, `height` or `lean`.
+    pub reason: String,
+    /// CoM at the fall (estimator frame), m.
+    pub com: [f64; 3],
+    /// Torso tilt at the fall, rad.
+    pub tilt: f64,
+}
+
+/// One touchdown: where the foot was to land and where it did (estimator frame).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct FootstepView {
+    pub step: u64,
+    /// Robot time, s.
+    pub time: f64,
+    /// `left` or `right`.
+    pub side: String,
+    pub target: [f64; 3],
+    pub position: [f64; 3],
+    /// Contact was sensed (false: the landing timed out).
+    pub contact: bool,
 }
 
 /// Engage or release the e-stop.
@@ -328,12 +324,5 @@ mod tests {
         assert_eq!(bad.validate().unwrap_err().field, "waypoints[1].t");
         let nan = Goal { point: Some([f64::NAN, 0.0]), velocity: None, waypoints: None };
         assert_eq!(nan.validate().unwrap_err().field, "point[0]");
-    }
-
-    #[test]
-    fn walk_params_ranges() {
-        WalkParams::default().validate().unwrap();
-        let p = WalkParams { swing_duration: 5.0, ..Default::default() };
-        assert_eq!(p.validate().unwrap_err().field, "swing_duration");
     }
 }

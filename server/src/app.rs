@@ -1,13 +1,20 @@
 //! The server's non-real-time side: it owns the control loop's handle, the
-//! plugin slots, the goal and the walking parameters, and answers the API
-//! (HTTP and Zenoh call the same methods). Locks here are ordinary mutexes:
-//! the real-time thread never takes them.
+//! plugin slots, the goal and the gait parameters, serves the loop's
+//! footstep plan requests on a planning service thread (goal added, active
+//! surface and planner, deadline and LIPM fallback), keeps the walk log from
+//! the state machine's events, and answers the API (HTTP and Zenoh call the
+//! same methods). Locks here are ordinary mutexes: the real-time thread
+//! never takes them.
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
-use std::sync::{Arc, Mutex, MutexGuard};
+use std::sync::{Arc, Mutex, MutexGuard, Weak};
+use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use pointfoot_control::CONTROLLERS;
+use pointfoot_control::stack::check_stack_command;
+use pointfoot_control::walking::{Event, GaitParams, ModeCommand, PlanTicket};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::registry::{PluginSpec, Registry};
 use pointfoot_plugins::{FootstepPlanner, HeightSurface, PLANNERS, PluginError, SURFACES};
@@ -16,11 +23,24 @@ use serde_json::Value;
 use utoipa::ToSchema;
 
 use crate::api::{
-    ErrorBody, Goal, PlanBody, PluginInfo, PluginSpecBody, SlotView, SwapResult, WalkParams,
+    ErrorBody, FallView, FootstepView, Goal, ModeRequest, ModeView, PlanBody, PluginInfo,
+    PluginSpecBody, SlotView, SwapResult,
 };
 use crate::planning::{PlanOutcome, PlanSource, PlanningWorker};
 use crate::remote_planner::{self, RemoteCall, RemotePlanner};
-use crate::rt::{LoopHandle, LoopStatus, SwapError, TickSummary};
+use crate::rt::{LoopHandle, LoopStatus, PlanLink, PlanReply, SwapError, TickSummary, Update};
+
+/// Touchdowns kept in the walk log (and shown in the status).
+pub const FOOTSTEP_HISTORY: usize = 32;
+
+/// What the state machine's events told the application.
+#[derive(Debug, Default)]
+struct WalkLog {
+    footsteps: VecDeque<FootstepView>,
+    falls: u64,
+    last_fall: Option<FallView>,
+    events: u64,
+}
 
 /// The three plugin slots.
 pub const SLOTS: [&str; 3] = ["surface", "planner", "controller"];
@@ -38,6 +58,21 @@ impl ApiError {
     }
     pub fn field(field: impl Into<String>, detail: impl Into<String>) -> Self {
         Self::new(422, "invalid_field", detail, Some(field.into()))
+    }
+
+    /// A parameter set's error with the field named at the top level (the
+    /// gait parameters are the body itself, not a plugin's `params`).
+    pub fn from_params(e: PluginError) -> Self {
+        let detail = e.to_string();
+        match e {
+            PluginError::UnknownParam { field, .. } => {
+                ApiError::new(422, "unknown_field", detail, Some(field))
+            }
+            PluginError::InvalidParam { field, .. } => {
+                ApiError::new(422, "invalid_field", detail, Some(field))
+            }
+            _ => ApiError::new(422, "invalid_field", detail, None),
+        }
     }
 }
 
@@ -91,6 +126,8 @@ pub struct Counters {
     pub swaps_applied: AtomicU64,
     pub swaps_refused: AtomicU64,
     pub planner_fallbacks: AtomicU64,
+    /// Plans the service answered for the walking state machine.
+    pub walk_plans: AtomicU64,
     pub zenoh_requests: AtomicU64,
     pub zenoh_rejected: AtomicU64,
 }
@@ -103,9 +140,26 @@ pub struct StatusResponse {
     /// Why the loop is in safe mode.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub safe_reason: Option<String>,
-    /// The walking phase (`holding` until walking exists).
+    /// The walking state machine's phase (`held`, `lowering`, `handover`,
+    /// `releasing`, `dual_support`, `support_to_lift`, `lift`, `land`,
+    /// `land_to_support`, `fallen`, `catching`).
     pub phase: String,
+    /// The robot balances on its own feet (a step phase).
     pub walking: bool,
+    /// The stance foot of the current or coming single support.
+    pub stance: String,
+    /// Steps (touchdowns) since the server started.
+    pub steps: u64,
+    /// The controller in the slot can walk (`mode start`).
+    pub can_walk: bool,
+    /// The last fall: robot time, reason, CoM, torso tilt.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fall: Option<FallView>,
+    /// The newest touchdowns, oldest first: where the foot was to land and where it did.
+    pub footsteps: Vec<FootstepView>,
+    /// The swing foot's landing target, while one is set (estimator frame).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub landing_target: Option<[f64; 3]>,
     pub estop: bool,
     pub uptime_s: f64,
     #[schema(value_type = Object)]
@@ -147,8 +201,10 @@ pub struct App {
     pub robot: Robot,
     control: Mutex<LoopHandle>,
     slots: Mutex<Slots>,
-    goal: Mutex<Option<(Goal, Instant)>>,
-    params: Mutex<WalkParams>,
+    /// The goal and the robot time it was set at (goals move in robot time,
+    /// so a lockstep run repeats).
+    goal: Mutex<Option<(Goal, f64)>>,
+    gait: Mutex<GaitParams>,
     estop: Arc<dyn EstopSink>,
     estop_engaged: AtomicBool,
     link: Arc<dyn LinkMonitor>,
@@ -161,6 +217,11 @@ pub struct App {
     /// The session remote planners are queried on; `None`: no `remote` planner.
     zenoh: Option<zenoh::Session>,
     last_plan: Mutex<Option<Value>>,
+    walk_log: Mutex<WalkLog>,
+    /// The loop runs in lockstep (plans then have no wall-clock deadline to speak of).
+    lockstep: bool,
+    service: Mutex<Option<JoinHandle<()>>>,
+    service_stop: Arc<AtomicBool>,
 }
 
 impl std::fmt::Debug for App {
@@ -245,7 +306,7 @@ impl App {
                 controller,
             }),
             goal: Mutex::new(None),
-            params: Mutex::new(WalkParams::default()),
+            gait: Mutex::new(GaitParams::default()),
             estop,
             estop_engaged: AtomicBool::new(false),
             link,
@@ -260,7 +321,99 @@ impl App {
             ),
             zenoh,
             last_plan: Mutex::new(None),
+            walk_log: Mutex::new(WalkLog::default()),
+            lockstep: false,
+            service: Mutex::new(None),
+            service_stop: Arc::new(AtomicBool::new(false)),
         })
+    }
+
+    /// The gait parameters the loop was started with (no update sent).
+    pub fn set_gait_initial(&mut self, gait: GaitParams) {
+        *self.gait.get_mut().unwrap_or_else(|e| e.into_inner()) = gait;
+    }
+
+    /// The loop runs in lockstep: the planning service then waits for a slow
+    /// planner (robot time stands still meanwhile) instead of falling back.
+    pub fn set_lockstep(&mut self, lockstep: bool) {
+        self.lockstep = lockstep;
+    }
+
+    /// Starts the planning service: it serves the loop's plan requests and
+    /// keeps the walk log. Call once, after wrapping the app in an `Arc`.
+    pub fn start_service(self: &Arc<Self>) -> std::io::Result<()> {
+        let Some(link) = lock(&self.control).take_plan_link() else { return Ok(()) };
+        let app = Arc::downgrade(self);
+        let stop = self.service_stop.clone();
+        let thread = std::thread::Builder::new()
+            .name("pointfoot-walk-service".into())
+            .spawn(move || serve_walk(app, link, &stop))?;
+        *lock(&self.service) = Some(thread);
+        Ok(())
+    }
+
+    /// One plan request of the state machine: the goal where it is at the
+    /// request's robot time, the active surface and planner, the deadline
+    /// and fallback of [`PlanningWorker`].
+    fn serve_plan(&self, ticket: PlanTicket) -> Option<PlanReply> {
+        let mut request = ticket.request;
+        request.goal = self.goal_position(ticket.time);
+        let (surface, planner) = self.planning_plugins();
+        let deadline =
+            if self.lockstep { crate::rt::LOCKSTEP_PLAN_WAIT / 2 } else { self.plan_deadline };
+        let outcome =
+            self.planning.plan(request, surface, self.terrain.1.clone(), planner, deadline).ok()?;
+        self.counters.walk_plans.fetch_add(1, Ordering::Relaxed);
+        let fallback = matches!(outcome.source, PlanSource::Fallback { .. });
+        if fallback {
+            self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
+        }
+        self.record_plan(&outcome, ticket.time);
+        Some(PlanReply { id: ticket.id, plan: outcome.plan, fallback })
+    }
+
+    fn record_plan(&self, outcome: &PlanOutcome, robot_time: f64) {
+        let mut summary = serde_json::to_value(&outcome.source).unwrap_or(Value::Null);
+        if let Some(m) = summary.as_object_mut() {
+            m.insert("planner".into(), Value::from(outcome.planner));
+            m.insert("footstep".into(), serde_json::json!(outcome.plan.footstep));
+            m.insert("converged".into(), Value::from(outcome.plan.converged));
+            m.insert("elapsed_us".into(), Value::from(outcome.elapsed_us));
+            if robot_time.is_finite() {
+                m.insert("time".into(), Value::from(robot_time));
+            }
+        }
+        *lock(&self.last_plan) = Some(summary);
+    }
+
+    fn record_event(&self, event: Event) {
+        let mut log = lock(&self.walk_log);
+        log.events += 1;
+        match event {
+            Event::Touchdown { time, step, side, position, target, contact, .. } => {
+                if log.footsteps.len() == FOOTSTEP_HISTORY {
+                    log.footsteps.pop_front();
+                }
+                log.footsteps.push_back(FootstepView {
+                    step,
+                    time,
+                    side: side_name(side).into(),
+                    target,
+                    position,
+                    contact,
+                });
+            }
+            Event::Fall { time, reason, com, tilt } => {
+                log.falls += 1;
+                let reason = serde_json::to_value(reason)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default();
+                tracing::warn!(time, reason = %reason, "the robot fell");
+                log.last_fall = Some(FallView { time, reason, com, tilt });
+            }
+            Event::Phase { .. } | Event::Harness { .. } | Event::Plan { .. } => {}
+        }
     }
 
     pub fn loop_status(&self) -> LoopStatus {
@@ -283,11 +436,18 @@ impl App {
                 ),
             ),
         };
+        let log = lock(&self.walk_log);
         StatusResponse {
             mode,
             safe_reason,
-            phase: "holding".into(),
-            walking: false,
+            phase: enum_name(&s.phase),
+            walking: s.phase.is_walking(),
+            stance: side_name(s.stance).into(),
+            steps: s.steps,
+            can_walk: s.can_walk,
+            fall: log.last_fall.clone(),
+            footsteps: log.footsteps.iter().cloned().collect(),
+            landing_target: s.landing_target,
             estop: self.estop_engaged.load(Ordering::Relaxed),
             uptime_s: self.started.elapsed().as_secs_f64(),
             ticks: s.timing,
@@ -328,7 +488,8 @@ impl App {
                 d
             },
             goal: lock(&self.goal).as_ref().map(|(g, _)| g.clone()),
-            planner_fallbacks: self.counters.planner_fallbacks.load(Ordering::Relaxed),
+            planner_fallbacks: self.counters.planner_fallbacks.load(Ordering::Relaxed)
+                + s.lift_deadline_fallbacks,
             last_plan: lock(&self.last_plan).clone(),
         }
     }
@@ -393,12 +554,17 @@ impl App {
         };
         let active = match slot {
             "surface" => {
-                let built = SURFACES.build(&ps).map_err(|e| refused(e.into()))?;
+                let built: Arc<dyn HeightSurface> =
+                    Arc::from(SURFACES.build(&ps).map_err(|e| refused(e.into()))?);
                 let active = PluginSpecBody {
                     kind: spec.kind.clone(),
                     params: with_defaults(&SURFACES, &spec),
                 };
-                lock(&self.slots).surface = (active.clone(), Arc::from(built));
+                // The state machine's CoM height target follows it from the next tick.
+                lock(&self.control)
+                    .request(Update::Surface(built.clone()), Duration::from_secs(2))
+                    .map_err(|e| refused(swap_error(e)))?;
+                lock(&self.slots).surface = (active.clone(), built);
                 active
             }
             "planner" => {
@@ -409,16 +575,9 @@ impl App {
             _ => {
                 let built = CONTROLLERS.build(&ps).map_err(|e| refused(e.into()))?;
                 let params = built.params();
-                lock(&self.control).swap_controller(built, Duration::from_secs(2)).map_err(
-                    |e| {
-                        refused(match e {
-                            SwapError::Refused(reason) => {
-                                ApiError::new(422, "refused", reason, Some("params".into()))
-                            }
-                            other => ApiError::new(503, "unavailable", other.to_string(), None),
-                        })
-                    },
-                )?;
+                lock(&self.control)
+                    .swap_controller(built, Duration::from_secs(2))
+                    .map_err(|e| refused(swap_error(e)))?;
                 let active = PluginSpecBody { kind: spec.kind.clone(), params };
                 lock(&self.slots).controller = active.clone();
                 active
@@ -455,10 +614,10 @@ impl App {
             state: body.state,
             stance: body.stance,
             time_to_switch: body.time_to_switch,
-            t_reversal: Some(body.t_reversal.unwrap_or(self.params().t_reversal)),
+            t_reversal: Some(body.t_reversal.unwrap_or(self.gait().t_reversal)),
             swing_side: body.swing_side,
             limits: body.limits,
-            goal: body.goal.or_else(|| self.goal_position()),
+            goal: body.goal.or_else(|| self.goal_position(self.loop_status().time)),
         };
         request.validate().map_err(|e| match e {
             pointfoot_plugins::PlanError::InvalidRequest { field, reason } => {
@@ -474,14 +633,7 @@ impl App {
         if matches!(outcome.source, PlanSource::Fallback { .. }) {
             self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
         }
-        let mut summary = serde_json::to_value(&outcome.source).unwrap_or(Value::Null);
-        if let Some(m) = summary.as_object_mut() {
-            m.insert("planner".into(), Value::from(outcome.planner));
-            m.insert("footstep".into(), serde_json::json!(outcome.plan.footstep));
-            m.insert("converged".into(), Value::from(outcome.plan.converged));
-            m.insert("elapsed_us".into(), Value::from(outcome.elapsed_us));
-        }
-        *lock(&self.last_plan) = Some(summary);
+        self.record_plan(&outcome, f64::NAN);
         Ok(outcome)
     }
 
@@ -489,14 +641,15 @@ impl App {
         lock(&self.goal).as_ref().map(|(g, _)| g.clone())
     }
 
-    /// The goal's position now.
-    pub fn goal_position(&self) -> Option<[f64; 2]> {
-        lock(&self.goal).as_ref().map(|(g, t0)| g.position_at(t0.elapsed().as_secs_f64()))
+    /// The goal's position at robot time `time`.
+    pub fn goal_position(&self, time: f64) -> Option<[f64; 2]> {
+        lock(&self.goal).as_ref().map(|(g, t0)| g.position_at((time - t0).max(0.0)))
     }
 
     pub fn set_goal(&self, goal: Goal) -> Result<Goal, ApiError> {
         goal.validate().map_err(|e| ApiError::field(e.field, e.reason))?;
-        *lock(&self.goal) = Some((goal.clone(), Instant::now()));
+        let now = self.loop_status().time;
+        *lock(&self.goal) = Some((goal.clone(), now));
         Ok(goal)
     }
 
@@ -504,27 +657,70 @@ impl App {
         *lock(&self.goal) = None;
     }
 
-    pub fn params(&self) -> WalkParams {
-        lock(&self.params).clone()
+    /// The gait parameters, every default filled in.
+    pub fn gait(&self) -> GaitParams {
+        *lock(&self.gait)
     }
 
-    pub fn set_params(&self, params: WalkParams) -> Result<WalkParams, ApiError> {
-        params.validate().map_err(|e| ApiError::field(e.field, e.reason))?;
-        *lock(&self.params) = params.clone();
-        Ok(params)
+    /// Validates and applies gait parameters (a whole set; omitted members
+    /// take their defaults): durations from the next phase, the rest at once.
+    pub fn set_gait(&self, params: &Value) -> Result<GaitParams, ApiError> {
+        let gait = GaitParams::from_json(params).map_err(ApiError::from_params)?;
+        lock(&self.control)
+            .request(Update::Gait(gait), Duration::from_secs(2))
+            .map_err(swap_error)?;
+        *lock(&self.gait) = gait;
+        Ok(gait)
     }
 
-    pub fn set_walking(&self, walking: bool) -> Result<(), ApiError> {
-        if walking {
-            return Err(ApiError::new(
-                409,
-                "conflict",
-                "walking is not available: this server runs the start-up controller and holds the robot's posture; \
-                 the walking state machine is not part of it yet",
-                Some("walking".into()),
-            ));
+    /// The walking mode as the API shows it.
+    pub fn mode(&self) -> ModeView {
+        let s = self.loop_status();
+        ModeView { phase: enum_name(&s.phase), walking: s.phase.is_walking(), can_walk: s.can_walk }
+    }
+
+    /// `start`: lower, hand over, release, step. `stop`: step in place where
+    /// the robot is (the goal becomes its position). `hold`: catch it in the
+    /// harness and return to the start-up controller. 409 with the reason
+    /// where the transition is not allowed.
+    pub fn set_mode(&self, request: ModeRequest) -> Result<ModeView, ApiError> {
+        let conflict =
+            |reason: &str| ApiError::new(409, "conflict", reason.to_owned(), Some("mode".into()));
+        let s = self.loop_status();
+        match request.mode {
+            crate::api::ModeName::Start => {
+                if self.estop_engaged() {
+                    return Err(conflict("the e-stop is engaged: release it before `start`"));
+                }
+                if s.mode != crate::rt::LoopMode::Active {
+                    return Err(conflict(
+                        "the control loop is not active (no healthy robot link): `start` once it is",
+                    ));
+                }
+                check_stack_command(s.can_walk, s.phase, ModeCommand::Start).map_err(conflict)?;
+                self.command(ModeCommand::Start)?;
+            }
+            crate::api::ModeName::Hold => self.command(ModeCommand::Hold)?,
+            crate::api::ModeName::Stop => {
+                if s.phase.is_walking() {
+                    let here =
+                        Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
+                    *lock(&self.goal) = Some((here, s.time));
+                }
+            }
         }
-        Ok(())
+        Ok(self.mode())
+    }
+
+    fn command(&self, command: ModeCommand) -> Result<(), ApiError> {
+        lock(&self.control).request(Update::Mode(command), Duration::from_secs(2)).map_err(|e| {
+            match e {
+                SwapError::Conflict(reason) => {
+                    ApiError::new(409, "conflict", reason, Some("mode".into()))
+                }
+                other => ApiError::new(503, "unavailable", other.to_string(), None),
+            }
+        })
     }
 
     pub fn estop_engaged(&self) -> bool {
@@ -611,7 +807,31 @@ impl App {
             "planner_fallbacks_total",
             "counter",
             "Late or failed plans replaced by the LIPM fallback.",
-            c.planner_fallbacks.load(Ordering::Relaxed) as f64,
+            (c.planner_fallbacks.load(Ordering::Relaxed) + s.lift_deadline_fallbacks) as f64,
+        );
+        let (falls, events) = {
+            let log = lock(&self.walk_log);
+            (log.falls, log.events)
+        };
+        metric("steps_total", "counter", "Steps (touchdowns) taken.", s.steps as f64);
+        metric("falls_total", "counter", "Falls the state machine detected.", falls as f64);
+        metric(
+            "walking",
+            "gauge",
+            "1 while the robot balances by stepping.",
+            f64::from(u8::from(s.phase.is_walking())),
+        );
+        metric(
+            "walk_events_total",
+            "counter",
+            "State machine events logged (phase changes, plans, touchdowns, falls, harness moves).",
+            events as f64,
+        );
+        metric(
+            "walk_events_dropped_total",
+            "counter",
+            "State machine events dropped on a full ring.",
+            s.events_dropped as f64,
         );
         metric(
             "http_requests_total",
@@ -647,6 +867,56 @@ impl App {
     }
 
     pub fn stop(&self) {
+        self.service_stop.store(true, Ordering::Release);
+        if let Some(t) = lock(&self.service).take() {
+            t.thread().unpark();
+            let _ = t.join();
+        }
         lock(&self.control).stop();
+    }
+}
+
+/// The planning service: serves the loop's plan requests and keeps the walk
+/// log, until the app is gone or stopped.
+fn serve_walk(app: Weak<App>, mut link: PlanLink, stop: &AtomicBool) {
+    while !stop.load(Ordering::Acquire) {
+        let Some(app) = app.upgrade() else { break };
+        let mut busy = false;
+        while let Ok(e) = link.events.pop() {
+            app.record_event(e);
+            busy = true;
+        }
+        if let Ok(ticket) = link.requests.pop() {
+            if let Some(reply) = app.serve_plan(ticket) {
+                let _ = link.replies.push(reply);
+                link.loop_thread.unpark();
+            }
+            busy = true;
+        }
+        drop(app);
+        if !busy {
+            std::thread::park_timeout(Duration::from_millis(1));
+        }
+    }
+}
+
+/// The API's error for a failed update of the loop.
+fn swap_error(e: SwapError) -> ApiError {
+    match e {
+        SwapError::Refused(reason) => ApiError::new(422, "refused", reason, Some("params".into())),
+        SwapError::Conflict(reason) => ApiError::new(409, "conflict", reason, Some("kind".into())),
+        other => ApiError::new(503, "unavailable", other.to_string(), None),
+    }
+}
+
+/// The snake_case name serde gives a unit enum variant.
+fn enum_name<T: Serialize>(v: &T) -> String {
+    serde_json::to_value(v).ok().and_then(|v| v.as_str().map(str::to_owned)).unwrap_or_default()
+}
+
+fn side_name(side: pointfoot_plugins::Side) -> &'static str {
+    match side {
+        pointfoot_plugins::Side::Left => "left",
+        pointfoot_plugins::Side::Right => "right",
     }
 }

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::api::PluginSpecBody;
 use crate::rt::{LoopConfig, Timing};
+use pointfoot_control::walking::GaitParams;
 
 const HUME_URDF: &str = include_str!("../../deploy/robots/hume/hume.urdf");
 const HUME_CONFIG: &str = include_str!("../../deploy/robots/hume/hume.toml");
@@ -24,6 +25,8 @@ pub struct ServeConfig {
     pub plugins: PluginsSection,
     pub bridge: BridgeSection,
     pub zenoh: ZenohSection,
+    /// The walking state machine's parameters (the `/api/v1/params` body).
+    pub gait: GaitParams,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -119,7 +122,7 @@ impl Default for PluginsSection {
         PluginsSection {
             surface: spec("flat", serde_json::json!({"z0": 0.85})),
             planner: spec("newton", serde_json::json!({})),
-            controller: spec("joint_impedance", serde_json::json!({})),
+            controller: spec("wbosc", serde_json::json!({})),
         }
     }
 }
@@ -241,6 +244,16 @@ impl ServeConfig {
         if !(rate.is_finite() && (0.0..=1000.0).contains(&rate)) {
             return err("zenoh.status_rate", format!("{rate} Hz is outside [0, 1000]"));
         }
+        let gait = serde_json::to_value(self.gait).unwrap_or_default();
+        if let Err(e) = GaitParams::from_json(&gait) {
+            let (key, reason) = match e {
+                pointfoot_plugins::PluginError::InvalidParam { field, reason, .. } => {
+                    (format!("gait.{field}"), reason)
+                }
+                other => ("gait".into(), other.to_string()),
+            };
+            return err(&key, reason);
+        }
         if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
             return err("http.bind", format!("`{}` is not an address:port", self.http.bind));
         }
@@ -253,6 +266,7 @@ impl ServeConfig {
             stale_timeout: Duration::from_secs_f64(self.control.stale_timeout),
             max_joint_speed: self.control.max_joint_speed,
             rt_priority: self.control.rt_priority,
+            lockstep_plan_delay: self.control.plan_deadline,
         }
     }
 

@@ -5,7 +5,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use pointfoot_bridge::Bridge;
-use pointfoot_bridge::wire::{self, CommandMsg, HardwareState, WIRE_VERSION};
+use pointfoot_bridge::wire::{
+    self, CommandMsg, HardwareState, HarnessAction, HarnessCommand, WIRE_VERSION,
+};
+use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{GainSchedule, JointCommand, Measurement};
 use pointfoot_model::config::Robot;
 use serde_json::{Value, json};
@@ -29,6 +32,17 @@ pub fn actuator_legs(robot: &Robot) -> Vec<usize> {
             usize::from(!model.supports[right].contains(&id))
         })
         .collect()
+}
+
+/// The bridge's harness move for a state machine request.
+pub fn harness_action(request: HarnessRequest) -> HarnessAction {
+    match request {
+        HarnessRequest::Lower => HarnessAction::Lower,
+        HarnessRequest::Freeze => HarnessAction::Freeze,
+        HarnessRequest::Release => HarnessAction::Release,
+        HarnessRequest::HoldHere => HarnessAction::HoldHere,
+        HarnessRequest::Raise => HarnessAction::Raise,
+    }
 }
 
 /// Copies a hardware sample into the controller's measurement (no allocation).
@@ -134,6 +148,10 @@ impl EmbeddedBridge {
     pub fn bridge(&self) -> &Bridge {
         &self.bridge
     }
+
+    pub fn bridge_mut(&mut self) -> &mut Bridge {
+        &mut self.bridge
+    }
 }
 
 impl Hardware for EmbeddedBridge {
@@ -171,5 +189,9 @@ impl Hardware for EmbeddedBridge {
 
     fn damp(&mut self) {
         self.damp_next = true;
+    }
+
+    fn harness(&mut self, request: HarnessRequest) {
+        self.bridge.harness(HarnessCommand::Action(harness_action(request)));
     }
 }

@@ -6,9 +6,12 @@
 //! route (PUT, POST, DELETE) needs `Authorization: Bearer TOKEN`.
 
 use std::convert::Infallible;
+
 use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Duration;
+
+use serde_json::Value;
 
 use axum::body::Bytes;
 use axum::extract::{FromRequest, Path, Query, Request, State};
@@ -23,8 +26,8 @@ use serde::de::DeserializeOwned;
 use utoipa::OpenApi;
 
 use crate::api::{
-    ErrorBody, EstopBody, Goal, ModeBody, PlanBody, PluginSpecBody, SlotView, SwapResult,
-    WalkParams,
+    ErrorBody, EstopBody, FallView, FootstepView, Goal, ModeName, ModeRequest, ModeView, PlanBody,
+    PluginSpecBody, SlotView, SwapResult,
 };
 use crate::app::{ApiError, App, StatusResponse};
 use crate::planning::PlanOutcome;
@@ -139,6 +142,7 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/v1/plugins/{slot}", get(plugin_slot).put(swap_plugin))
         .route("/api/v1/goal", get(get_goal).put(put_goal).delete(delete_goal))
         .route("/api/v1/params", get(get_params).put(put_params))
+        .route("/api/v1/params/schema", get(get_params_schema))
         .route("/api/v1/plan", axum::routing::post(post_plan))
         .route("/api/v1/mode", get(get_mode).put(put_mode))
         .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
@@ -219,17 +223,25 @@ async fn delete_goal(State(app): State<Arc<App>>) -> StatusCode {
     StatusCode::NO_CONTENT
 }
 
-#[utoipa::path(get, path = "/api/v1/params", responses((status = 200, body = WalkParams)))]
-async fn get_params(State(app): State<Arc<App>>) -> Json<WalkParams> {
-    Json(app.params())
+/// The gait parameters (phase durations, swing, planning, start-up, falls),
+/// every member with its value; `GET /api/v1/params/schema` documents them.
+#[utoipa::path(get, path = "/api/v1/params", responses((status = 200, description = "the gait parameters", body = Object)))]
+async fn get_params(State(app): State<Arc<App>>) -> Json<Value> {
+    Json(serde_json::to_value(app.gait()).unwrap_or_default())
 }
 
-#[utoipa::path(put, path = "/api/v1/params", request_body = WalkParams, responses((status = 200, body = WalkParams), (status = 422, body = ErrorBody)))]
+#[utoipa::path(get, path = "/api/v1/params/schema", responses((status = 200, description = "JSON schema of the gait parameters, with their defaults", body = Object)))]
+async fn get_params_schema() -> Json<Value> {
+    Json(pointfoot_control::walking::GaitParams::schema())
+}
+
+#[utoipa::path(put, path = "/api/v1/params", request_body(content = Object, description = "a whole set; omitted members take their defaults"), responses((status = 200, description = "the gait parameters now", body = Object), (status = 422, body = ErrorBody)))]
 async fn put_params(
     State(app): State<Arc<App>>,
-    ApiJson(p): ApiJson<WalkParams>,
-) -> Result<Json<WalkParams>, ApiError> {
-    app.set_params(p).map(Json)
+    ApiJson(p): ApiJson<Value>,
+) -> Result<Json<Value>, ApiError> {
+    let gait = blocking(move || app.set_gait(&p)).await??;
+    Ok(Json(serde_json::to_value(gait).unwrap_or_default()))
 }
 
 #[utoipa::path(post, path = "/api/v1/plan", request_body = PlanBody,
@@ -241,18 +253,17 @@ async fn post_plan(
     blocking(move || app.plan(body)).await?.map(Json)
 }
 
-#[utoipa::path(get, path = "/api/v1/mode", responses((status = 200, body = ModeBody)))]
-async fn get_mode() -> Json<ModeBody> {
-    Json(ModeBody { walking: false })
+#[utoipa::path(get, path = "/api/v1/mode", responses((status = 200, body = ModeView)))]
+async fn get_mode(State(app): State<Arc<App>>) -> Json<ModeView> {
+    Json(app.mode())
 }
 
-#[utoipa::path(put, path = "/api/v1/mode", request_body = ModeBody, responses((status = 200, body = ModeBody), (status = 409, body = ErrorBody)))]
+#[utoipa::path(put, path = "/api/v1/mode", request_body = ModeRequest, responses((status = 200, body = ModeView), (status = 409, description = "not allowed now (e-stop engaged, fallen, a posture controller in the slot); `detail` says why", body = ErrorBody)))]
 async fn put_mode(
     State(app): State<Arc<App>>,
-    ApiJson(m): ApiJson<ModeBody>,
-) -> Result<Json<ModeBody>, ApiError> {
-    app.set_walking(m.walking)?;
-    Ok(Json(m))
+    ApiJson(m): ApiJson<ModeRequest>,
+) -> Result<Json<ModeView>, ApiError> {
+    blocking(move || app.set_mode(m)).await?.map(Json)
 }
 
 #[utoipa::path(get, path = "/api/v1/estop", responses((status = 200, body = EstopBody)))]
@@ -333,6 +344,7 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         put_goal,
         delete_goal,
         get_params,
+        get_params_schema,
         put_params,
         post_plan,
         get_mode,
@@ -347,9 +359,12 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         SlotView,
         SwapResult,
         Goal,
-        WalkParams,
         PlanBody,
-        ModeBody,
+        ModeRequest,
+        ModeName,
+        ModeView,
+        FallView,
+        FootstepView,
         EstopBody,
         StatusResponse
     ))

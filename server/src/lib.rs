@@ -10,5 +10,6 @@ pub mod http;
 pub mod planning;
 pub mod remote_planner;
 pub mod rt;
+pub mod walk;
 pub mod zenoh_api;
 pub mod zenoh_link;

@@ -25,6 +25,8 @@ enum Command {
     Plan(cli::plan::PlanArgs),
     /// Step-to-step walking simulation of the PIP alone with a planner plugin in the loop, from a TOML scenario.
     Pipwalk(cli::pipwalk::PipwalkArgs),
+    /// The whole robot walking in lockstep (simulated bridge, control stack, planner), from a TOML scenario; prints a JSON summary.
+    Walk(cli::walk::WalkArgs),
     /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
     Simulate(cli::simulate::SimulateArgs),
     /// The simulated SEA hardware as a Zenoh node (lockstep or real time).
@@ -48,6 +50,7 @@ fn main() -> std::process::ExitCode {
         Command::Dynamics(args) => cli::dynamics::run(args),
         Command::Plan(args) => cli::plan::run(args),
         Command::Pipwalk(args) => cli::pipwalk::run(args),
+        Command::Walk(args) => cli::walk::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bridge(args) => cli::bridge::run(args),
     };

@@ -9,8 +9,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use pointfoot_plugins::planner::Lipm;
-use pointfoot_plugins::surface::Flat;
+use pointfoot_plugins::planner::lipm_fallback;
 use pointfoot_plugins::{FootstepPlan, FootstepPlanner, HeightSurface, PlanError, PlanRequest};
 use serde::Serialize;
 
@@ -137,17 +136,32 @@ impl Drop for PlanningWorker {
     }
 }
 
-/// The LIPM closed form on the flat surface at the CoM's current height and
-/// flat ground at the stance foot, with the active planner's limits and t′.
+/// Serves one plan request of the walking state machine: the goal (where it
+/// is at the request's robot time) added, planned on the worker with its
+/// deadline and LIPM fallback. The server's planning service and the
+/// lockstep walk runner both call it.
+pub fn serve_ticket(
+    worker: &PlanningWorker,
+    ticket: &pointfoot_control::walking::PlanTicket,
+    goal: Option<[f64; 2]>,
+    surface: Arc<dyn HeightSurface>,
+    terrain: Arc<dyn HeightSurface>,
+    planner: Arc<dyn FootstepPlanner>,
+    deadline: Duration,
+) -> Result<PlanOutcome, PlanError> {
+    let mut request = ticket.request;
+    request.goal = goal;
+    worker.plan(request, surface, terrain, planner, deadline)
+}
+
+/// The LIPM fallback with the active planner's limits and t′
+/// ([`pointfoot_plugins::planner::lipm_fallback`]).
 pub fn fallback(
     request: &PlanRequest,
     surface: &dyn HeightSurface,
     planner: &dyn FootstepPlanner,
 ) -> Result<FootstepPlan, PlanError> {
-    let lipm = Lipm { common: *planner.common() };
-    let com_surface = Flat { z0: surface.height(request.state.x, request.state.y) };
-    let ground = Flat { z0: request.stance[2] };
-    lipm.plan(request, &com_surface, &ground)
+    lipm_fallback(request, surface, planner.common())
 }
 
 #[cfg(test)]

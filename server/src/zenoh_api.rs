@@ -28,7 +28,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::query::Query;
 use zenoh::sample::{Sample, SampleKind};
 
-use crate::api::{EstopBody, ModeBody, PlanBody, PluginSpecBody, WalkParams};
+use crate::api::{EstopBody, ModeRequest, PlanBody, PluginSpecBody};
 use crate::app::{ApiError, App};
 use crate::http::{BODY_LIMIT, constant_time_eq, parse_json};
 
@@ -142,15 +142,12 @@ pub fn dispatch(
             app.clear_goal();
             Ok(Answer::Json(Value::Null))
         }
-        ("params", Method::Get) => json(app.params()),
-        ("params", Method::Put) => json(app.set_params(parse_json::<WalkParams>(body()?)?)?),
+        ("params", Method::Get) => json(app.gait()),
+        ("params/schema", Method::Get) => json(pointfoot_control::walking::GaitParams::schema()),
+        ("params", Method::Put) => json(app.set_gait(&parse_json::<Value>(body()?)?)?),
         ("plan", Method::Post | Method::Put) => json(app.plan(parse_json::<PlanBody>(body()?)?)?),
-        ("mode", Method::Get) => json(ModeBody { walking: false }),
-        ("mode", Method::Put) => {
-            let m: ModeBody = parse_json(body()?)?;
-            app.set_walking(m.walking)?;
-            json(m)
-        }
+        ("mode", Method::Get) => json(app.mode()),
+        ("mode", Method::Put) => json(app.set_mode(parse_json::<ModeRequest>(body()?)?)?),
         ("estop", Method::Get) => json(EstopBody { engaged: app.estop_engaged() }),
         ("estop", Method::Put | Method::Post) => {
             let b: EstopBody = parse_json(body()?)?;
@@ -166,14 +163,16 @@ pub fn dispatch(
                 _ => Err(not_allowed()),
             }
         }
-        ("status" | "plugins" | "goal" | "params" | "plan" | "mode" | "estop" | "metrics", _) => {
-            Err(not_allowed())
-        }
+        (
+            "status" | "plugins" | "goal" | "params" | "params/schema" | "plan" | "mode" | "estop"
+            | "metrics",
+            _,
+        ) => Err(not_allowed()),
         _ => Err(ApiError::new(
             404,
             "not_found",
             format!(
-                "no resource `{route}` (status, plugins, plugins/<slot>, goal, params, plan, mode, estop, metrics)"
+                "no resource `{route}` (status, plugins, plugins/<slot>, goal, params, params/schema, plan, mode, estop, metrics)"
             ),
             Some("key".into()),
         )),

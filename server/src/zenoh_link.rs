@@ -11,7 +11,11 @@ use std::thread::{JoinHandle, Thread};
 use std::time::{Duration, Instant};
 
 use pointfoot_bridge::keys::Keys;
-use pointfoot_bridge::wire::{self, CommandMsg, EstopMsg, HardwareState, WIRE_VERSION};
+use pointfoot_bridge::wire::{
+    self, CommandMsg, EstopMsg, HardwareState, HarnessAction, HarnessCommand, HarnessMsg,
+    WIRE_VERSION,
+};
+use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{JointCommand, Measurement};
 use pointfoot_model::config::Robot;
 use serde_json::{Value, json};
@@ -20,7 +24,7 @@ use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
 use crate::app::{EstopSink, LinkMonitor};
-use crate::hardware::{actuator_legs, fill_command, fill_measurement};
+use crate::hardware::{actuator_legs, fill_command, fill_measurement, harness_action};
 use crate::rt::{Hardware, HardwareError, Link, Timing};
 
 /// Most actuators a command frame carries.
@@ -84,6 +88,8 @@ pub struct ZenohHardware {
     last_seq: u64,
     last_fresh: Instant,
     commands: rtrb::Producer<CommandFrame>,
+    /// Harness moves for the publisher thread.
+    harness: rtrb::Producer<HarnessAction>,
     publisher: Thread,
     legs: Vec<usize>,
     wire: CommandMsg,
@@ -242,6 +248,7 @@ pub fn connect(
         anyhow::bail!("the robot has {n} actuators; a Zenoh link carries at most {MAX_ACTUATORS}");
     }
     let (tx, mut rx) = rtrb::RingBuffer::<CommandFrame>::new(16);
+    let (harness_tx, mut harness_rx) = rtrb::RingBuffer::<HarnessAction>::new(8);
     let stop = Arc::new(AtomicBool::new(false));
     let publisher = {
         let cmd_pub = session
@@ -251,6 +258,11 @@ pub fn connect(
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.command))?;
+        // Harness moves are rare and must not be lost: the key's default, reliable QoS.
+        let harness_pub = session
+            .declare_publisher(keys.harness.clone())
+            .wait()
+            .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.harness))?;
         let stop = stop.clone();
         std::thread::Builder::new().name("pointfoot-commands".into()).spawn(move || {
             let mut buf = Vec::with_capacity(2048);
@@ -261,6 +273,12 @@ pub fn connect(
                 joints: Vec::with_capacity(MAX_ACTUATORS),
             };
             while !stop.load(Ordering::Acquire) {
+                while let Ok(action) = harness_rx.pop() {
+                    let msg = HarnessMsg::new(HarnessCommand::Action(action));
+                    if let Ok(bytes) = serde_json::to_vec(&msg) {
+                        let _ = harness_pub.put(bytes).wait();
+                    }
+                }
                 match rx.pop() {
                     Ok(frame) => {
                         msg.seq = frame.seq;
@@ -291,6 +309,7 @@ pub fn connect(
         last_seq: 0,
         last_fresh: Instant::now(),
         commands: tx,
+        harness: harness_tx,
         publisher: publisher_thread,
         legs: actuator_legs(robot),
         wire: CommandMsg {
@@ -384,6 +403,12 @@ impl Hardware for ZenohHardware {
 
     fn damp(&mut self) {
         self.damp_next = true;
+    }
+
+    fn harness(&mut self, request: HarnessRequest) {
+        // Wait-free hand-over; the publisher thread sends it.
+        let _ = self.harness.push(harness_action(request));
+        self.publisher.unpark();
     }
 
     fn send_now(&mut self, command: &JointCommand) {

@@ -167,9 +167,11 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
             422,
             Some("waypoints[1].t"),
         ),
-        ("PUT", "/api/v1/params", r#"{"swing_duration": 9.0}"#, 422, Some("swing_duration")),
+        ("PUT", "/api/v1/params", r#"{"lift": 9.0}"#, 422, Some("lift")),
+        ("PUT", "/api/v1/params", r#"{"swing_duration": 0.3}"#, 422, Some("swing_duration")),
         ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2]}"#, 422, Some("t_reversal")),
-        ("PUT", "/api/v1/mode", r#"{"walking": true}"#, 409, Some("walking")),
+        ("PUT", "/api/v1/mode", r#"{"mode": "start"}"#, 409, Some("mode")),
+        ("PUT", "/api/v1/mode", r#"{"mode": "run"}"#, 422, None),
         ("GET", "/api/v1/telemetry?rate_hz=1000", "", 422, Some("rate_hz")),
         ("GET", "/api/v1/telemetry?rate=5", "", 400, Some("rate")),
         ("GET", "/api/v1/telemetry?rate_hz=fast", "", 400, Some("rate_hz")),
@@ -239,7 +241,7 @@ async fn goal_params_mode_estop_metrics_openapi() {
     );
 
     assert_eq!(
-        call(&app, "PUT", "/api/v1/mode", Some(r#"{"walking": false}"#), None).await.status,
+        call(&app, "PUT", "/api/v1/mode", Some(r#"{"mode": "stop"}"#), None).await.status,
         200
     );
     let r = call(&app, "POST", "/api/v1/estop", Some(r#"{"engaged": true}"#), None).await;
@@ -282,7 +284,7 @@ async fn a_token_guards_every_mutating_route() {
         ("PUT", "/api/v1/goal", r#"{"point": [0, 0]}"#),
         ("DELETE", "/api/v1/goal", ""),
         ("PUT", "/api/v1/params", "{}"),
-        ("PUT", "/api/v1/mode", r#"{"walking": false}"#),
+        ("PUT", "/api/v1/mode", r#"{"mode": "stop"}"#),
         ("POST", "/api/v1/estop", r#"{"engaged": true}"#),
     ] {
         let b = (!body.is_empty()).then_some(body);

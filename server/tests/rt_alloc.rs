@@ -19,7 +19,7 @@ use common::{hume, wait_for};
 use pointfoot_control::damping::{Damping, DampingParams};
 use pointfoot_control::{
     ControlError, Estimate, JointCommand, JointImpedance, JointImpedanceParams, Measurement,
-    WholeBodyController,
+    Reference, WholeBodyController,
 };
 use pointfoot_model::config::Robot;
 use pointfoot_server::rt::mock::{HEALTHY, HeldLegs, STALE};
@@ -175,9 +175,10 @@ impl WholeBodyController for Allocating {
     fn update(
         &mut self,
         estimate: &Estimate,
+        reference: &Reference,
         command: &mut JointCommand,
     ) -> Result<(), ControlError> {
         std::hint::black_box(Vec::<f64>::with_capacity(4));
-        self.0.update(estimate, command)
+        self.0.update(estimate, reference, command)
     }
 }

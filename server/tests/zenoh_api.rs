@@ -150,7 +150,7 @@ fn every_resource_round_trips() {
     params["t_reversal"] = json!([0.25, 0.18]);
     let set = query(c, "params", Some(&params.to_string()), None, None).unwrap();
     assert_eq!(set["t_reversal"], json!([0.25, 0.18]));
-    assert_eq!(f.app.params().t_reversal, [0.25, 0.18]);
+    assert_eq!(f.app.gait().t_reversal, [0.25, 0.18]);
 
     let plan = query(
         c,
@@ -165,12 +165,16 @@ fn every_resource_round_trips() {
     .unwrap();
     assert!(plan["plan"]["footstep"].as_array().is_some_and(|f| f.len() == 3), "{plan}");
 
-    assert_eq!(query(c, "mode", None, None, None).unwrap(), json!({"walking": false}));
-    let e = query(c, "mode", Some(r#"{"walking": true}"#), None, None).unwrap_err();
-    assert_eq!(e["status"], 409, "{e}");
-    assert!(e["detail"].as_str().unwrap().contains("walking"), "{e}");
     assert_eq!(
-        query(c, "mode", Some(r#"{"walking": false}"#), None, None).unwrap()["walking"],
+        query(c, "mode", None, None, None).unwrap(),
+        json!({"phase": "held", "walking": false, "can_walk": false})
+    );
+    // The fixture's controller holds a posture: `start` is refused, and says why.
+    let e = query(c, "mode", Some(r#"{"mode": "start"}"#), None, None).unwrap_err();
+    assert_eq!(e["status"], 409, "{e}");
+    assert!(e["detail"].as_str().unwrap().contains("cannot balance"), "{e}");
+    assert_eq!(
+        query(c, "mode", Some(r#"{"mode": "stop"}"#), None, None).unwrap()["walking"],
         false
     );
 
@@ -192,7 +196,7 @@ fn bad_requests_are_errors_with_the_http_code_and_change_nothing() {
     let f = fixture(None);
     let c = &f.client;
     let before = query(c, "plugins", None, None, None).unwrap();
-    let params = f.app.params();
+    let params = f.app.gait();
     let cases: &[(&str, Option<&str>, Option<&str>, u16, Option<&str>)] = &[
         ("plugins/planner", Some("{not json"), None, 400, None),
         ("plugins/planner", Some(r#"{"kind": "nope"}"#), None, 404, Some("kind")),
@@ -244,7 +248,7 @@ fn bad_requests_are_errors_with_the_http_code_and_change_nothing() {
         format!(r#"{{"kind": "flat", "params": {{"z0": 0.85, "x": "{}"}}}}"#, "a".repeat(70_000));
     assert_eq!(query(c, "plugins/surface", Some(&big), None, None).unwrap_err()["status"], 413);
     assert_eq!(query(c, "plugins", None, None, None).unwrap(), before);
-    assert_eq!(f.app.params(), params);
+    assert_eq!(f.app.gait(), params);
     assert!(f.estop.calls.lock().unwrap().is_empty());
 }
 

@@ -6,3 +6,4 @@ pub mod pipwalk;
 pub mod plan;
 pub mod serve;
 pub mod simulate;
+pub mod walk;

@@ -8,8 +8,10 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use pointfoot_bridge::{Bridge, BridgeConfig};
-use pointfoot_control::CONTROLLERS;
+use pointfoot_control::{CONTROLLERS, ControlStack};
+use pointfoot_plugins::SURFACES;
 use pointfoot_plugins::registry::PluginSpec;
+use pointfoot_plugins::surface::Flat;
 use pointfoot_server::app::{App, EstopSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
 use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
@@ -118,7 +120,19 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         kind: spec.kind.clone(),
         params: controller.params(),
     };
-    let handle = rt::spawn(robot.clone(), hardware, controller, cfg.loop_config())?;
+    let lockstep = hardware.timing() == rt::Timing::Lockstep;
+    let stack = ControlStack::new(
+        robot.clone(),
+        controller,
+        cfg.gait,
+        Arc::from(SURFACES.build(&PluginSpec::with_params(
+            &cfg.plugins.surface.kind,
+            cfg.plugins.surface.params.clone(),
+        ))?),
+        Arc::new(Flat { z0: 0.0 }),
+    )
+    .context("plugins.controller")?;
+    let handle = rt::spawn_stack(hardware, stack, cfg.loop_config())?;
     let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
     let app = App::new(
         robot,
@@ -134,7 +148,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
     let mut app = app;
     app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
+    app.set_lockstep(lockstep);
+    app.set_gait_initial(cfg.gait);
     let app = Arc::new(app);
+    app.start_service().context("starting the planning service")?;
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let _zenoh_api = zenoh_api::serve(

@@ -1,6 +1,7 @@
 //! What the control loop needs from a robot, whatever carries it (an
 //! in-process simulated bridge, a Zenoh link to a bridge, a real driver).
 
+use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{JointCommand, Measurement};
 
 /// How the link paces the loop.
@@ -48,6 +49,11 @@ pub trait Hardware: Send {
 
     /// Tells the robot to hold every joint in damping (safe mode).
     fn damp(&mut self);
+
+    /// Asks the harness of a simulated robot to move (start-up, catching).
+    /// Called on the real-time thread: it must not block or allocate. A real
+    /// robot's driver has no harness to drive and ignores it (the default).
+    fn harness(&mut self, _request: HarnessRequest) {}
 
     /// Sends `command` now, as soon as the tick has computed it, rather than
     /// with the next `exchange` (which then does not send it again). A link to

@@ -1,13 +1,24 @@
 //! The real-time control loop, on a thread of its own.
 //!
 //! Each tick: exchange with the robot (send the last command, take the newest
-//! sample), check it, estimate, run the active whole-body controller, record
-//! timing, publish a status snapshot. The loop never allocates, never blocks
-//! on a lock that other code can hold, never awaits and never logs: controller
-//! swaps come in and retired controllers go out through wait-free SPSC rings
-//! (`rtrb`), the status goes out through a triple buffer. Anything slow
-//! (building and configuring a controller, dropping the old one) happens on
-//! the caller's side.
+//! sample), check it, run the control stack (estimator → walking state
+//! machine → whole-body controller, `pointfoot_control::ControlStack`),
+//! record timing, publish a status snapshot. The loop never allocates, never
+//! blocks on a lock that other code can hold, never awaits and never logs.
+//! Everything crosses through wait-free SPSC rings (`rtrb`): updates in
+//! (controller swaps, surfaces, gait parameters, mode commands; each with a
+//! ticket, refusals come back with their reason), retired plugins out (to be
+//! dropped off the thread), footstep plan requests out and replies in (served
+//! by the application's planning service), state machine events out; the
+//! status goes out through a triple buffer. Anything slow (building and
+//! configuring a controller, planning, dropping the old plugin) happens on
+//! the other side.
+//!
+//! Plans: in real time a reply is applied at the first tick it is there, and
+//! the lift never waits for it (the state machine falls back on its own at
+//! the end of the lift). In lockstep the reply is applied at a fixed robot
+//! time after the request (`LoopConfig::lockstep_plan_delay`), the loop
+//! waiting for it if needed, so a run repeats exactly.
 
 pub mod hardware;
 pub mod mock;
@@ -18,8 +29,11 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use pointfoot_control::{Estimate, Estimator, JointCommand, Measurement, WholeBodyController};
+use pointfoot_control::walking::{Event, FallReason, GaitParams, ModeCommand, Phase, PlanTicket};
+use pointfoot_control::{ControlStack, JointCommand, Measurement, WholeBodyController};
 use pointfoot_model::config::Robot;
+use pointfoot_plugins::surface::Flat;
+use pointfoot_plugins::{FootstepPlan, HeightSurface, Side};
 
 pub use hardware::{Hardware, HardwareError, Link, Timing};
 pub use stats::{TickStats, TickSummary};
@@ -58,6 +72,9 @@ pub struct LoopConfig {
     /// SCHED_FIFO priority of the loop thread in real-time timing (1-99); 0 keeps
     /// the default scheduler. Refused (no CAP_SYS_NICE) means the default one.
     pub rt_priority: u8,
+    /// Lockstep: robot time from a plan request to the tick that applies its
+    /// reply (the loop waits for the reply there), s.
+    pub lockstep_plan_delay: f64,
 }
 
 impl Default for LoopConfig {
@@ -67,9 +84,14 @@ impl Default for LoopConfig {
             stale_timeout: Duration::from_millis(10),
             max_joint_speed: 100.0,
             rt_priority: 0,
+            lockstep_plan_delay: 0.02,
         }
     }
 }
+
+/// Longest a lockstep loop waits for a plan reply before the state machine's
+/// own fallback takes over, wall time.
+pub const LOCKSTEP_PLAN_WAIT: Duration = Duration::from_secs(2);
 
 /// Puts the calling thread under SCHED_FIFO at `priority`, so builds, HTTP
 /// clients and the simulated bridge cannot preempt the loop for long.
@@ -100,8 +122,23 @@ pub struct LoopStatus {
     /// (the stale timeout plus the reaction time for a lost link).
     pub safe_entry_after_fresh: f64,
     pub controller: &'static str,
-    /// Ticket of the last controller swap applied.
+    /// Controller swaps applied.
     pub swaps_applied: u64,
+    /// The walking state machine: phase, stance foot, steps taken, the last fall.
+    pub phase: Phase,
+    pub stance: Side,
+    pub steps: u64,
+    pub fall: Option<(f64, FallReason)>,
+    /// Plans replaced by the state machine's own fallback at the end of a lift.
+    pub lift_deadline_fallbacks: u64,
+    /// The controller in the slot can walk.
+    pub can_walk: bool,
+    /// The swing foot's landing target (estimator frame), while one is set.
+    pub landing_target: Option<[f64; 3]>,
+    /// CoM height set-point, m.
+    pub com_height_target: f64,
+    /// State machine events dropped because their ring was full.
+    pub events_dropped: u64,
     pub timing: TickSummary,
     pub com: [f64; 3],
     pub com_velocity: [f64; 3],
@@ -126,6 +163,15 @@ impl LoopStatus {
             safe_entry_after_fresh: 0.0,
             controller,
             swaps_applied: 0,
+            phase: Phase::Held,
+            stance: Side::Right,
+            steps: 0,
+            fall: None,
+            lift_deadline_fallbacks: 0,
+            can_walk: false,
+            landing_target: None,
+            com_height_target: 0.0,
+            events_dropped: 0,
             timing: TickSummary::default(),
             com: [0.0; 3],
             com_velocity: [0.0; 3],
@@ -139,21 +185,81 @@ impl LoopStatus {
     }
 }
 
-struct Swap {
+/// A change the loop applies at a tick boundary.
+pub enum Update {
+    /// A controller for the slot, configured by the caller.
+    Controller(Box<dyn WholeBodyController>),
+    /// The CoM height surface the state machine tracks.
+    Surface(Arc<dyn HeightSurface>),
+    /// The ground model (footstep heights, estimator anchors).
+    Terrain(Arc<dyn HeightSurface>),
+    Gait(GaitParams),
+    Mode(ModeCommand),
+}
+
+impl std::fmt::Debug for Update {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let kind = match self {
+            Update::Controller(c) => c.name(),
+            Update::Surface(_) => "surface",
+            Update::Terrain(_) => "terrain",
+            Update::Gait(_) => "gait",
+            Update::Mode(_) => "mode",
+        };
+        f.debug_tuple("Update").field(&kind).finish()
+    }
+}
+
+struct Request {
     ticket: u64,
-    controller: Box<dyn WholeBodyController>,
+    update: Update,
+}
+
+/// What the loop hands back to be dropped (or reported) off its thread.
+enum Retired {
+    Controller { _old: Box<dyn WholeBodyController> },
+    Surface { _old: Arc<dyn HeightSurface> },
+    Refused { ticket: u64, reason: &'static str, _controller: Option<Box<dyn WholeBodyController>> },
+}
+
+/// A plan for a request of the state machine, from the planning service.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PlanReply {
+    pub id: u64,
+    pub plan: FootstepPlan,
+    /// The planner was late or failed and the LIPM fallback answered.
+    pub fallback: bool,
+}
+
+/// The planning service's ends of the loop's rings.
+pub struct PlanLink {
+    /// Requests from the state machine.
+    pub requests: rtrb::Consumer<PlanTicket>,
+    /// Replies to the loop.
+    pub replies: rtrb::Producer<PlanReply>,
+    /// State machine events.
+    pub events: rtrb::Consumer<Event>,
+    /// The loop thread, to wake it when a reply is in (lockstep waits for it).
+    pub loop_thread: std::thread::Thread,
+}
+
+impl std::fmt::Debug for PlanLink {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PlanLink").finish_non_exhaustive()
+    }
 }
 
 /// The caller's side of a running loop.
 pub struct LoopHandle {
-    swaps: rtrb::Producer<Swap>,
-    retired: rtrb::Consumer<Box<dyn WholeBodyController>>,
+    updates: rtrb::Producer<Request>,
+    retired: rtrb::Consumer<Retired>,
     status: triple_buffer::Output<LoopStatus>,
     applied: Arc<AtomicU64>,
     next_ticket: u64,
     robot: Robot,
     stop: Arc<AtomicBool>,
     thread: Option<JoinHandle<()>>,
+    plans: Option<PlanLink>,
 }
 
 impl std::fmt::Debug for LoopHandle {
@@ -167,7 +273,10 @@ impl std::fmt::Debug for LoopHandle {
 pub enum SwapError {
     #[error("refused: {0}")]
     Refused(String),
-    #[error("the loop did not take the new controller within {0:?}")]
+    /// Not allowed in the robot's current state (e.g. a posture controller while it walks).
+    #[error("{0}")]
+    Conflict(String),
+    #[error("the control loop did not take the update within {0:?}")]
     Timeout(Duration),
     #[error("the control loop has stopped")]
     Stopped,
@@ -179,6 +288,11 @@ impl LoopHandle {
         self.status.read().clone()
     }
 
+    /// The planning service's ends of the rings (once).
+    pub fn take_plan_link(&mut self) -> Option<PlanLink> {
+        self.plans.take()
+    }
+
     /// Prepares `controller` off-RT (configure against the robot), hands it to
     /// the loop, which activates it from the measured state at the next tick
     /// boundary, and waits until it did. The old controller is dropped here.
@@ -188,10 +302,15 @@ impl LoopHandle {
         timeout: Duration,
     ) -> Result<(), SwapError> {
         controller.configure(&self.robot).map_err(|e| SwapError::Refused(e.to_string()))?;
+        self.request(Update::Controller(controller), timeout)
+    }
+
+    /// Hands an update to the loop and waits until it applied (or refused) it.
+    pub fn request(&mut self, update: Update, timeout: Duration) -> Result<(), SwapError> {
         self.next_ticket += 1;
         let ticket = self.next_ticket;
-        if self.swaps.push(Swap { ticket, controller }).is_err() {
-            return Err(SwapError::Refused("too many swaps in flight".into()));
+        if self.updates.push(Request { ticket, update }).is_err() {
+            return Err(SwapError::Refused("too many updates in flight".into()));
         }
         let deadline = Instant::now() + timeout;
         while self.applied.load(Ordering::Acquire) < ticket {
@@ -203,11 +322,21 @@ impl LoopHandle {
             }
             std::thread::sleep(Duration::from_micros(200));
         }
-        self.drop_retired();
-        Ok(())
+        let mut refused = None;
+        while let Ok(r) = self.retired.pop() {
+            if let Retired::Refused { ticket: t, reason, .. } = r
+                && t == ticket
+            {
+                refused = Some(reason);
+            }
+        }
+        match refused {
+            Some(reason) => Err(SwapError::Conflict(reason.into())),
+            None => Ok(()),
+        }
     }
 
-    /// Drops controllers the loop has retired.
+    /// Drops what the loop has retired.
     pub fn drop_retired(&mut self) {
         while let Ok(old) = self.retired.pop() {
             drop(old);
@@ -234,29 +363,58 @@ impl Drop for LoopHandle {
     }
 }
 
-/// Starts the loop on a new thread with `controller` (configured here) as the active one.
+/// Starts the loop on a new thread with `controller` (configured here) in
+/// the slot, the default gait, a flat CoM surface at 0.85 m over flat ground
+/// at z = 0 (the server's defaults).
 pub fn spawn(
     robot: Robot,
     hardware: Box<dyn Hardware>,
-    mut controller: Box<dyn WholeBodyController>,
+    controller: Box<dyn WholeBodyController>,
     config: LoopConfig,
 ) -> Result<LoopHandle, SwapError> {
-    controller.configure(&robot).map_err(|e| SwapError::Refused(e.to_string()))?;
+    let stack = ControlStack::new(
+        robot,
+        controller,
+        GaitParams::default(),
+        Arc::new(Flat { z0: 0.85 }),
+        Arc::new(Flat { z0: 0.0 }),
+    )
+    .map_err(|e| SwapError::Refused(e.to_string()))?;
+    spawn_stack(hardware, stack, config)
+}
+
+/// Starts the loop on a new thread around `stack` (configured by the caller).
+pub fn spawn_stack(
+    hardware: Box<dyn Hardware>,
+    mut stack: ControlStack,
+    config: LoopConfig,
+) -> Result<LoopHandle, SwapError> {
+    let robot = stack.estimator().robot().clone();
     let n = robot.config.actuators.len();
-    let (swaps_tx, swaps_rx) = rtrb::RingBuffer::new(4);
-    let (retired_tx, retired_rx) = rtrb::RingBuffer::new(8);
-    let status0 = LoopStatus::new(n, controller.name());
+    if hardware.timing() == Timing::Lockstep {
+        stack.machine_mut().set_plan_delay(config.lockstep_plan_delay);
+    }
+    let (updates_tx, updates_rx) = rtrb::RingBuffer::new(8);
+    let (retired_tx, retired_rx) = rtrb::RingBuffer::new(16);
+    let (plan_tx, plan_rx) = rtrb::RingBuffer::new(8);
+    let (reply_tx, reply_rx) = rtrb::RingBuffer::new(8);
+    let (event_tx, event_rx) = rtrb::RingBuffer::new(256);
+    let status0 = LoopStatus::new(n, stack.controller().name());
     let (status_in, status_out) = triple_buffer::triple_buffer(&status0);
     let applied = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(AtomicBool::new(false));
     let mut rt = ControlLoop {
-        estimator: Estimator::new(robot.clone()),
+        stack,
         hardware,
-        controller,
-        swaps: swaps_rx,
+        updates: updates_rx,
         retired: retired_tx,
+        plan_requests: plan_tx,
+        plan_replies: reply_rx,
+        events: event_tx,
+        events_dropped: 0,
         status: status_in,
         applied: applied.clone(),
+        swaps_applied: 0,
         stop: stop.clone(),
         stats: TickStats::new(),
         measurement: Measurement::zeros(n),
@@ -267,6 +425,7 @@ pub fn spawn(
         safe_entry_after_fresh: 0.0,
         last_fresh: Instant::now(),
         ticks: 0,
+        delivered: 0,
     };
     // Only a paced loop sleeps every period; a lockstep one spins on the link,
     // and under SCHED_FIFO that would starve the processes it waits for.
@@ -290,8 +449,9 @@ pub fn spawn(
         }
         _ => {}
     }
+    let loop_thread = thread.thread().clone();
     Ok(LoopHandle {
-        swaps: swaps_tx,
+        updates: updates_tx,
         retired: retired_rx,
         status: status_out,
         applied,
@@ -299,17 +459,27 @@ pub fn spawn(
         robot,
         stop,
         thread: Some(thread),
+        plans: Some(PlanLink {
+            requests: plan_rx,
+            replies: reply_tx,
+            events: event_rx,
+            loop_thread,
+        }),
     })
 }
 
 struct ControlLoop {
-    estimator: Estimator,
+    stack: ControlStack,
     hardware: Box<dyn Hardware>,
-    controller: Box<dyn WholeBodyController>,
-    swaps: rtrb::Consumer<Swap>,
-    retired: rtrb::Producer<Box<dyn WholeBodyController>>,
+    updates: rtrb::Consumer<Request>,
+    retired: rtrb::Producer<Retired>,
+    plan_requests: rtrb::Producer<PlanTicket>,
+    plan_replies: rtrb::Consumer<PlanReply>,
+    events: rtrb::Producer<Event>,
+    events_dropped: u64,
     status: triple_buffer::Input<LoopStatus>,
     applied: Arc<AtomicU64>,
+    swaps_applied: u64,
     stop: Arc<AtomicBool>,
     stats: TickStats,
     measurement: Measurement,
@@ -320,6 +490,8 @@ struct ControlLoop {
     safe_entry_after_fresh: f64,
     last_fresh: Instant,
     ticks: u64,
+    /// Id of the last plan reply handed to the state machine.
+    delivered: u64,
 }
 
 impl ControlLoop {
@@ -354,6 +526,13 @@ impl ControlLoop {
     }
 
     fn tick(&mut self) {
+        // Updates are taken every tick, healthy or not, so none waits for a
+        // link to come back (a mode request made in safe mode is answered now).
+        if let Ok(request) = self.updates.pop() {
+            let t = Instant::now();
+            self.apply(request);
+            self.stats.record_swap(t.elapsed().as_nanos() as u64);
+        }
         let link = self.hardware.exchange(&self.command, &mut self.measurement);
         let now = Instant::now();
         let healthy = match link {
@@ -373,59 +552,105 @@ impl ControlLoop {
                 LoopMode::Safe(reason) => Err(reason),
             },
         };
-        match healthy {
-            Err(reason) => {
-                if !matches!(self.mode, LoopMode::Safe(_)) {
-                    self.safe_entries += 1;
-                    self.safe_entry_after_fresh = now.duration_since(self.last_fresh).as_secs_f64();
-                }
-                self.mode = LoopMode::Safe(reason);
-                self.command.torque.fill(0.0);
-                self.hardware.damp();
-            }
-            Ok(()) => {
-                let estimate = self.estimator.update(&self.measurement);
-                if self.mode != LoopMode::Active {
-                    // Bumpless (re)start from the measured state.
-                    self.controller.activate(estimate);
-                    self.mode = LoopMode::Active;
-                }
-                if let Ok(swap) = self.swaps.pop() {
-                    let ticket = swap.ticket;
-                    let t = Instant::now();
-                    Self::apply_swap(&mut self.controller, &mut self.retired, swap, estimate);
-                    self.stats.record_swap(t.elapsed().as_nanos() as u64);
-                    self.applied.store(ticket, Ordering::Release);
-                }
-                if self.controller.update(estimate, &mut self.command).is_err() {
-                    self.mode = LoopMode::Safe(SafeReason::BadState);
-                    self.safe_entries += 1;
-                    self.command.torque.fill(0.0);
-                    self.hardware.damp();
-                } else {
-                    self.hardware.send_now(&self.command);
-                }
+        if let Err(reason) = healthy {
+            self.enter_safe(reason, now);
+            return;
+        }
+        if self.mode != LoopMode::Active {
+            self.mode = LoopMode::Active;
+        }
+        self.take_replies();
+        if self.hardware.timing() == Timing::Lockstep {
+            self.wait_for_due_plan();
+        }
+        if self.stack.tick(&self.measurement, &mut self.command).is_err() {
+            self.enter_safe(SafeReason::BadState, now);
+            return;
+        }
+        self.hardware.send_now(&self.command);
+        let machine = self.stack.machine_mut();
+        if let Some(ticket) = machine.take_plan_request() {
+            // A full ring (a stuck service): the lift's own fallback answers.
+            let _ = self.plan_requests.push(ticket);
+        }
+        while let Some(h) = machine.take_harness_request() {
+            self.hardware.harness(h);
+        }
+        while let Some(e) = machine.take_event() {
+            if self.events.push(e).is_err() {
+                self.events_dropped += 1;
             }
         }
     }
 
-    fn apply_swap(
-        active: &mut Box<dyn WholeBodyController>,
-        retired: &mut rtrb::Producer<Box<dyn WholeBodyController>>,
-        mut swap: Swap,
-        estimate: &Estimate,
-    ) {
-        swap.controller.activate(estimate);
-        let mut old = std::mem::replace(active, swap.controller);
-        old.deactivate();
+    fn enter_safe(&mut self, reason: SafeReason, now: Instant) {
+        if !matches!(self.mode, LoopMode::Safe(_)) {
+            self.safe_entries += 1;
+            self.safe_entry_after_fresh = now.duration_since(self.last_fresh).as_secs_f64();
+        }
+        self.mode = LoopMode::Safe(reason);
+        self.command.torque.fill(0.0);
+        self.hardware.damp();
+    }
+
+    fn apply(&mut self, request: Request) {
+        let Request { ticket, update } = request;
+        let retired = match update {
+            Update::Controller(c) => match self.stack.swap_controller(c) {
+                Ok(old) => {
+                    self.swaps_applied += 1;
+                    Some(Retired::Controller { _old: old })
+                }
+                Err(refused) => Some(Retired::Refused {
+                    ticket,
+                    reason: refused.reason,
+                    _controller: Some(refused.controller),
+                }),
+            },
+            Update::Surface(s) => Some(Retired::Surface { _old: self.stack.set_surface(s) }),
+            Update::Terrain(t) => Some(Retired::Surface { _old: self.stack.set_terrain(t) }),
+            Update::Gait(g) => {
+                self.stack.set_gait(g);
+                None
+            }
+            Update::Mode(m) => match self.stack.command(m) {
+                Ok(()) => None,
+                Err(reason) => Some(Retired::Refused { ticket, reason, _controller: None }),
+            },
+        };
         // The caller drops it; if its ring is full the drop happens here, which
-        // can only follow more than eight unattended swaps.
-        let _ = retired.push(old);
+        // can only follow more than sixteen unattended updates.
+        if let Some(r) = retired {
+            let _ = self.retired.push(r);
+        }
+        self.applied.store(ticket, Ordering::Release);
+    }
+
+    /// Hands every plan reply that arrived to the state machine.
+    fn take_replies(&mut self) {
+        while let Ok(r) = self.plan_replies.pop() {
+            self.stack.machine_mut().deliver_plan(r.id, r.plan, r.fallback);
+            self.delivered = r.id;
+        }
+    }
+
+    /// Lockstep: if the outstanding request's reply is due at this tick,
+    /// wait for it (bounded), so it is applied at the same robot time every run.
+    fn wait_for_due_plan(&mut self) {
+        let Some((id, due)) = self.stack.machine().plan_due() else { return };
+        if self.delivered >= id || self.measurement.time + 1e-9 < due {
+            return;
+        }
+        let deadline = Instant::now() + LOCKSTEP_PLAN_WAIT;
+        while self.delivered < id && Instant::now() < deadline {
+            std::thread::park_timeout(Duration::from_millis(1));
+            self.take_replies();
+        }
     }
 
     fn sample_is_sane(&self) -> bool {
         let m = &self.measurement;
-        let limits = &self.estimator.robot().config.actuators;
+        let limits = &self.stack.estimator().robot().config.actuators;
         let joints_ok = m.joint_position.iter().zip(limits).all(|(q, a)| {
             let [lo, hi] = a.position_limits;
             q.is_finite() && *q >= lo - 0.2 && *q <= hi + 0.2
@@ -441,7 +666,8 @@ impl ControlLoop {
     }
 
     fn publish(&mut self) {
-        let e = self.estimator.estimate();
+        let e = self.stack.estimate();
+        let machine = self.stack.machine();
         let s = self.status.input_buffer_mut();
         // The count lives in the loop: the triple buffer rotates three slots, so
         // a count kept in a slot would advance once per three ticks.
@@ -451,8 +677,17 @@ impl ControlLoop {
         s.mode = self.mode;
         s.safe_entries = self.safe_entries;
         s.safe_entry_after_fresh = self.safe_entry_after_fresh;
-        s.controller = self.controller.name();
-        s.swaps_applied = self.applied.load(Ordering::Relaxed);
+        s.controller = self.stack.controller().name();
+        s.swaps_applied = self.swaps_applied;
+        s.phase = machine.phase();
+        s.stance = machine.stance();
+        s.steps = machine.steps();
+        s.fall = machine.fall();
+        s.lift_deadline_fallbacks = machine.lift_deadline_fallbacks();
+        s.can_walk = self.stack.can_walk();
+        s.landing_target = machine.landing_target().map(Into::into);
+        s.com_height_target = self.stack.reference().com_height.position;
+        s.events_dropped = self.events_dropped + machine.events_dropped();
         // Quantiles walk the histogram: refresh them every 100 ticks, counts every tick.
         if s.tick % 100 == 1 {
             s.timing = self.stats.summary();

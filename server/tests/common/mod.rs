@@ -75,5 +75,7 @@ pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingEstop>) {
         None,
     )
     .unwrap();
-    (Arc::new(app), estop)
+    let app = Arc::new(app);
+    app.start_service().unwrap();
+    (app, estop)
 }

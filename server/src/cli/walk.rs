@@ -1,0 +1,84 @@
+//! `pointfoot walk SCENARIO.toml`: the whole robot in lockstep, one process,
+//! no network (`pointfoot_server::walk`); prints one JSON summary and, with
+//! `--plot DIR`, the figures.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::Args;
+use pointfoot_plugins::SURFACES;
+use pointfoot_plugins::registry::PluginSpec;
+use pointfoot_server::walk::{self, Scenario};
+
+#[derive(Debug, Args)]
+pub struct WalkArgs {
+    /// The scenario (TOML); docs/walking.md lists its keys.
+    pub scenario: PathBuf,
+    /// Override the scenario's step count.
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Override the scenario's duration, s of robot time.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Override the scenario's seed.
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Torque-source actuators instead of the SEAs (the bridge's `actuators.ideal`).
+    #[arg(long)]
+    pub ideal_actuators: bool,
+    /// Write the figures (phase portraits, footsteps, CoM height, torques) into this directory.
+    #[arg(long, value_name = "DIR")]
+    pub plot: Option<PathBuf>,
+    /// Write one JSON line per step (plan, landing, CoM at the switch, reversal times).
+    #[arg(long, value_name = "FILE")]
+    pub trace: Option<PathBuf>,
+    /// Pretty-print the summary.
+    #[arg(long)]
+    pub pretty: bool,
+}
+
+pub fn run(args: WalkArgs) -> Result<()> {
+    let (mut scenario, dir) = Scenario::from_file(&args.scenario)?;
+    if let Some(n) = args.steps {
+        scenario.steps = Some(n);
+    }
+    if let Some(d) = args.duration {
+        scenario.duration = Some(d);
+    }
+    if let Some(s) = args.seed {
+        scenario.seed = s;
+    }
+    if args.ideal_actuators {
+        let bridge = scenario.bridge.get_or_insert_with(toml::Table::new);
+        let actuators =
+            bridge.entry("actuators").or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        if let toml::Value::Table(t) = actuators {
+            t.insert("ideal".into(), toml::Value::Boolean(true));
+        }
+    }
+    let resolved = scenario.resolve(&dir)?;
+    let result = walk::run(&resolved)?;
+    if let Some(dir) = &args.plot {
+        let spec = &resolved.scenario.surface;
+        let surface = SURFACES.build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))?;
+        walk::plot::write(dir, &result.trace, surface.as_ref())
+            .with_context(|| format!("writing the figures into {}", dir.display()))?;
+    }
+    if let Some(path) = &args.trace {
+        use std::io::Write;
+        let mut out = std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {}", path.display()))?,
+        );
+        for step in &result.trace.steps {
+            serde_json::to_writer(&mut out, step)?;
+            writeln!(out)?;
+        }
+    }
+    let text = if args.pretty {
+        serde_json::to_string_pretty(&result.summary)?
+    } else {
+        serde_json::to_string(&result.summary)?
+    };
+    println!("{text}");
+    Ok(())
+}

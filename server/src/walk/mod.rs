@@ -1,0 +1,631 @@
+//! `pointfoot walk`: the whole robot in lockstep in one process, no network.
+//! The simulated bridge runs embedded (`hardware::EmbeddedBridge`, one
+//! control period per exchange) under the same control stack as the server
+//! (estimator, walking state machine, whole-body controller) and the same
+//! planning worker (deadline, LIPM fallback), as fast as the machine allows.
+//! A plan's reply is applied at a fixed robot time after its request, so a
+//! run repeats bit for bit from its seed.
+//!
+//! It measures what the paper claims on the full robot (the reversal time
+//! after each switch against t′) and what a user checks (falls, goal, speed,
+//! CoM height, steps, yaw, estimator error, tick and planner times), and
+//! keeps the last seconds for the plots (`plot`).
+
+pub mod plot;
+pub mod scenario;
+
+use std::collections::VecDeque;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use hdrhistogram::Histogram;
+use nalgebra::{UnitQuaternion, Vector3};
+use pointfoot_bridge::Bridge;
+use pointfoot_control::walking::{Event, ModeCommand, Phase};
+use pointfoot_control::{CONTROLLERS, ControlStack, JointCommand, Measurement};
+use pointfoot_plugins::registry::PluginSpec;
+use pointfoot_plugins::{FootstepPlanner, HeightSurface, PLANNERS, PipState, SURFACES};
+use serde::Serialize;
+
+use crate::hardware::EmbeddedBridge;
+use crate::planning::{PlanSource, PlanningWorker, serve_ticket};
+use crate::rt::{Hardware, Timing};
+pub use scenario::{Resolved, Scenario};
+
+/// How long the plots look back, s.
+pub const PLOT_WINDOW: f64 = 4.0;
+
+/// Robot time from a plan request to the tick that applies its reply, s
+/// (the server's default plan deadline).
+pub const PLAN_DELAY: f64 = 0.02;
+
+/// The walk summary (`pointfoot walk` prints it as JSON).
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub seed: u64,
+    /// `sea` or `ideal` (torque sources).
+    pub actuators: &'static str,
+    pub steps: u64,
+    pub fell: bool,
+    pub fall_time: Option<f64>,
+    pub fall_reason: Option<String>,
+    /// Robot time from `mode start` to the end, s.
+    pub walked_s: f64,
+    /// Horizontal distance to the goal at the end from the true CoM averaged
+    /// over the last stride (the robot's position; the CoM itself sways), m.
+    pub distance_to_goal: Option<f64>,
+    /// The same in the estimator's frame: where the robot believes it is
+    /// (the goal is set in that frame; the difference is odometry drift), m.
+    pub distance_to_goal_estimate: Option<f64>,
+    pub goal: Option<GoalSummary>,
+    /// Mean true CoM velocity over the last `speed.steps` steps, m/s.
+    pub speed: Option<SpeedSummary>,
+    /// True CoM height against the surface, while stepping (from step 3), m.
+    pub com_height_error_rms: f64,
+    /// When the true CoM velocity reversed after each switch, against t′, s.
+    pub reversal_time_error: ReversalSummary,
+    pub step_length: Stats,
+    pub step_width: Stats,
+    pub yaw: YawSummary,
+    pub estimator_error: EstimatorSummary,
+    pub tick_compute_us: Quantiles,
+    pub planner_time_us: Quantiles,
+    pub planner_fallbacks: u64,
+    /// Distance the feet slid on the ground while walking, m, and per step.
+    pub slip: SlipSummary,
+    /// The simulated rope harness holds the robot at the end (it caught a fall).
+    pub caught: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct GoalSummary {
+    /// The first step after which the robot (its estimated CoM averaged over
+    /// a stride, two steps: the sway cancels) stayed within `tolerance` of
+    /// the goal, which is set in the estimator's frame.
+    pub reached_step: Option<u64>,
+    /// Steps taken since then, all within `tolerance`.
+    pub held_steps: u64,
+    pub tolerance: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct SpeedSummary {
+    pub steps: u64,
+    pub mean: [f64; 2],
+    /// The goal's own velocity, when it has one.
+    pub goal: Option<[f64; 2]>,
+    /// |mean − goal|, m/s.
+    pub error: Option<f64>,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Quantiles {
+    pub p50: f64,
+    pub p95: f64,
+    pub p99: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct Stats {
+    pub min: f64,
+    pub mean: f64,
+    pub max: f64,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct ReversalSummary {
+    /// |reversal − t′| over both axes, s.
+    pub median: f64,
+    pub p95: f64,
+    /// Per axis: the signed error's median (reversal − t′), |error| median and
+    /// p95, and how many steps reversed (of those moving at the switch).
+    pub x: AxisReversal,
+    pub y: AxisReversal,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct AxisReversal {
+    pub signed_median: f64,
+    pub median: f64,
+    pub p95: f64,
+    pub reversed: u64,
+    pub steps: u64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct YawSummary {
+    pub max_abs: f64,
+    /// At the end, rad.
+    pub last: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct EstimatorSummary {
+    /// Estimated against true CoM position (the estimator's frame is the
+    /// world's at the start; leg odometry drifts), m.
+    pub com_rms: f64,
+    /// The same with the CoM relative to the stance foot (what the
+    /// controller and the planner use), m.
+    pub com_relative_rms: f64,
+    pub com_velocity_rms: f64,
+}
+
+#[derive(Debug, Clone, Copy, Serialize, Default)]
+pub struct SlipSummary {
+    pub total: f64,
+    pub per_step: f64,
+}
+
+/// One tick kept for the plots.
+#[derive(Debug, Clone, Copy)]
+pub struct Sample {
+    pub t: f64,
+    pub phase: Phase,
+    pub com: Vector3<f64>,
+    pub com_velocity: Vector3<f64>,
+    pub height_target: f64,
+    pub torque: [f64; 6],
+    pub spring_torque: [f64; 6],
+}
+
+/// One step, as the plots draw it and `--trace` writes it.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct StepRecord {
+    pub step: u64,
+    /// Robot time of the planning model's switch (touchdown + the middle of the weight transfer).
+    pub switch_time: f64,
+    /// The plan: predicted switch state and footstep (the estimator's frame).
+    pub planned_switch: Option<PipState>,
+    pub planned_footstep: Option<[f64; 3]>,
+    /// The landing target after the width bias (the estimator's frame).
+    pub target: Option<[f64; 3]>,
+    /// Where the foot landed, truth and estimate.
+    pub landed: [f64; 3],
+    pub landed_estimate: [f64; 3],
+    /// The true and estimated CoM state at the switch (x, ẋ, y, ẏ), filled when it comes.
+    pub switch_truth: Option<PipState>,
+    pub switch_estimate: Option<PipState>,
+    /// Time from the switch to the true CoM velocity's reversal on x and y, s.
+    pub reversal: [Option<f64>; 2],
+    /// True torso yaw at the touchdown, rad.
+    pub yaw: f64,
+}
+
+/// What a run leaves for the plots.
+#[derive(Debug, Clone, Default)]
+pub struct Trace {
+    /// The last `PLOT_WINDOW` seconds, every tick.
+    pub recent: VecDeque<Sample>,
+    /// Every step.
+    pub steps: Vec<StepRecord>,
+    /// The true CoM every 10 ms over the whole run (x, y).
+    pub path: Vec<[f64; 2]>,
+    pub goal_path: Vec<[f64; 2]>,
+    pub t_reversal: [f64; 2],
+}
+
+/// The result of a run.
+#[derive(Debug, Clone)]
+pub struct WalkResult {
+    pub summary: Summary,
+    pub trace: Trace,
+}
+
+fn quantiles_us(h: &Histogram<u64>) -> Quantiles {
+    let us = |v: u64| v as f64 / 1000.0;
+    if h.is_empty() {
+        return Quantiles::default();
+    }
+    Quantiles {
+        p50: us(h.value_at_quantile(0.5)),
+        p95: us(h.value_at_quantile(0.95)),
+        p99: us(h.value_at_quantile(0.99)),
+        max: us(h.max()),
+    }
+}
+
+fn quantile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    sorted[((sorted.len() - 1) as f64 * q).round() as usize]
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+fn stats(v: &[f64]) -> Stats {
+    if v.is_empty() {
+        return Stats { min: f64::NAN, mean: f64::NAN, max: f64::NAN };
+    }
+    Stats {
+        min: v.iter().copied().fold(f64::INFINITY, f64::min),
+        mean: v.iter().sum::<f64>() / v.len() as f64,
+        max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    }
+}
+
+/// Yaw of a quaternion (x, y, z, w).
+fn yaw(q: &[f64]) -> f64 {
+    let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
+    r.euler_angles().2
+}
+
+/// The reversal after one switch, per axis: the velocity's sign at the
+/// switch, and whether it has changed yet.
+#[derive(Debug, Clone, Copy)]
+struct Reversal {
+    switch_time: f64,
+    sign: [f64; 2],
+    done: [bool; 2],
+}
+
+/// Velocity below which a step does not count for the reversal statistics
+/// (its sign is noise), m/s.
+const MOVING: f64 = 0.02;
+
+/// Runs a resolved scenario to its end (steps, duration or a fall).
+pub fn run(r: &Resolved) -> Result<WalkResult> {
+    let s = &r.scenario;
+    let build_surface = |spec: &crate::api::PluginSpecBody, what: &str| {
+        SURFACES
+            .build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))
+            .map(Arc::<dyn HeightSurface>::from)
+            .with_context(|| format!("scenario [{what}]"))
+    };
+    let surface = build_surface(&s.surface, "surface")?;
+    let terrain = build_surface(&s.terrain, "terrain")?;
+    let planner: Arc<dyn FootstepPlanner> = Arc::from(
+        PLANNERS
+            .build(&PluginSpec::with_params(&s.planner.kind, s.planner.params.clone()))
+            .context("scenario [planner]")?,
+    );
+    let controller = CONTROLLERS
+        .build(&PluginSpec::with_params(&s.controller.kind, s.controller.params.clone()))
+        .context("scenario [controller]")?;
+    let mut stack =
+        ControlStack::new(r.robot.clone(), controller, r.gait, surface.clone(), terrain.clone())
+            .context("scenario [controller]")?;
+    stack.machine_mut().set_plan_delay(PLAN_DELAY);
+    let bridge = Bridge::new(r.robot.clone(), &r.bridge).context("scenario [bridge]")?;
+    let (mut hw, _estop) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
+    let worker = PlanningWorker::new();
+    let n = r.robot.config.actuators.len();
+    let mut m = Measurement::zeros(n);
+    let mut cmd = JointCommand::zeros(n);
+    let max_steps = s.steps.unwrap_or(u64::MAX);
+    let duration = s.duration.unwrap_or(f64::INFINITY);
+    let goal_at = |t: f64| -> Option<[f64; 2]> {
+        r.goal.as_ref().filter(|(_, t0)| t >= *t0).map(|(g, t0)| g.position_at(t - t0))
+    };
+
+    let mut compute = Histogram::<u64>::new_with_bounds(1, 60_000_000, 3)?;
+    let mut plan_us = Vec::new();
+    let mut host_fallbacks = 0u64;
+    let mut trace = Trace { t_reversal: r.gait.t_reversal, ..Trace::default() };
+    let mut fall: Option<(f64, String)> = None;
+    let mut started = false;
+    let mut start_time = f64::NAN;
+    let (mut h_err2, mut h_n) = (0.0, 0u64);
+    let (mut e_p2, mut e_rel2, mut e_v2, mut e_n) = (0.0, 0.0, 0.0, 0u64);
+    let mut yaw_max: f64 = 0.0;
+    let mut last_yaw: f64 = 0.0;
+    let mut reversals: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
+    let mut moving_steps = [0u64; 2];
+    let mut current: Option<Reversal> = None;
+    let mut pending_switch: Option<f64> = None;
+    let mut lengths = Vec::new();
+    let mut widths = Vec::new();
+    let mut last_landing: Option<[f64; 3]> = None;
+    // (step, time, the true CoM averaged over the step that ended there).
+    let mut touchdowns: Vec<(u64, f64, [f64; 2])> = Vec::new();
+    let (mut step_sum, mut step_n) = (Vector3::<f64>::zeros(), 0u32);
+    // The same in the estimator's frame (the one the goal and planner use).
+    let mut est_touchdowns: Vec<[f64; 2]> = Vec::new();
+    let mut est_sum = Vector3::<f64>::zeros();
+    let mut last_plan: Option<(PipState, [f64; 3])> = None;
+    let mut slip0: Option<f64> = None;
+    let mut slip_end = 0.0;
+    let mut end_after: Option<f64> = None;
+    let mut steps = 0u64;
+    let mut tick = 0u64;
+
+    loop {
+        tick += 1;
+        let link = hw.exchange(&cmd, &mut m).context("the embedded bridge refused a command")?;
+        let t = m.time;
+        if !started && t >= s.start_time {
+            stack.command(ModeCommand::Start).map_err(|e| anyhow::anyhow!("mode start: {e}"))?;
+            started = true;
+            start_time = t;
+        }
+        // A dropped sample (a bridge fault) leaves the last measurement in place, as the server does.
+        let _ = link;
+        let clock = Instant::now();
+        stack.tick(&m, &mut cmd).context("the controller failed a tick")?;
+        compute.record(clock.elapsed().as_nanos().max(1) as u64).ok();
+        let machine = stack.machine_mut();
+        while let Some(h) = machine.take_harness_request() {
+            hw.harness(h);
+        }
+        if let Some(ticket) = machine.take_plan_request() {
+            // Served at once with a deadline no planner reaches in lockstep;
+            // applied PLAN_DELAY later in robot time (the state machine holds it).
+            let outcome = serve_ticket(
+                &worker,
+                &ticket,
+                goal_at(ticket.time),
+                surface.clone(),
+                terrain.clone(),
+                planner.clone(),
+                Duration::from_secs(5),
+            );
+            if let Ok(o) = outcome {
+                plan_us.push(o.elapsed_us);
+                let fallback = matches!(o.source, PlanSource::Fallback { .. });
+                host_fallbacks += u64::from(fallback);
+                machine.deliver_plan(ticket.id, o.plan, fallback);
+            }
+        }
+        let truth = hw.bridge_mut().ground_truth().clone();
+        let true_com = Vector3::from(truth.com);
+        let true_vel = Vector3::from(truth.com_velocity);
+        while let Some(ev) = stack.machine_mut().take_event() {
+            match ev {
+                Event::Touchdown { step, switch_time, position, target, .. } => {
+                    steps = step;
+                    pending_switch = Some(switch_time);
+                    // The landing foot is the one that just touched: the truth's.
+                    let side = stack.machine().stance().other();
+                    let foot = truth.feet[pointfoot_control::reference::foot_index(side)];
+                    let landed = foot.position;
+                    if let Some(prev) = last_landing {
+                        let (sy, cy) = last_yaw.sin_cos();
+                        let d = [landed[0] - prev[0], landed[1] - prev[1]];
+                        lengths.push((cy * d[0] + sy * d[1]).abs());
+                        widths.push((-sy * d[0] + cy * d[1]).abs());
+                    }
+                    last_landing = Some(landed);
+                    let mean = if step_n > 0 { step_sum / f64::from(step_n) } else { true_com };
+                    touchdowns.push((step, t, [mean.x, mean.y]));
+                    let est_mean = if step_n > 0 { est_sum / f64::from(step_n) } else { mean };
+                    est_touchdowns.push([est_mean.x, est_mean.y]);
+                    (step_sum, est_sum, step_n) = (Vector3::zeros(), Vector3::zeros(), 0);
+                    trace.steps.push(StepRecord {
+                        step,
+                        switch_time,
+                        planned_switch: last_plan.map(|p| p.0),
+                        planned_footstep: last_plan.map(|p| p.1),
+                        target: Some(target),
+                        landed,
+                        landed_estimate: position,
+                        switch_truth: None,
+                        switch_estimate: None,
+                        reversal: [None; 2],
+                        yaw: yaw(&truth.q[3..7]),
+                    });
+                }
+                Event::Plan { switch_state, footstep, .. } => {
+                    let [x, xd, y, yd] = switch_state;
+                    last_plan = Some((PipState::new(x, xd, y, yd), footstep));
+                }
+                Event::Fall { time, reason, .. } => {
+                    let reason = serde_json::to_value(reason)
+                        .ok()
+                        .and_then(|v| v.as_str().map(str::to_owned))
+                        .unwrap_or_default();
+                    fall.get_or_insert((time, reason));
+                    end_after.get_or_insert(time + 0.5);
+                }
+                _ => {}
+            }
+        }
+        let phase = stack.machine().phase();
+        let walking = phase.is_walking();
+        // Reversal: from each switch, the first sign change of each axis's velocity.
+        if let Some(sw) = pending_switch
+            && t >= sw
+        {
+            pending_switch = None;
+            let sign =
+                [true_vel.x, true_vel.y].map(|v| if v.abs() < MOVING { 0.0 } else { v.signum() });
+            for k in 0..2 {
+                moving_steps[k] += u64::from(sign[k] != 0.0);
+            }
+            current = Some(Reversal { switch_time: sw, sign, done: [false; 2] });
+            if let Some(rec) = trace.steps.last_mut() {
+                let e = stack.estimate();
+                rec.switch_truth =
+                    Some(PipState::new(true_com.x, true_vel.x, true_com.y, true_vel.y));
+                rec.switch_estimate =
+                    Some(PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y));
+            }
+        }
+        if let Some(rev) = &mut current {
+            let v = [true_vel.x, true_vel.y];
+            for k in 0..2 {
+                if !rev.done[k] && rev.sign[k] != 0.0 && v[k] * rev.sign[k] <= 0.0 {
+                    rev.done[k] = true;
+                    reversals[k].push(t - rev.switch_time - r.gait.t_reversal[k]);
+                    if let Some(rec) = trace.steps.last_mut() {
+                        rec.reversal[k] = Some(t - rev.switch_time);
+                    }
+                }
+            }
+        }
+        step_sum += true_com;
+        est_sum += stack.estimate().com;
+        step_n += 1;
+        if walking {
+            let y = yaw(&truth.q[3..7]);
+            last_yaw = y;
+            yaw_max = yaw_max.max(y.abs());
+            let e = stack.estimate();
+            let stance = pointfoot_control::reference::foot_index(stack.machine().stance());
+            let true_stance = Vector3::from(truth.feet[stance].position);
+            e_p2 += (e.com - true_com).norm_squared();
+            e_rel2 += ((e.com - e.feet[stance]) - (true_com - true_stance)).norm_squared();
+            e_v2 += (e.com_velocity - true_vel).norm_squared();
+            e_n += 1;
+            if steps >= 3 {
+                let target = surface.height(true_com.x, true_com.y);
+                h_err2 += (true_com.z - target).powi(2);
+                h_n += 1;
+            }
+            let slip = truth.feet[0].slip_distance + truth.feet[1].slip_distance;
+            slip0.get_or_insert(slip);
+            slip_end = slip;
+        }
+        if tick.is_multiple_of(10) {
+            trace.path.push([true_com.x, true_com.y]);
+            if let Some(g) = goal_at(t) {
+                trace.goal_path.push(g);
+            }
+        }
+        let state = hw.bridge().latest_state();
+        let mut sample = Sample {
+            t,
+            phase,
+            com: true_com,
+            com_velocity: true_vel,
+            height_target: surface.height(true_com.x, true_com.y),
+            torque: [0.0; 6],
+            spring_torque: [0.0; 6],
+        };
+        for k in 0..n.min(6) {
+            sample.torque[k] = cmd.torque[k];
+            sample.spring_torque[k] = state.spring_torque[k];
+        }
+        trace.recent.push_back(sample);
+        while trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
+            trace.recent.pop_front();
+        }
+        let done = steps >= max_steps
+            || (started && t - start_time >= duration)
+            || end_after.is_some_and(|e| t >= e)
+            || (!started && t > s.start_time + 1.0);
+        if done {
+            break;
+        }
+    }
+
+    let t_end = m.time;
+    let goal_now = goal_at(t_end);
+    let true_end = match touchdowns.as_slice() {
+        [.., a, b] => [0.5 * (a.2[0] + b.2[0]), 0.5 * (a.2[1] + b.2[1])],
+        [a] => a.2,
+        [] => [0.0, 0.0],
+    };
+    let distance =
+        |p: [f64; 2]| goal_now.map(|g| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt());
+    let distance_to_goal = distance(true_end);
+    let est_end = match est_touchdowns.as_slice() {
+        [.., a, b] => [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])],
+        [a] => *a,
+        [] => [0.0, 0.0],
+    };
+    let distance_to_goal_estimate = distance(est_end);
+    let goal = r.goal.as_ref().map(|_| {
+        let tolerance = 0.15;
+        // The last run of steps within tolerance that lasts to the end, the
+        // position averaged over a stride (two steps: the sway cancels).
+        // In the estimator's frame, where the goal is set: the controller's
+        // doing; the truth's distance adds the odometry drift.
+        let strides: Vec<(u64, f64, [f64; 2])> = touchdowns
+            .windows(2)
+            .zip(est_touchdowns.windows(2))
+            .map(|(w, e)| (w[1].0, w[1].1, [0.5 * (e[0][0] + e[1][0]), 0.5 * (e[0][1] + e[1][1])]))
+            .collect();
+        let mut reached = None;
+        for &(step, t, c) in &strides {
+            let inside = goal_at(t).is_some_and(|g| {
+                ((g[0] - c[0]).powi(2) + (g[1] - c[1]).powi(2)).sqrt() <= tolerance
+            });
+            match (inside, reached) {
+                (true, None) => reached = Some(step),
+                (false, _) => reached = None,
+                _ => {}
+            }
+        }
+        GoalSummary {
+            reached_step: reached,
+            held_steps: reached.map_or(0, |k| steps - k),
+            tolerance,
+        }
+    });
+    let speed = {
+        let window = 200u64.min(steps.saturating_sub(10));
+        let last = touchdowns.last();
+        let first = touchdowns.iter().rev().nth(window as usize);
+        match (first, last, window > 0) {
+            (Some(a), Some(b), true) if b.1 > a.1 => {
+                let dt = b.1 - a.1;
+                let mean = [(b.2[0] - a.2[0]) / dt, (b.2[1] - a.2[1]) / dt];
+                let g = r.goal.as_ref().and_then(|(g, _)| g.velocity);
+                let error = g.map(|g| ((mean[0] - g[0]).powi(2) + (mean[1] - g[1]).powi(2)).sqrt());
+                Some(SpeedSummary { steps: window, mean, goal: g, error })
+            }
+            _ => None,
+        }
+    };
+    let axis = |k: usize| {
+        let e = &reversals[k];
+        let abs = sorted(e.iter().map(|x| x.abs()).collect());
+        AxisReversal {
+            signed_median: quantile(&sorted(e.clone()), 0.5),
+            median: quantile(&abs, 0.5),
+            p95: quantile(&abs, 0.95),
+            reversed: e.len() as u64,
+            steps: moving_steps[k],
+        }
+    };
+    let pooled = sorted(reversals.iter().flatten().map(|x| x.abs()).collect());
+    let plan_sorted = sorted(plan_us.clone());
+    let slip_total = slip_end - slip0.unwrap_or(slip_end);
+    let summary = Summary {
+        seed: s.seed,
+        actuators: if r.bridge.actuators.ideal { "ideal" } else { "sea" },
+        steps,
+        fell: fall.is_some(),
+        fall_time: fall.as_ref().map(|f| f.0),
+        fall_reason: fall.map(|f| f.1),
+        walked_s: if started { t_end - start_time } else { 0.0 },
+        distance_to_goal,
+        distance_to_goal_estimate,
+        goal,
+        speed,
+        com_height_error_rms: if h_n > 0 { (h_err2 / h_n as f64).sqrt() } else { f64::NAN },
+        reversal_time_error: ReversalSummary {
+            median: quantile(&pooled, 0.5),
+            p95: quantile(&pooled, 0.95),
+            x: axis(0),
+            y: axis(1),
+        },
+        step_length: stats(&lengths),
+        step_width: stats(&widths),
+        yaw: YawSummary { max_abs: yaw_max, last: last_yaw },
+        estimator_error: EstimatorSummary {
+            com_rms: (e_p2 / e_n.max(1) as f64).sqrt(),
+            com_relative_rms: (e_rel2 / e_n.max(1) as f64).sqrt(),
+            com_velocity_rms: (e_v2 / e_n.max(1) as f64).sqrt(),
+        },
+        tick_compute_us: quantiles_us(&compute),
+        planner_time_us: Quantiles {
+            p50: quantile(&plan_sorted, 0.5),
+            p95: quantile(&plan_sorted, 0.95),
+            p99: quantile(&plan_sorted, 0.99),
+            max: plan_sorted.last().copied().unwrap_or(f64::NAN),
+        },
+        planner_fallbacks: host_fallbacks + stack.machine().lift_deadline_fallbacks(),
+        slip: SlipSummary {
+            total: slip_total,
+            per_step: if steps > 0 { slip_total / steps as f64 } else { 0.0 },
+        },
+        caught: hw.bridge_mut().ground_truth().fallen,
+    };
+    Ok(WalkResult { summary, trace })
+}

@@ -1,0 +1,66 @@
+//! The whole robot walking in lockstep (`pointfoot_server::walk`): the
+//! default bridge (SEAs, impacts, stick/slip contacts, sensor noise),
+//! CI-sized. The long runs are in docs/walking.md.
+
+use std::path::Path;
+
+use pointfoot_server::walk::{self, Scenario};
+
+fn scenario(text: &str) -> walk::Resolved {
+    let s: Scenario = toml::from_str(text).unwrap();
+    s.resolve(Path::new(env!("CARGO_MANIFEST_DIR"))).unwrap()
+}
+
+/// 200 steps holding the start position: no fall, the CoM on its surface
+/// (RMS within 1 cm), the goal held, every plan from the planner, the
+/// estimator's CoM relative to the stance foot within 1 cm.
+#[test]
+fn two_hundred_steps_with_seas_and_sensor_noise() {
+    let r = walk::run(&scenario("steps = 200\nseed = 3\n[goal]\npoint = [0.0, 0.0]\n")).unwrap();
+    let s = &r.summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert_eq!(s.steps, 200);
+    assert!(s.com_height_error_rms < 0.01, "CoM height error {} m RMS", s.com_height_error_rms);
+    assert!(s.distance_to_goal_estimate.unwrap() < 0.15, "{:?}", s.distance_to_goal_estimate);
+    // The truth's distance adds the odometry drift of about a minute and a half.
+    assert!(s.distance_to_goal.unwrap() < 0.3, "{:?}", s.distance_to_goal);
+    assert!(s.goal.as_ref().unwrap().held_steps >= 100, "{:?}", s.goal);
+    assert_eq!(s.planner_fallbacks, 0);
+    assert!(s.estimator_error.com_relative_rms < 0.01, "{:?}", s.estimator_error);
+    assert!(s.estimator_error.com_velocity_rms < 0.05, "{:?}", s.estimator_error);
+    assert!(s.step_width.min > 0.09, "feet overlapped: {:?}", s.step_width);
+    assert!(!s.caught);
+}
+
+/// A lockstep run repeats bit for bit from its seed: the plan replies are
+/// applied at a fixed robot time, not when a thread happens to answer.
+#[test]
+fn a_run_repeats_bit_for_bit() {
+    let text = "steps = 30\nseed = 7\n[goal]\npoint = [0.3, 0.0]\n";
+    let (a, b) = (walk::run(&scenario(text)).unwrap(), walk::run(&scenario(text)).unwrap());
+    assert_eq!(a.trace.steps.len(), 30);
+    for (x, y) in a.trace.steps.iter().zip(&b.trace.steps) {
+        assert_eq!(x.landed, y.landed, "step {}", x.step);
+        assert_eq!(x.switch_truth, y.switch_truth, "step {}", x.step);
+    }
+    assert_eq!(a.trace.path, b.trace.path);
+    // Another seed is another run.
+    let c = walk::run(&scenario("steps = 30\nseed = 8\n[goal]\npoint = [0.3, 0.0]\n")).unwrap();
+    assert_ne!(a.trace.steps[29].landed, c.trace.steps[29].landed);
+}
+
+/// With t′ well below half a step the steps grow until the robot falls
+/// (paper §III.1): the fall is detected with its time and reason, and the
+/// rope harness catches the robot.
+#[test]
+fn a_fall_is_detected_and_the_rope_catches_the_robot() {
+    let r =
+        walk::run(&scenario("steps = 100\nseed = 1\n[gait]\nt_reversal = [0.1, 0.25]\n")).unwrap();
+    let s = &r.summary;
+    assert!(s.fell, "{s:?}");
+    assert!(s.steps < 100, "{s:?}");
+    let reason = s.fall_reason.as_deref().unwrap();
+    assert!(["tilt", "height", "lean"].contains(&reason), "{reason}");
+    assert!(s.fall_time.unwrap() > 2.0);
+    assert!(s.caught, "the rope did not hold the robot: {s:?}");
+}
