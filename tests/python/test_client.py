@@ -13,6 +13,7 @@ Run: POINTFOOT_BIN=target/debug/pointfoot pytest tests/python/test_client.py
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -37,8 +38,12 @@ from pointfoot_client import (
     Client,
     Conflict,
     ConnectionFailed,
+    Fall,
+    Footstep,
+    GaitParams,
     HttpClient,
     InvalidField,
+    ModeView,
     NotFound,
     PointfootError,
     PointfootTimeout,
@@ -197,7 +202,10 @@ def test_status(client: Client) -> None:
     s = client.status()
     assert isinstance(s, Status)
     assert s.mode in ("starting", "active", "safe")
-    assert s.phase == "holding" and s.walking is False
+    # Held in the harness; the default controller (wbosc) can walk, and nothing here starts it.
+    assert s.phase == "held" and s.walking is False and s.can_walk is True
+    assert s.stance in ("left", "right") and s.steps == 0
+    assert s.fall is None and s.footsteps == [] and s.landing_target is None
     assert s.robot["name"] == "hume"
     assert set(s.plugins) == {"surface", "planner", "controller"}
     assert s.plugins["surface"].kind == "flat"
@@ -218,19 +226,83 @@ def test_plugins_and_one_slot(client: Client) -> None:
     assert e.value.status == 404 and e.value.field == "slot" and "legs" in e.value.detail
 
 
+def test_status_walk_members(client: Client) -> None:
+    """A fall, touchdowns and a landing target, in the shapes of api.rs, become typed members."""
+    body = dict(client.status().raw)
+    body["fall"] = {"time": 12.5, "reason": "tilt", "com": [0.1, 0.0, 0.62], "tilt": 0.55}
+    body["footsteps"] = [
+        {
+            "step": 7,
+            "time": 11.9,
+            "side": "left",
+            "target": [0.2, 0.15, 0.0],
+            "position": [0.21, 0.14, 0.0],
+            "contact": True,
+        }
+    ]
+    body["landing_target"] = [0.4, -0.1, 0.0]
+    s = Status.from_json(body)
+    assert s.fall == Fall(time=12.5, reason="tilt", com=(0.1, 0.0, 0.62), tilt=0.55)
+    assert s.footsteps == [Footstep(7, 11.9, "left", (0.2, 0.15, 0.0), (0.21, 0.14, 0.0), True)]
+    assert s.landing_target == (0.4, -0.1, 0.0)
+
+
 def test_metrics(client: Client) -> None:
     text = client.metrics()
-    assert "pointfoot_ticks_total" in text
-    assert "pointfoot_planner_fallbacks_total" in text
+    for name in (
+        "pointfoot_ticks_total",
+        "pointfoot_planner_fallbacks_total",
+        "pointfoot_steps_total",
+        "pointfoot_falls_total",
+        "pointfoot_walking",
+        "pointfoot_walk_events_total",
+        "pointfoot_walk_events_dropped_total",
+    ):
+        assert f"\n{name} " in text, name
+    assert "\npointfoot_walking 0\n" in text
 
 
-def test_mode(client: Client) -> None:
-    assert client.mode() is False
-    assert client.set_mode(False) is False
-    with pytest.raises(Conflict) as e:
-        client.set_mode(True)
-    assert e.value.status == 409 and e.value.field == "walking" and e.value.detail
-    assert client.mode() is False
+HELD = ModeView(phase="held", walking=False, can_walk=True, raw={})
+
+
+def test_mode_reads_and_changes_that_keep_the_robot_held(client: Client) -> None:
+    m = client.mode()
+    assert m == HELD and m.raw == {"phase": "held", "walking": False, "can_walk": True}
+    # `stop` steps in place where the robot is: while held that is no change.
+    assert client.set_mode("stop") == HELD
+    # `hold` catches the robot in the harness: it is already there.
+    assert client.set_mode("hold") == HELD
+    for bad in ("run", "START", True, None):
+        with pytest.raises(ValueError):
+            client.set_mode(bad)  # type: ignore[arg-type]
+    assert client.mode() == HELD
+
+
+def test_start_is_refused_with_the_estop_engaged(client: Client) -> None:
+    assert client.estop(True) is True
+    try:
+        with pytest.raises(Conflict) as e:
+            client.set_mode("start")
+        assert e.value.status == 409 and e.value.field == "mode"
+        assert "e-stop" in e.value.detail
+    finally:
+        assert client.estop(False) is False
+    assert client.mode() == HELD
+
+
+def test_start_is_refused_with_a_posture_controller(client: Client) -> None:
+    before = client.plugin("controller").active
+    assert before.kind == "wbosc"
+    try:
+        client.set_plugin("controller", "joint_impedance")
+        assert client.mode() == ModeView(phase="held", walking=False, can_walk=False, raw={})
+        assert client.status().can_walk is False
+        with pytest.raises(Conflict) as e:
+            client.set_mode("start")
+        assert e.value.field == "mode" and "cannot balance" in e.value.detail
+    finally:
+        client.set_plugin("controller", before.kind, params=before.params)
+    assert client.mode() == HELD
 
 
 # --- plugin swaps -----------------------------------------------------------------
@@ -308,17 +380,30 @@ def test_bad_goal_is_invalid_field(client: Client) -> None:
 
 def test_params_partial_update_and_invalid(client: Client) -> None:
     before = client.params()
+    assert isinstance(before, GaitParams)
+    # Every typed member is in the server's body (members this client does not know yet stay in raw).
+    assert {f.name for f in dataclasses.fields(GaitParams) if f.name != "raw"} <= set(before.raw)
+    assert before.step_time() == pytest.approx(
+        2 * before.raw["transition"] + before.raw["dual_support"] + before.raw["lift"] + before.raw["land"]
+    )
     try:
-        after = client.set_params(swing_height=0.07)
-        assert after.swing_height == 0.07
+        after = client.set_params(lift_height=0.07)
+        assert after.lift_height == 0.07
         # Only that member changed: the client merges over the current set.
-        assert after.raw == {**before.raw, "swing_height": 0.07}
+        assert after.raw == {**before.raw, "lift_height": 0.07}
         assert client.params() == after
-        after = client.set_params(params={"t_reversal": [0.21, 0.19]})
-        assert after.t_reversal == (0.21, 0.19) and after.swing_height == 0.07
+        after = client.set_params(params={"t_reversal": [0.21, 0.19], "step_y": [0.12, 0.5]})
+        assert after.t_reversal == (0.21, 0.19) and after.step_y == (0.12, 0.5)
+        assert after.lift_height == 0.07
         with pytest.raises(InvalidField) as e:
-            client.set_params(swing_duration=5.0)
-        assert e.value.field == "swing_duration"
+            client.set_params(lift=9.0)
+        assert e.value.field == "lift" and "lift" in e.value.detail
+        with pytest.raises(InvalidField) as e:
+            client.set_params(step_x=[0.3, -0.3])  # min over max
+        assert e.value.field == "step_x"
+        with pytest.raises(InvalidField) as e:
+            client.set_params(swing_height=0.07)  # not a gait parameter
+        assert e.value.error == "unknown_field" and e.value.field == "swing_height"
         assert client.params() == after
     finally:
         client.set_params(params=before.raw)

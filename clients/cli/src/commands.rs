@@ -52,6 +52,9 @@ pub fn run(t: &dyn Transport, command: &Command, json: bool) -> Result<(), Clien
         Command::Goal(g) => goal(t, g, json)?,
         Command::Plugins(p) => plugins(t, p, json)?,
         Command::Params(ParamsCommand::Get) => show(&t.get_json("params")?, json, output::object),
+        Command::Params(ParamsCommand::Describe) => {
+            show(&t.get_json("params/schema")?, json, output::params_schema)
+        }
         Command::Params(ParamsCommand::Set { assignments }) => {
             let params = t.get_json("params")?;
             let Value::Object(mut obj) = params else {
@@ -66,13 +69,11 @@ pub fn run(t: &dyn Transport, command: &Command, json: bool) -> Result<(), Clien
             show(&t.put_json("params", &Value::Object(obj))?, json, output::object);
         }
         Command::Mode { action } => {
-            let answer = match action.unwrap_or(ModeAction::Status) {
-                ModeAction::Status => t.get_json("mode")?,
-                a => t.put_json("mode", &json!({"walking": a == ModeAction::Start}))?,
+            let answer = match action.unwrap_or(ModeAction::Status).request() {
+                None => t.get_json("mode")?,
+                Some(mode) => t.put_json("mode", &json!({ "mode": mode }))?,
             };
-            show(&answer, json, |v| {
-                vec![format!("walking  {}", if v["walking"] == true { "on" } else { "off" })]
-            });
+            show(&answer, json, output::mode);
         }
         Command::Estop { action } => {
             let answer = match action.unwrap_or(EstopAction::Status) {

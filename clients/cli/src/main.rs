@@ -26,7 +26,7 @@ const DEFAULT_URL: &str = "http://127.0.0.1:8080";
 #[command(
     name = "pointfootctl",
     version,
-    about = "Drive a pointfoot control server: status, goals, plugins, parameters, e-stop",
+    about = "Drive a pointfoot control server: status, walking, goals, plugins, gait parameters, e-stop",
     after_help = "Exit codes: 0 ok, 1 the server refused the request, 2 usage, 3 transport failure."
 )]
 pub struct Cli {
@@ -101,10 +101,12 @@ pub enum Command {
     /// The plugin slots (surface, planner, controller).
     #[command(subcommand)]
     Plugins(PluginsCommand),
-    /// The walking parameters.
+    /// The gait parameters of the walking state machine.
     #[command(subcommand)]
     Params(ParamsCommand),
-    /// Walking on or off (`status` when omitted).
+    /// Walking: `start` (lower from the harness, balance, let go, step), `stop`
+    /// (step in place where the robot is), `hold` (catch it in the harness);
+    /// `status` when omitted.
     Mode {
         #[arg(value_enum)]
         action: Option<ModeAction>,
@@ -163,9 +165,12 @@ pub enum PluginsCommand {
 
 #[derive(Debug, Subcommand)]
 pub enum ParamsCommand {
-    /// Show the walking parameters.
+    /// Show the gait parameters.
     Get,
-    /// Change some walking parameters (the others keep their values).
+    /// Every gait parameter: type, default, range, description (HTTP only: the
+    /// Zenoh API has no schema resource).
+    Describe,
+    /// Change some gait parameters (the others keep their values).
     Set {
         /// KEY=VALUE; VALUE is JSON when it parses, else a string.
         #[arg(required = true, value_name = "KEY=VALUE")]
@@ -175,9 +180,26 @@ pub enum ParamsCommand {
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum ModeAction {
+    /// Lower the robot from the harness, hand it to the balancing controller, let go, step.
     Start,
+    /// Step in place where the robot is (the goal becomes its position).
     Stop,
+    /// Catch the robot in the harness again.
+    Hold,
+    /// Show the phase, whether it walks and whether it can.
     Status,
+}
+
+impl ModeAction {
+    /// The `mode` member of `PUT mode`; `None` for a read.
+    pub fn request(self) -> Option<&'static str> {
+        match self {
+            ModeAction::Start => Some("start"),
+            ModeAction::Stop => Some("stop"),
+            ModeAction::Hold => Some("hold"),
+            ModeAction::Status => None,
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]

@@ -125,14 +125,22 @@ pub fn status(s: &Value) -> Vec<String> {
     row("mode", mode);
     row("phase", scalar(&s["phase"]));
     row("walking", yes_no(&s["walking"]).into());
+    row("can walk", yes_no(&s["can_walk"]).into());
+    row("stance", scalar(&s["stance"]));
     row(
         "estop",
         if s["estop"].as_bool() == Some(true) { "ENGAGED".into() } else { "released".into() },
     );
-    // Counted by the walking state machine; 0 until the server reports one.
-    let steps =
-        ["steps", "step_count"].iter().find_map(|k| s.get(*k).and_then(Value::as_u64)).unwrap_or(0);
-    row("steps", steps.to_string());
+    row("steps", scalar(&s["steps"]));
+    if let Some(f) = s["footsteps"].as_array().and_then(|f| f.last()) {
+        row("last step", footstep_line(f));
+    }
+    if let Some(t) = s.get("landing_target").filter(|t| !t.is_null()) {
+        row("landing target", vec3(t, "m"));
+    }
+    if let Some(f) = s.get("fall").filter(|f| !f.is_null()) {
+        row("fall", fall_line(f));
+    }
     row("uptime", num(&s["uptime_s"]).map_or("?".into(), |t| format!("{t:.1} s")));
     let robot = &s["robot"];
     row(
@@ -185,6 +193,45 @@ pub fn status(s: &Value) -> Vec<String> {
     row("goal", goal_line(s.get("goal").unwrap_or(&Value::Null)));
     row("planner fallbacks", scalar(&s["planner_fallbacks"]));
     key_values(&rows)
+}
+
+/// One touchdown: the step, the foot, where it landed and how far from its
+/// target it did, horizontally.
+pub fn footstep_line(f: &Value) -> String {
+    let xy = |v: &Value| -> Option<(f64, f64)> { Some((v[0].as_f64()?, v[1].as_f64()?)) };
+    let miss = match (xy(&f["target"]), xy(&f["position"])) {
+        (Some(t), Some(p)) => {
+            format!(", {:.1} mm from its target", (p.0 - t.0).hypot(p.1 - t.1) * 1e3)
+        }
+        _ => String::new(),
+    };
+    let contact = if f["contact"].as_bool() == Some(false) { ", no contact" } else { "" };
+    format!(
+        "#{} {} at t = {}: {}{miss}{contact}",
+        scalar(&f["step"]),
+        scalar(&f["side"]),
+        num(&f["time"]).map_or("?".into(), |t| format!("{t:.3} s")),
+        vec3(&f["position"], "m"),
+    )
+}
+
+/// The last fall: when, why, and the torso tilt.
+pub fn fall_line(f: &Value) -> String {
+    format!(
+        "{} at t = {}, tilt {}",
+        scalar(&f["reason"]),
+        num(&f["time"]).map_or("?".into(), |t| format!("{t:.3} s")),
+        num(&f["tilt"]).map_or("?".into(), |t| format!("{t:.3} rad")),
+    )
+}
+
+/// The mode view: the state machine's phase, whether the robot walks and whether it can.
+pub fn mode(v: &Value) -> Vec<String> {
+    key_values(&[
+        ("phase".into(), scalar(&v["phase"])),
+        ("walking".into(), yes_no(&v["walking"]).into()),
+        ("can walk".into(), yes_no(&v["can_walk"]).into()),
+    ])
 }
 
 /// The slots, one row per available plugin, the active one marked; then the active parameters.
@@ -252,7 +299,20 @@ pub fn range(schema: &Value) -> String {
 pub fn plugin_schema(slot: &str, info: &Value) -> Vec<String> {
     let mut out =
         vec![format!("{slot} plugin {}: {}", scalar(&info["name"]), scalar(&info["summary"]))];
-    let props = info["params"]["properties"].as_object();
+    out.extend(schema_table(&info["params"]));
+    out
+}
+
+/// The gait parameters' schema (`params/schema`) as a table.
+pub fn params_schema(schema: &Value) -> Vec<String> {
+    let mut out = vec![format!("gait parameters: {}", scalar(&schema["description"]))];
+    out.extend(schema_table(schema));
+    out
+}
+
+/// The properties of a parameter schema, one row each.
+fn schema_table(schema: &Value) -> Vec<String> {
+    let props = schema["properties"].as_object();
     let rows: Vec<Vec<String>> = props
         .into_iter()
         .flatten()
@@ -267,11 +327,10 @@ pub fn plugin_schema(slot: &str, info: &Value) -> Vec<String> {
         })
         .collect();
     if rows.is_empty() {
-        out.push("no parameters".into());
+        vec!["no parameters".into()]
     } else {
-        out.extend(table(&["PARAMETER", "TYPE", "DEFAULT", "RANGE", "DESCRIPTION"], &rows));
+        table(&["PARAMETER", "TYPE", "DEFAULT", "RANGE", "DESCRIPTION"], &rows)
     }
-    out
 }
 
 /// An object's fields as key/value lines.
@@ -326,6 +385,25 @@ mod tests {
         assert_eq!(
             key_values(&[("a".into(), "1".into()), ("bbb".into(), "2".into())]),
             vec!["a    1", "bbb  2"]
+        );
+    }
+
+    #[test]
+    fn footsteps_and_falls_read_as_one_line() {
+        let f = json!({"step": 3, "time": 2.5, "side": "left", "target": [0.1, 0.2, 0.0],
+                       "position": [0.1, 0.203, 0.0], "contact": true});
+        assert_eq!(
+            footstep_line(&f),
+            "#3 left at t = 2.500 s: x +0.1000  y +0.2030  z +0.0000 m, 3.0 mm from its target"
+        );
+        let f = json!({"step": 4, "time": 3.0, "side": "right", "target": [0.0, 0.0, 0.0],
+                       "position": [0.0, 0.0, 0.0], "contact": false});
+        assert!(footstep_line(&f).ends_with("0.0 mm from its target, no contact"));
+        let fall = json!({"time": 4.25, "reason": "tilt", "com": [0.0, 0.0, 0.5], "tilt": 0.61});
+        assert_eq!(fall_line(&fall), "tilt at t = 4.250 s, tilt 0.610 rad");
+        assert_eq!(
+            mode(&json!({"phase": "held", "walking": false, "can_walk": true})),
+            vec!["phase     held", "walking   no", "can walk  yes"]
         );
     }
 

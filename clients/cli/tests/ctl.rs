@@ -197,7 +197,21 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
     assert_eq!(st["robot"]["name"], "hume", "{st}");
     assert!(st["ticks"]["ticks"].as_u64().is_some(), "{st}");
     let human = c(&["status"]).ok(&tag("status")).stdout;
-    for key in ["mode", "phase", "steps", "CoM velocity", "tick compute", "bridge", "plugins"] {
+    assert_eq!(st["phase"], "held", "{st}");
+    assert_eq!(st["can_walk"], true, "the default controller balances: {st}");
+    assert_eq!(st["footsteps"], json!([]), "{st}");
+    for key in [
+        "mode",
+        "phase",
+        "walking",
+        "can walk",
+        "stance",
+        "steps",
+        "CoM velocity",
+        "tick compute",
+        "bridge",
+        "plugins",
+    ] {
         assert!(
             human.lines().any(|l| l.starts_with(key)),
             "{}: no {key:?} line:\n{human}",
@@ -346,41 +360,96 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
         "error: unknown_plugin: ",
     );
 
-    // params
+    // params: the gait parameters (a flat object; PUT replaces the whole set,
+    // `params set` merges over the current one)
     let p = c(&["--json", "params", "get"]).json(&tag("params get"));
-    assert!(p["swing_duration"].is_number(), "{p}");
-    let set = c(&["--json", "params", "set", "swing_height=0.07", "t_reversal=[0.21,0.17]"])
+    assert!(p["lift"].is_number() && p["step_y"].is_array(), "{p}");
+    let set = c(&["--json", "params", "set", "lift_height=0.07", "t_reversal=[0.21,0.17]"])
         .json(&tag("params set"));
-    assert_eq!(set["swing_height"], json!(0.07), "{set}");
+    assert_eq!(set["lift_height"], json!(0.07), "{set}");
     assert_eq!(set["t_reversal"], json!([0.21, 0.17]), "{set}");
-    assert_eq!(set["swing_duration"], p["swing_duration"], "others kept: {set}");
+    let mut want = p.clone();
+    want["lift_height"] = json!(0.07);
+    want["t_reversal"] = json!([0.21, 0.17]);
+    assert_eq!(set, want, "only the keys given change");
     assert_eq!(c(&["--json", "params", "get"]).json(&tag("params get")), set);
     let h = c(&["params", "get"]).ok(&tag("params get")).stdout;
-    assert!(h.lines().any(|l| l.starts_with("swing_height") && l.ends_with("0.07")), "{h}");
-    let h = c(&["params", "set", "swing_height=0.06"]).ok(&tag("params set")).stdout;
-    assert!(h.lines().any(|l| l.starts_with("swing_height") && l.ends_with("0.06")), "{h}");
-    c(&["params", "set", "swing_duration=5"]).fails(
+    assert!(h.lines().any(|l| l.starts_with("lift_height") && l.ends_with("0.07")), "{h}");
+    let h = c(&["params", "set", "lift_height=0.06"]).ok(&tag("params set")).stdout;
+    assert!(h.lines().any(|l| l.starts_with("lift_height") && l.ends_with("0.06")), "{h}");
+    c(&["params", "set", "lift=5"]).fails(
         1,
         &tag("params out of range"),
-        "(field swing_duration)",
+        "error: invalid_field: gait: parameter `lift`: 5 is outside (0, 2] (field lift)",
     );
-    c(&["params", "set", "bogus=1"]).fails(1, &tag("params unknown key"), "bogus");
+    c(&["params", "set", "step_x=[0.3,-0.3]"]).fails(
+        1,
+        &tag("params min over max"),
+        "(field step_x)",
+    );
+    c(&["params", "set", "bogus=1"]).fails(
+        1,
+        &tag("params unknown key"),
+        "error: unknown_field: gait: unknown parameter `bogus`",
+    );
     assert_eq!(
-        c(&["--json", "params", "get"]).json(&tag("params kept"))["swing_height"],
+        c(&["--json", "params", "get"]).json(&tag("params kept"))["lift_height"],
         json!(0.06)
     );
+    let schema = c(&["--json", "params", "describe"]).json(&tag("params describe --json"));
+    let props = schema["properties"].as_object().unwrap();
+    let keys: Vec<&String> = props.keys().collect();
+    let mut got: Vec<&String> = p.as_object().unwrap().keys().collect();
+    got.sort();
+    assert_eq!(keys, got, "the schema documents every parameter: {schema}");
+    assert_eq!(props["lift"]["default"], json!(0.15), "{schema}");
+    let d = c(&["params", "describe"]).ok(&tag("params describe")).stdout;
+    assert!(d.starts_with("gait parameters: "), "{d}");
+    assert!(d.lines().nth(1).unwrap_or("").starts_with("PARAMETER"), "{d}");
+    let lift = d.lines().find(|l| l.starts_with("lift ")).unwrap_or("");
+    assert!(lift.contains("0.15") && lift.contains("(0, 2]"), "{d}");
+    let sy = d.lines().find(|l| l.starts_with("step_y")).unwrap_or("");
+    assert!(sy.contains("[0.1,0.6]") && sy.contains("2 × [-2, 2]"), "{d}");
 
-    // mode
-    assert_eq!(c(&["--json", "mode"]).json(&tag("mode")), json!({"walking": false}));
-    assert!(c(&["mode", "status"]).ok(&tag("mode status")).stdout.contains("walking  off"));
-    assert_eq!(c(&["--json", "mode", "stop"]).json(&tag("mode stop")), json!({"walking": false}));
+    // mode: held in the harness, the default controller (wbosc) can walk. No
+    // test here starts walking: `start` is checked where it is refused.
+    let held = json!({"phase": "held", "walking": false, "can_walk": true});
+    assert_eq!(c(&["--json", "mode"]).json(&tag("mode")), held);
+    assert_eq!(c(&["--json", "mode", "status"]).json(&tag("mode status")), held);
+    let h = c(&["mode", "status"]).ok(&tag("mode status")).stdout;
+    assert_eq!(h, "phase     held\nwalking   no\ncan walk  yes\n", "{h}");
+    assert_eq!(c(&["--json", "mode", "stop"]).json(&tag("mode stop while held")), held);
+    assert_eq!(c(&["--json", "mode", "hold"]).json(&tag("mode hold while held")), held);
+    assert!(c(&["mode", "hold"]).ok(&tag("mode hold")).stdout.starts_with("phase     held"));
+    // `start` with the e-stop engaged: refused, with the reason.
+    c(&["estop", "on"]).ok(&tag("estop on"));
     let m = c(&["mode", "start"]).fails(
         1,
-        &tag("mode start"),
-        "error: conflict: walking is not available",
+        &tag("mode start with the e-stop engaged"),
+        "error: conflict: the e-stop is engaged",
     );
-    assert!(m.stderr.contains("(field walking)"), "{}", m.stderr);
+    assert!(m.stderr.contains("(field mode)"), "{}", m.stderr);
     c(&["--json", "mode", "start"]).fails(1, &tag("mode start --json"), "conflict");
+    c(&["estop", "off"]).ok(&tag("estop off"));
+    // `start` with a posture controller in the slot: it cannot balance.
+    c(&["plugins", "set", "controller", "joint_impedance"]).ok(&tag("posture controller"));
+    let m = c(&["--json", "mode"]).json(&tag("mode with joint_impedance"));
+    assert_eq!(m, json!({"phase": "held", "walking": false, "can_walk": false}));
+    assert!(c(&["mode"]).ok(&tag("mode")).stdout.contains("can walk  no"));
+    let st = c(&["--json", "status"]).json(&tag("status with joint_impedance"));
+    assert_eq!(st["can_walk"], false, "{st}");
+    c(&["mode", "start"]).fails(
+        1,
+        &tag("mode start with joint_impedance"),
+        "cannot balance the robot",
+    );
+    c(&["plugins", "set", "controller", "wbosc"]).ok(&tag("balancing controller"));
+    assert_eq!(c(&["--json", "mode"]).json(&tag("mode with wbosc")), held);
+    let st = c(&["--json", "status"]).json(&tag("status after the mode checks"));
+    assert_eq!(
+        (&st["phase"], &st["walking"], &st["steps"]),
+        (&json!("held"), &json!(false), &json!(0))
+    );
 
     // estop
     assert_eq!(c(&["--json", "estop", "on"]).json(&tag("estop on")), json!({"engaged": true}));
@@ -457,11 +526,14 @@ fn a_token_guards_mutations_over_both_transports() {
             &tag("swap without a token"),
             "unauthorized",
         );
-        server.ctl(via, &["params", "set", "swing_height=0.07"]).fails(
+        server.ctl(via, &["params", "set", "lift_height=0.07"]).fails(
             1,
             &tag("params"),
             "unauthorized",
         );
+        for action in ["start", "stop", "hold"] {
+            server.ctl(via, &["mode", action]).fails(1, &tag("mode"), "error: unauthorized: ");
+        }
         // Reads need none.
         server.ctl(via, &["--json", "status"]).json(&tag("status"));
         server.ctl(via, &["params", "get"]).ok(&tag("params get"));
@@ -476,8 +548,12 @@ fn a_token_guards_mutations_over_both_transports() {
         assert_eq!(sw["active"]["kind"], "qp");
         server.ctl(via, &["--token", "s3cret", "goal", "clear"]).ok(&tag("goal clear"));
         server
-            .ctl(via, &["--token", "s3cret", "params", "set", "swing_height=0.06"])
+            .ctl(via, &["--token", "s3cret", "params", "set", "lift_height=0.06"])
             .ok(&tag("params"));
+        let m = server
+            .ctl(via, &["--token", "s3cret", "--json", "mode", "stop"])
+            .json(&tag("mode stop with the token"));
+        assert_eq!(m["phase"], "held", "{m}");
     }
 }
 
@@ -503,6 +579,7 @@ fn dead_endpoints_are_transport_failures_and_bad_usage_is_2() {
         (vec!["goal", "set", "1", "2", "--waypoints", "w.json"], "cannot be used with"),
         (vec!["--via", "carrier-pigeon", "status"], "invalid value"),
         (vec!["estop", "maybe"], "invalid value"),
+        (vec!["mode", "walk"], "invalid value"),
         (vec!["frobnicate"], "unrecognized subcommand"),
         (vec!["params", "set"], "required"),
         (vec!["--url", "127.0.0.1:8080", "status"], "give an http:// URL"),

@@ -189,7 +189,7 @@ class Options:
     max_iterations: int = 50
     min_width: float = 0.0
     goal_gain: float = -0.2
-    goal_saturation: float = 0.1
+    goal_saturation: tuple[float, float] = (0.08, 0.02)
     fd_step: float = 1e-6
     max_step: float = 0.5
     max_backtracks: int = 20
@@ -296,10 +296,10 @@ def plan(req: dict[str, Any], opt: Options) -> dict[str, Any]:
     # Goal bias, clamping and the residual at the answer (Problem::finish_with).
     offset = (0.0, 0.0)
     if goal_p is not None:
-        sat = opt.goal_saturation
+        sx, sy = opt.goal_saturation
         offset = (
-            min(max(opt.goal_gain * (goal_p[0] - switch[0]), -sat), sat),
-            min(max(opt.goal_gain * (goal_p[1] - switch[2]), -sat), sat),
+            min(max(opt.goal_gain * (goal_p[0] - switch[0]), -sx), sx),
+            min(max(opt.goal_gain * (goal_p[1] - switch[2]), -sy), sy),
         )
     wanted = (root[0] + offset[0], root[1] + offset[1])
     p = (min(max(wanted[0], bx[0]), bx[1]), min(max(wanted[1], by[0]), by[1]))
@@ -478,7 +478,7 @@ def main(argv: list[str] | None = None) -> int:
     d = Options()
     ap.add_argument("--min-width", type=float, default=d.min_width, help="no-overlap lateral distance (m)")
     ap.add_argument("--goal-gain", type=float, default=d.goal_gain, help="kappa of the goal bias (<= 0)")
-    ap.add_argument("--goal-saturation", type=float, default=d.goal_saturation, help="per-axis goal offset limit (m)")
+    ap.add_argument("--goal-saturation", type=float, nargs=2, default=d.goal_saturation, metavar=("X", "Y"), help="goal offset limit on x and y (m)")
     ap.add_argument("--dt", type=float, default=d.dt, help="RK4 step (s)")
     ap.add_argument("--tolerance", type=float, default=d.tolerance, help="residual tolerance (m/s)")
     ap.add_argument("--max-iterations", type=int, default=d.max_iterations, help="Newton iterations")
@@ -493,7 +493,7 @@ def main(argv: list[str] | None = None) -> int:
         max_iterations=args.max_iterations,
         min_width=args.min_width,
         goal_gain=args.goal_gain,
-        goal_saturation=args.goal_saturation,
+        goal_saturation=tuple(args.goal_saturation),
     )
     connect = args.connect or ["tcp/127.0.0.1:7447"]
 

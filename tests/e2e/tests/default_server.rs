@@ -7,11 +7,24 @@ use std::time::{Duration, Instant};
 use pointfoot_e2e::Server;
 use serde_json::{Value, json};
 
-/// The standing posture of hume.toml, actuator order (abduction, hip, knee) × 2.
-fn posture_error(status: &Value) -> f64 {
-    let posture = [0.0, (-25f64).to_radians(), 55f64.to_radians()].repeat(2);
-    let q = status["robot"]["joint_position"].as_array().unwrap();
-    q.iter().zip(&posture).map(|(a, b)| (a.as_f64().unwrap() - b).abs()).fold(0.0, f64::max)
+/// How far the held robot stands from its start-up posture, the weight shift
+/// of `control/src/walking/posture.rs`: the knees and the left abduction at
+/// hume.toml's standing posture (rad); both feet under the CoM fore and aft,
+/// and the first stance foot (right, −y) `start_offset` outside the CoM (m).
+/// Returns (joint error in rad, foot placement error in m).
+fn posture_error(status: &Value, start_offset: f64) -> (f64, f64) {
+    let robot = &status["robot"];
+    let q = |i: usize| robot["joint_position"][i].as_f64().unwrap();
+    let knee = 55f64.to_radians();
+    let joints = [(q(2) - knee).abs(), (q(5) - knee).abs(), q(3).abs()];
+    let com = |i: usize| robot["com"][i].as_f64().unwrap();
+    let foot = |f: usize, i: usize| robot["feet"][f][i].as_f64().unwrap();
+    let feet = [
+        (foot(0, 0) - com(0)).abs(),
+        (foot(1, 0) - com(0)).abs(),
+        (foot(0, 1) - (com(1) - start_offset)).abs(),
+    ];
+    (joints.into_iter().fold(0.0, f64::max), feet.into_iter().fold(0.0, f64::max))
 }
 
 #[test]
@@ -19,9 +32,11 @@ fn the_default_server_answers_within_10_s_rises_and_holds_for_10_s() {
     let server = Server::start(&[]);
     let ready = server.wait_ready(Duration::from_secs(10));
     eprintln!("status answered {ready:?} after start");
+    let start_offset = server.get("/api/v1/params")["start_offset"].as_f64().unwrap();
     // The start-up profile rises in 2 s; then it holds: every status over 10 s of
-    // robot time is active. Robot time, not wall time: a real-time simulator on a
-    // loaded or stalling machine drops time rather than bursting to catch up.
+    // robot time is active and held. Robot time, not wall time: a real-time
+    // simulator on a loaded or stalling machine drops time rather than bursting
+    // to catch up.
     let t0 = Instant::now();
     let mut last = Value::Null;
     let robot_time = |s: &Value| s["robot"]["time"].as_f64().unwrap_or(0.0);
@@ -29,10 +44,13 @@ fn the_default_server_answers_within_10_s_rises_and_holds_for_10_s() {
         assert!(t0.elapsed() < Duration::from_secs(60), "10 s of robot time took a minute: {last}");
         last = server.get("/api/v1/status");
         assert_eq!(last["mode"], "active", "{last}");
+        assert_eq!((&last["phase"], &last["walking"]), (&json!("held"), &json!(false)), "{last}");
         if robot_time(&last) > 3.0 {
-            // The SEAs and the 1 kHz joint loop track to a few hundredths of a radian.
-            let err = posture_error(&last);
-            assert!(err < 0.05, "posture error {err} rad: {last}");
+            // The SEAs and the 1 kHz joint loop track to a few hundredths of a
+            // radian, a centimetre at the feet.
+            let (joints, feet) = posture_error(&last, start_offset);
+            assert!(joints < 0.05, "joint error {joints} rad: {last}");
+            assert!(feet < 0.01, "foot placement error {feet} m: {last}");
         }
         std::thread::sleep(Duration::from_millis(250));
     }
@@ -41,8 +59,14 @@ fn the_default_server_answers_within_10_s_rises_and_holds_for_10_s() {
     let foot_z = last["robot"]["feet"][0][2].as_f64().unwrap();
     assert!((0.8..0.95).contains(&(com_z - foot_z)), "CoM {com_z} m over feet {foot_z} m");
     assert_eq!(last["bridge"]["kind"], "embedded");
+    // The default controller balances: the server could walk, and has not.
+    assert_eq!(last["can_walk"], true, "{last}");
+    assert_eq!((&last["steps"], &last["footsteps"]), (&json!(0), &json!([])), "{last}");
+    assert!(last["plugins"].as_array().unwrap().iter().any(|p| p["kind"] == "controller:wbosc"));
     let (_, metrics) = server.http("GET", "/metrics", None, None);
-    assert!(metrics.contains("pointfoot_ticks_total"), "{metrics}");
+    for line in ["pointfoot_walking 0", "pointfoot_steps_total 0", "pointfoot_falls_total 0"] {
+        assert!(metrics.lines().any(|l| l == line), "no {line:?}: {metrics}");
+    }
 }
 
 /// Strips what changes between two reads of the same resource.
@@ -113,13 +137,24 @@ fn every_route_round_trips_over_http_and_zenoh() {
     assert_eq!(server.get("/api/v1/goal"), goal);
     assert_eq!(server.http("DELETE", "/api/v1/goal", None, None).0, 204);
 
+    // The gait parameters: a whole set each time, omitted members at their defaults.
     let mut params = server.get("/api/v1/params");
-    params["swing_duration"] = json!(0.4);
+    params["lift"] = json!(0.16);
     put("/api/v1/params", &params.to_string());
-    assert_eq!(zq("params", None, None)["swing_duration"], 0.4);
-    params["swing_duration"] = json!(0.35);
+    assert_eq!(zq("params", None, None), params);
+    params["lift"] = json!(0.14);
     zq("params", Some(&params.to_string()), None);
-    assert_eq!(server.get("/api/v1/params")["swing_duration"], 0.35);
+    assert_eq!(server.get("/api/v1/params"), params);
+    let defaults = zq("params", Some("{}"), None);
+    assert_eq!(server.get("/api/v1/params"), defaults);
+    assert_eq!(defaults["lift"], 0.15, "{defaults}");
+    // Its schema (HTTP only: the Zenoh API has no schema resource) names every member.
+    let schema = server.get("/api/v1/params/schema");
+    let documented: Vec<&String> = schema["properties"].as_object().unwrap().keys().collect();
+    let mut members: Vec<&String> = defaults.as_object().unwrap().keys().collect();
+    members.sort();
+    assert_eq!(documented, members, "{schema}");
+    assert_eq!(schema["properties"]["lift"]["default"], 0.15, "{schema}");
 
     let request = r#"{"state": {"x": 0.02, "xd": 0.35, "y": -0.04, "yd": 0.18}, "stance": [0.0, -0.1, 0.0], "time_to_switch": 0.12, "swing_side": "left"}"#;
     let (code, text) = server.http("POST", "/api/v1/plan", Some(request), None);
@@ -133,11 +168,40 @@ fn every_route_round_trips_over_http_and_zenoh() {
     assert_eq!(last["planner"], "bisection", "{last}");
     assert_eq!(last["footstep"], over_zenoh["plan"]["footstep"], "{last}");
 
-    let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"walking": true}"#), None);
-    assert_eq!(code, 409, "{text}");
-    let e = z.query("mode", Some(r#"{"walking": true}"#), None, None).unwrap_err();
-    assert_eq!(e["status"], 409);
-    assert_eq!(serde_json::from_str::<Value>(&text).unwrap()["detail"], e["detail"]);
+    // The mode. None of it starts walking: `stop` and `hold` while held leave the
+    // robot held, and `start` is asked only where it is refused.
+    let held = json!({"phase": "held", "walking": false, "can_walk": true});
+    let posture = json!({"phase": "held", "walking": false, "can_walk": false});
+    // The last swap above left joint_impedance in the slot: a posture controller.
+    assert_eq!(server.get("/api/v1/mode"), posture);
+    assert_eq!(put("/api/v1/mode", r#"{"mode": "stop"}"#), posture);
+    assert_eq!(zq("mode", Some(r#"{"mode": "hold"}"#), None), posture);
+    let refused = |what: &str, needle: &str| {
+        let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
+        assert_eq!(code, 409, "{what}: {text}");
+        let over_http: Value = serde_json::from_str(&text).unwrap();
+        let e = z.query("mode", Some(r#"{"mode": "start"}"#), None, None).unwrap_err();
+        assert_eq!(e["status"], 409, "{what}: {e}");
+        for (k, v) in over_http.as_object().unwrap() {
+            assert_eq!(&e[k], v, "{what}: the same error over both: {over_http} {e}");
+        }
+        assert_eq!((&e["error"], &e["field"]), (&json!("conflict"), &json!("mode")), "{e}");
+        let detail = e["detail"].as_str().unwrap();
+        assert!(detail.contains(needle), "{what}: {detail:?} lacks {needle:?}");
+    };
+    refused("a posture controller in the slot", "cannot balance");
+    zq("plugins/controller", Some(r#"{"kind": "wbosc"}"#), None);
+    assert_eq!(zq("mode", None, None), held);
+    assert_eq!(server.get("/api/v1/status")["can_walk"], true);
+    put("/api/v1/estop", r#"{"engaged": true}"#);
+    refused("the e-stop engaged", "e-stop");
+    put("/api/v1/estop", r#"{"engaged": false}"#);
+    assert_eq!(zq("mode", Some(r#"{"mode": "stop"}"#), None), held);
+    let s = server.get("/api/v1/status");
+    assert_eq!(
+        (&s["phase"], &s["walking"], &s["steps"]),
+        (&json!("held"), &json!(false), &json!(0))
+    );
 
     put("/api/v1/estop", r#"{"engaged": true}"#);
     assert_eq!(zq("estop", None, None)["engaged"], true);
@@ -206,6 +270,10 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
         ),
         ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2, 1e9]}"#.into(), 422),
         ("PUT", "/api/v1/params", r#"{"swing": 1}"#.into(), 422),
+        ("PUT", "/api/v1/params", r#"{"step_y": [0.5, 0.1]}"#.into(), 422),
+        ("PUT", "/api/v1/mode", r#"{"mode": "run"}"#.into(), 422),
+        ("PUT", "/api/v1/mode", r#"{"mode": "start", "speed": 1}"#.into(), 422),
+        ("PUT", "/api/v1/mode", r#"{"walking": true}"#.into(), 422),
         ("PUT", "/api/v1/goal", r#"{"point": [1.0]}"#.into(), 422),
         ("PUT", "/api/v1/plugins/surface", big, 413),
     ];
@@ -218,6 +286,7 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
     assert_eq!(server.get("/api/v1/plugins"), before);
     assert_eq!(server.get("/api/v1/params"), params);
     assert_eq!(server.http("GET", "/api/v1/goal", None, None).0, 404);
+    assert_eq!(server.get("/api/v1/mode")["phase"], "held");
 
     // Without the token (or with a wrong one) every mutation is 401, over both transports.
     let z = server.zenoh_client();
@@ -228,7 +297,8 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
         ("DELETE", "/api/v1/goal", ""),
         ("PUT", "/api/v1/params", "{}"),
         ("POST", "/api/v1/estop", r#"{"engaged": true}"#),
-        ("PUT", "/api/v1/mode", r#"{"walking": false}"#),
+        ("PUT", "/api/v1/mode", r#"{"mode": "stop"}"#),
+        ("PUT", "/api/v1/mode", r#"{"mode": "start"}"#),
         ("POST", "/api/v1/plan", "{}"),
     ] {
         assert_eq!(server.http(method, path, Some(body), None).0, 401, "{method} {path}");
@@ -239,6 +309,7 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
         assert_eq!(e["status"], 401, "zenoh {method} {route}: {e}");
     }
     assert_eq!(server.get("/api/v1/estop")["engaged"], false);
+    assert_eq!(server.get("/api/v1/mode")["phase"], "held");
     let (code, text) =
         server.http("PUT", "/api/v1/plugins/planner", Some(r#"{"kind": "qp"}"#), Some("tok"));
     assert_eq!(code, 200, "{text}");

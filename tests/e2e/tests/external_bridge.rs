@@ -1,8 +1,8 @@
 //! `pointfoot bridge` and `pointfoot serve --bridge external` as separate
 //! processes on loopback, in real time: the robot rises and holds, plugin
 //! swaps over HTTP and Zenoh never overrun a tick, and losing the bridge means
-//! safe mode within 10 ms of the loss being detectable, until a new bridge
-//! comes.
+//! safe mode within 10 ms of the loss being detectable, refusing to walk,
+//! until a new bridge comes.
 
 use std::time::{Duration, Instant};
 
@@ -102,14 +102,30 @@ fn losing_the_bridge_means_safe_mode_within_10_ms_and_a_new_bridge_resumes() {
     let after_fresh = s["safe_entry_after_fresh_ms"].as_f64().unwrap();
     assert!(after_fresh <= 10.0 + 10.0, "safe mode {after_fresh} ms after the last fresh sample");
     eprintln!("safe mode {after_fresh:.2} ms after the last fresh sample ({})", s["safe_reason"]);
-    // Walking is refused in safe mode (as it is before walking exists), and the reason is given.
-    let (code, _) = server.http("PUT", "/api/v1/mode", Some(r#"{"walking": true}"#), None);
-    assert_eq!(code, 409);
+    // Walking is refused in safe mode, and the reason is given.
+    let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
+    assert_eq!(code, 409, "start in safe mode: {text}");
+    let e: Value = serde_json::from_str(&text).unwrap();
+    assert_eq!((&e["error"], &e["field"]), (&"conflict".into(), &"mode".into()), "{e}");
+    assert!(e["detail"].as_str().is_some_and(|d| !d.is_empty()), "{e}");
     let t = s["robot"]["time"].as_f64().unwrap();
     let _bridge = start_bridge(server.zenoh, "real_time", 120.0);
-    server.wait_status("recovery", Duration::from_secs(30), |s| {
+    let back = server.wait_status("recovery", Duration::from_secs(30), |s| {
         s["mode"] == "active"
             && s["bridge"]["alive"] == true
             && s["robot"]["time"].as_f64().unwrap_or(0.0) != t
     });
+    // The new bridge finds the robot where the old one left it: held, not
+    // started by the request refused in safe mode. One second of robot time.
+    let t_back = back["robot"]["time"].as_f64().unwrap();
+    let t0 = Instant::now();
+    loop {
+        let s = server.get("/api/v1/status");
+        assert_eq!((&s["phase"], &s["walking"]), (&"held".into(), &false.into()), "{s}");
+        if s["robot"]["time"].as_f64().unwrap() > t_back + 1.0 {
+            break;
+        }
+        assert!(t0.elapsed() < Duration::from_secs(30), "1 s of robot time took 30 s: {s}");
+        std::thread::sleep(Duration::from_millis(50));
+    }
 }

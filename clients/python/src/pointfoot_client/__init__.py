@@ -13,7 +13,7 @@ server's ``detail`` and ``field``; no answer in time raises
 :class:`PointfootTimeout`.
 """
 
-from ._base import Client
+from ._base import MODES, Client
 from .errors import (
     BadRequest,
     Conflict,
@@ -26,20 +26,39 @@ from .errors import (
     Unavailable,
 )
 from .http import HttpClient
-from .types import Goal, LastPlan, PlanOutcome, PluginInfo, PluginSpec, SlotView, Status, SwapResult, WalkParams, Waypoint
+from .types import (
+    Fall,
+    Footstep,
+    GaitParams,
+    Goal,
+    LastPlan,
+    ModeView,
+    PlanOutcome,
+    PluginInfo,
+    PluginSpec,
+    SlotView,
+    Status,
+    SwapResult,
+    Waypoint,
+)
 from .zenoh_client import StatusSubscription, ZenohClient, zenoh_config
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "MODES",
     "BadRequest",
     "Client",
     "Conflict",
     "ConnectionFailed",
+    "Fall",
+    "Footstep",
+    "GaitParams",
     "Goal",
     "HttpClient",
-    "LastPlan",
     "InvalidField",
+    "LastPlan",
+    "ModeView",
     "NotFound",
     "PlanOutcome",
     "PluginInfo",
@@ -52,7 +71,6 @@ __all__ = [
     "SwapResult",
     "Unauthorized",
     "Unavailable",
-    "WalkParams",
     "Waypoint",
     "ZenohClient",
     "zenoh_config",

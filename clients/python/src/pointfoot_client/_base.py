@@ -14,10 +14,13 @@ from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeVar
 
 from .errors import NotFound
-from .types import Goal, PlanOutcome, SlotView, Status, SwapResult, WalkParams
+from .types import GaitParams, Goal, ModeView, PlanOutcome, SlotView, Status, SwapResult
 
 _C = TypeVar("_C", bound="Client")
 JsonBody = dict[str, Any] | list[Any] | None
+
+#: The mode changes ``set_mode`` sends (``PUT mode {"mode": ...}``).
+MODES = ("start", "stop", "hold")
 WaypointLike = Mapping[str, Any] | Sequence[float]
 
 
@@ -104,13 +107,13 @@ class Client(abc.ABC):
         except NotFound:
             return None
 
-    def params(self) -> WalkParams:
-        """The walking parameters."""
-        return WalkParams.from_json(self._request("GET", "params"))
+    def params(self) -> GaitParams:
+        """The gait parameters of the walking state machine."""
+        return GaitParams.from_json(self._request("GET", "params"))
 
-    def mode(self) -> bool:
-        """Whether the robot is walking."""
-        return bool(self._request("GET", "mode")["walking"])
+    def mode(self) -> ModeView:
+        """Where the walk stands: the phase, whether the robot walks, whether it can."""
+        return ModeView.from_json(self._request("GET", "mode"))
 
     def metrics(self) -> str:
         """The Prometheus text of ``/metrics``."""
@@ -142,22 +145,33 @@ class Client(abc.ABC):
         """Clears the goal (no error when none is set)."""
         self._request("DELETE", "goal")
 
-    def set_params(self, params: Mapping[str, Any] | None = None, **fields: Any) -> WalkParams:
-        """Changes walking parameters; the ones not given keep their current values.
+    def set_params(self, params: Mapping[str, Any] | None = None, **fields: Any) -> GaitParams:
+        """Changes gait parameters; the ones not given keep their current values.
 
         The server's PUT replaces the whole set (omitted members take their
         defaults), so the client reads the current set first and sends it
         back with the changes. Two writers racing can still overwrite each
         other: this is a convenience, not a transaction.
         """
-        changes = _merge(params, fields, "walking parameters")
+        changes = _merge(params, fields, "gait parameters")
         current = dict(self._request("GET", "params"))
         current.update(changes)
-        return WalkParams.from_json(self._request("PUT", "params", current))
+        return GaitParams.from_json(self._request("PUT", "params", current))
 
-    def set_mode(self, walking: bool) -> bool:
-        """Starts or stops walking (Conflict while the server cannot walk)."""
-        return bool(self._request("PUT", "mode", {"walking": bool(walking)})["walking"])
+    def set_mode(self, mode: str) -> ModeView:
+        """Changes the walking mode; returns the mode view once the loop took it.
+
+        ``start``: lower the robot from the harness, hand it to the balancing
+        controller, let go and step. ``stop``: step in place where the robot
+        is (the goal becomes its position). ``hold``: catch it in the harness.
+        The server refuses ``start`` with :class:`Conflict` (``field`` is
+        ``mode``, ``detail`` says why) while the e-stop is engaged, after a
+        fall until ``hold``, and with a posture controller in the slot.
+        Another value raises ``ValueError`` before any traffic.
+        """
+        if not isinstance(mode, str) or mode not in MODES:
+            raise ValueError(f"mode is one of {', '.join(MODES)}, got {mode!r}")
+        return ModeView.from_json(self._request("PUT", "mode", {"mode": mode}))
 
     def estop(self, engaged: bool | None = None) -> bool:
         """Reads the e-stop (``engaged=None``) or engages/releases it; returns its state."""
@@ -176,4 +190,4 @@ class Client(abc.ABC):
         return PlanOutcome.from_json(self._request("POST", "plan", dict(request)))
 
 
-__all__ = ["Client", "goal_body"]
+__all__ = ["MODES", "Client", "goal_body"]

@@ -3,8 +3,9 @@
 The server answers every failed request with `{error, detail, field?}` and an
 HTTP status code (over Zenoh the code travels inside the `reply_err` payload).
 Each code the API documents maps to one subclass of :class:`PointfootError`,
-so callers can catch what they can act on (a missing token, a bad field, the
-robot walking) and still read the server's own explanation in ``detail``.
+so callers can catch what they can act on (a missing token, a bad field, a
+mode change the robot's state does not allow) and still read the server's own
+explanation in ``detail``.
 """
 
 from __future__ import annotations
@@ -54,7 +55,12 @@ class NotFound(PointfootError):
 
 
 class Conflict(PointfootError):
-    """409: the request conflicts with the server's state (walking, for now)."""
+    """409: not allowed in the robot's state; ``detail`` says why.
+
+    ``set_mode("start")`` while the e-stop is engaged, after a fall before
+    ``hold``, or with a posture controller (``joint_impedance``, ``damping``)
+    in the slot; swapping a posture controller in while the robot walks.
+    """
 
 
 class InvalidField(PointfootError):

@@ -7,7 +7,7 @@ knows about them, and nothing should be lost on the way.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 
@@ -109,28 +109,115 @@ class Goal:
         )
 
 
+def _vec3(v: Any) -> tuple[float, float, float]:
+    return float(v[0]), float(v[1]), float(v[2])
+
+
 @dataclass(frozen=True)
-class WalkParams:
-    """The walking parameters (BRIEF §2.6, §3)."""
+class GaitParams:
+    """The gait parameters of the walking state machine (``/api/v1/params``).
+
+    Durations in s, lengths in m; ``deploy/server.toml`` (section ``[gait]``)
+    documents each with its default, ``/api/v1/params/schema`` gives the
+    ranges. ``raw`` is the body as the server sent it: what ``set_params``
+    merges its changes into.
+    """
 
     t_reversal: tuple[float, float]
-    swing_duration: float
-    transition_duration: float
-    planning_start: float
-    swing_height: float
-    goal_gain: float
+    dual_support: float
+    transition: float
+    lift: float
+    land: float
+    lift_height: float
+    plan_ratio: float
+    replan_period: float
+    replan_until: float
+    landing_timeout: float
+    landing_depth: float
+    touchdown_speed: float
+    width_bias: float
+    step_x: tuple[float, float]
+    step_y: tuple[float, float]
+    handover: float
+    height_rise: float
+    start_offset: float
+    release: float
+    max_tilt: float
+    min_height_ratio: float
+    max_lean: float
+    raw: dict[str, Any] = field(repr=False, compare=False)
+
+    _PAIRS = ("t_reversal", "step_x", "step_y")
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> GaitParams:
+        names = [f.name for f in fields(cls) if f.name != "raw"]
+        values = {k: _point(d[k]) if k in cls._PAIRS else float(d[k]) for k in names}
+        return cls(**values, raw=d)
+
+    def step_time(self) -> float:
+        """Touchdown to touchdown: two transitions, the dual support, the lift and the landing."""
+        return 2.0 * self.transition + self.dual_support + self.lift + self.land
+
+
+@dataclass(frozen=True)
+class ModeView:
+    """Where the walk stands (``/api/v1/mode``, also the answer of ``set_mode``).
+
+    ``phase`` is the state machine's (``held``, ``lowering``, ``handover``,
+    ``releasing``, a step phase, ``fallen``, ``catching``); ``walking``: the
+    robot balances by stepping; ``can_walk``: the controller in the slot can
+    balance the robot (a posture controller such as ``joint_impedance`` or
+    ``damping`` cannot).
+    """
+
+    phase: str
+    walking: bool
+    can_walk: bool
     raw: dict[str, Any] = field(repr=False, compare=False)
 
     @classmethod
-    def from_json(cls, d: dict[str, Any]) -> WalkParams:
+    def from_json(cls, d: dict[str, Any]) -> ModeView:
+        return cls(phase=str(d["phase"]), walking=bool(d["walking"]), can_walk=bool(d["can_walk"]), raw=d)
+
+
+@dataclass(frozen=True)
+class Fall:
+    """A fall the state machine detected (``status.fall``): robot time (s), why
+    (``tilt``, ``height`` or ``lean``), the CoM (m, estimator frame) and the torso tilt (rad)."""
+
+    time: float
+    reason: str
+    com: tuple[float, float, float]
+    tilt: float
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Fall:
+        return cls(time=float(d["time"]), reason=str(d["reason"]), com=_vec3(d["com"]), tilt=float(d["tilt"]))
+
+
+@dataclass(frozen=True)
+class Footstep:
+    """One touchdown (``status.footsteps``): where the ``side`` foot was to land
+    (``target``) and where it did (``position``), estimator frame, m.
+    ``contact`` is false when the landing timed out without sensing the ground."""
+
+    step: int
+    time: float
+    side: str
+    target: tuple[float, float, float]
+    position: tuple[float, float, float]
+    contact: bool
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> Footstep:
         return cls(
-            t_reversal=_point(d["t_reversal"]),
-            swing_duration=float(d["swing_duration"]),
-            transition_duration=float(d["transition_duration"]),
-            planning_start=float(d["planning_start"]),
-            swing_height=float(d["swing_height"]),
-            goal_gain=float(d["goal_gain"]),
-            raw=d,
+            step=int(d["step"]),
+            time=float(d["time"]),
+            side=str(d["side"]),
+            target=_vec3(d["target"]),
+            position=_vec3(d["position"]),
+            contact=bool(d["contact"]),
         )
 
 
@@ -167,6 +254,11 @@ class LastPlan:
 class Status:
     """The ``/api/v1/status`` body (also what ``<ns>/data/server/status`` publishes).
 
+    ``mode`` is the control loop's (``starting``, ``active``, ``safe``);
+    ``phase``, ``walking``, ``stance``, ``steps`` and ``can_walk`` are the
+    walking state machine's (see :class:`ModeView`), ``fall`` the last fall
+    (``None`` before any), ``footsteps`` the newest touchdowns, oldest first,
+    and ``landing_target`` the swing foot's target while one is set.
     ``plugins`` maps each slot to its active plugin (the server lists them as
     ``slot:kind``); ``ticks``, ``robot`` and ``bridge`` stay dicts because
     their members follow the robot and the bridge in use.
@@ -175,6 +267,12 @@ class Status:
     mode: str
     phase: str
     walking: bool
+    stance: str
+    steps: int
+    can_walk: bool
+    fall: Fall | None
+    footsteps: list[Footstep]
+    landing_target: tuple[float, float, float] | None
     estop: bool
     ticks: dict[str, Any]
     robot: dict[str, Any]
@@ -196,10 +294,18 @@ class Status:
             plugins[slot] = PluginSpec(kind=kind, params=dict(p.get("params") or {}))
         goal = d.get("goal")
         last_plan = d.get("last_plan")
+        fall = d.get("fall")
+        target = d.get("landing_target")
         return cls(
             mode=str(d["mode"]),
             phase=str(d["phase"]),
             walking=bool(d["walking"]),
+            stance=str(d["stance"]),
+            steps=int(d["steps"]),
+            can_walk=bool(d["can_walk"]),
+            fall=Fall.from_json(fall) if fall is not None else None,
+            footsteps=[Footstep.from_json(f) for f in d.get("footsteps", [])],
+            landing_target=_vec3(target) if target is not None else None,
             estop=bool(d["estop"]),
             ticks=dict(d.get("ticks") or {}),
             robot=dict(d.get("robot") or {}),
