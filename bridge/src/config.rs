@@ -170,8 +170,8 @@ fn default_friction() -> f64 {
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorConfig {
     /// Apply the commanded torque at the joint directly (no motor, spring or
-    /// loop, no joint stops, no drive friction): the passive multibody when
-    /// the command is zero.
+    /// loop, no drive friction): torque sources. The joint stops are the
+    /// mechanism's and stay (`physics.joint_stops`).
     pub ideal: bool,
     /// Rate of the joint torque loop, Hz; the physics rate must be a multiple.
     pub loop_rate: f64,

@@ -125,7 +125,7 @@ impl Simulator {
             ideal: cfg.actuators.ideal,
             dt: cfg.physics.dt,
             integrator: cfg.physics.integrator,
-            joint_stops: cfg.physics.joint_stops && !cfg.actuators.ideal,
+            joint_stops: cfg.physics.joint_stops,
             stop_stiffness: cfg.physics.stop_stiffness,
             stop_damping: cfg.physics.stop_damping,
             loop_every: (1.0 / (cfg.actuators.loop_rate * cfg.physics.dt)).round() as u64,

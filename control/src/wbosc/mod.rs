@@ -233,6 +233,30 @@ fn column_mut(m: &mut MatrixXx6<f64>, k: usize) -> &mut [f64] {
     &mut m.as_mut_slice()[n * k..n * (k + 1)]
 }
 
+/// `aᵀ b` for two nv × 6 matrices, by contiguous columns. nalgebra's
+/// product with a dynamic inner dimension packs through a heap buffer;
+/// this one allocates nothing.
+fn tr_mul_6(a: &MatrixXx6<f64>, b: &MatrixXx6<f64>, out: &mut Matrix6<f64>) {
+    for r in 0..6 {
+        for c in 0..6 {
+            out[(r, c)] = dot(column(a, r), column(b, c));
+        }
+    }
+}
+
+/// `a b` for a 6 × nv and an nv × 6 matrix, with no allocation (see [`tr_mul_6`]).
+fn mul_6(a: &Matrix6xX<f64>, b: &MatrixXx6<f64>, out: &mut Matrix6<f64>) {
+    out.fill(0.0);
+    for c in 0..6 {
+        let bc = column(b, c);
+        let mut col = Vector6::zeros();
+        for (i, &bic) in bc.iter().enumerate() {
+            col += a.fixed_view::<6, 1>(0, i) * bic;
+        }
+        out.set_column(c, &col);
+    }
+}
+
 /// One task: `rows` rows of a Jacobian (padded to 6), its `J̇ v` and the desired acceleration.
 #[derive(Debug, Clone)]
 pub struct Task {
@@ -422,7 +446,7 @@ impl Wbosc {
         let mut j_star = Matrix6::zeros();
         for task in tasks {
             // J* = J (U Ns)‾, padded rows beyond `task.rows` are zero.
-            task.jacobian.mul_to(&self.uns_bar, &mut j_star);
+            mul_6(&task.jacobian, &self.uns_bar, &mut j_star);
             for r in task.rows..MAX_ROWS {
                 j_star.row_mut(r).fill(0.0);
             }
@@ -482,7 +506,7 @@ impl Wbosc {
         // L* = I − U Ns (U Ns)‾ on the actuator rows.
         let mut l_star = Matrix6::identity();
         let mut projector = Matrix6::zeros();
-        self.uns_t.tr_mul_to(&self.uns_bar, &mut projector);
+        tr_mul_6(&self.uns_t, &self.uns_bar, &mut projector);
         l_star -= projector;
         // ∂(w·f)/∂Γ = −w J̄sᵀ Uᵀ: the column m = −U J̄s wᵀ, then M = L* m.
         let mut m = Vector6::zeros();

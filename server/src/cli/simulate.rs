@@ -154,6 +154,8 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         cfg.terrain.boxes.clear();
     }
     cfg.actuators.ideal = args.ideal_actuators || bare;
+    // The documented torque source of this command has no joint stops either.
+    cfg.physics.joint_stops = !cfg.actuators.ideal;
     cfg.harness.mode = HarnessMode::Free;
     cfg.sensors.noise = false;
     cfg.initial.joints.clear();

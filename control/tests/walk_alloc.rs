@@ -1,0 +1,96 @@
+//! The control tick allocates nothing while the robot walks: a counting
+//! global allocator counts the calls made inside the loop's part of each tick
+//! (estimator, state machine, WBOSC, its queues), from the start-up through
+//! the hand-over, the release and tens of steps, in every phase and blend.
+//! The simulated robot and the planner are outside the count: they stand for
+//! the hardware and for the planning worker, which runs off the loop's thread.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::collections::BTreeSet;
+use std::sync::atomic::{AtomicU64, Ordering};
+
+use common::Walk;
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+}
+
+static ALLOCS: AtomicU64 = AtomicU64::new(0);
+
+struct Counting;
+
+fn counted() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
+
+// SAFETY: every call is forwarded unchanged to the system allocator; the
+// counter is an atomic and the thread-local is const-initialised, so
+// counting never allocates or re-enters.
+#[allow(unsafe_code)]
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        if counted() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is passed through.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if counted() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is passed through.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        if counted() {
+            ALLOCS.fetch_add(1, Ordering::Relaxed);
+        }
+        // SAFETY: the caller's contract is passed through.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Counting = Counting;
+
+fn counting<T>(f: impl FnOnce() -> T) -> T {
+    COUNTING.with(|c| c.set(true));
+    let out = f();
+    COUNTING.with(|c| c.set(false));
+    out
+}
+
+#[test]
+fn walking_ticks_allocate_nothing_in_any_phase() {
+    const STEPS: u64 = 30;
+    let mut walk = Walk::new();
+    let mut phases = BTreeSet::new();
+    let mut ticks = 0u64;
+    for _ in 0..60_000 {
+        walk.sense();
+        if walk.stack.machine().steps() >= STEPS {
+            break;
+        }
+        counting(|| walk.control());
+        phases.insert(format!("{:?}", walk.stack.machine().phase()));
+        walk.serve();
+        ticks += 1;
+    }
+    assert!(walk.stack.machine().steps() >= STEPS, "walked {} steps", walk.stack.machine().steps());
+    for phase in ["DualSupport", "SupportToLift", "Lift", "Land", "LandToSupport"] {
+        assert!(phases.contains(phase), "never in {phase}: {phases:?}");
+    }
+    assert_eq!(
+        ALLOCS.load(Ordering::Relaxed),
+        0,
+        "allocations or frees in {ticks} ticks of the loop's part ({phases:?})"
+    );
+
+    // The instrument sees what it should.
+    counting(|| drop(std::hint::black_box(Vec::<f64>::with_capacity(4))));
+    assert_eq!(ALLOCS.load(Ordering::Relaxed), 2, "the counter missed an allocation and its free");
+}
