@@ -90,9 +90,10 @@ fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
         let (x0, x1) = range(all.clone().map(|p| p.0).chain(marks.iter().map(|m| m.2)), 0.05);
         let (v0, v1) = range(all.map(|p| p.1), 0.05);
         let path = dir.join(format!("phase_{name}.png"));
-        let root = BitMapBackend::new(&path, (900, 650)).into_drawing_area();
+        let root = BitMapBackend::new(&path, (900, 670)).into_drawing_area();
         root.fill(&WHITE)?;
-        let mut chart = ChartBuilder::on(&root)
+        let (plot, legend) = root.split_vertically(645);
+        let mut chart = ChartBuilder::on(&plot)
             .caption(
                 format!("CoM phase portrait, {name}: last {} steps (true CoM)", actual.len()),
                 ("sans-serif", 20),
@@ -135,9 +136,9 @@ fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)
             .draw()?;
-        root.draw(&Text::new(
+        legend.draw(&Text::new(
             "thick: true CoM; thin: the plan's predicted path after the switch; triangle: predicted switch; circle: planned reversal (t'); cross: planned footstep",
-            (20, 630),
+            (20, 5),
             ("sans-serif", 12),
         ))?;
         root.present()?;
@@ -195,8 +196,17 @@ fn footsteps(dir: &Path, trace: &Trace) -> Result<()> {
             ))?
             .label("goal")
             .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], GREEN.stroke_width(2)));
+        // A point goal is a path of one point: mark where the goal ends.
+        if let Some(g) = trace.goal_path.last() {
+            chart.draw_series(std::iter::once(Circle::new((g[0], g[1]), 6, GREEN.filled())))?;
+        }
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()?;
     root.present()?;
     Ok(())
 }
