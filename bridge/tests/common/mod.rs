@@ -17,12 +17,14 @@ pub fn hume() -> Robot {
     Robot::load(hume_toml()).expect("Hume loads")
 }
 
-/// Free flight: no ground, ideal actuators, no harness, no noise.
+/// Free flight: no ground, ideal actuators, no joint stops, no harness, no
+/// noise: the passive multibody.
 pub fn free_flight_config() -> BridgeConfig {
     let mut cfg = BridgeConfig::default();
     cfg.robot = hume_toml();
     cfg.terrain.ground = GroundConfig::None;
     cfg.actuators.ideal = true;
+    cfg.physics.joint_stops = false;
     cfg.harness.mode = HarnessMode::Free;
     cfg.sensors.noise = false;
     cfg
