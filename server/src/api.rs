@@ -230,7 +230,8 @@ pub struct PlanBody {
 }
 
 /// A mode change: `start` lowers the robot from the harness, hands it over to
-/// balance, lets go and steps; `stop` steps in place where the robot is;
+/// balance, lets go and steps (holding its start position when no goal is
+/// set); `stop` steps in place where the robot is;
 /// `hold` catches it in the harness and returns to the start-up controller.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]

@@ -679,8 +679,9 @@ impl App {
         ModeView { phase: enum_name(&s.phase), walking: s.phase.is_walking(), can_walk: s.can_walk }
     }
 
-    /// `start`: lower, hand over, release, step. `stop`: step in place where
-    /// the robot is (the goal becomes its position). `hold`: catch it in the
+    /// `start`: lower, hand over, release, step (with no goal set, the goal
+    /// becomes the start position). `stop`: step in place where the robot is
+    /// (the goal becomes its position). `hold`: catch it in the
     /// harness and return to the start-up controller. 409 with the reason
     /// where the transition is not allowed.
     pub fn set_mode(&self, request: ModeRequest) -> Result<ModeView, ApiError> {
@@ -699,6 +700,14 @@ impl App {
                 }
                 check_stack_command(s.can_walk, s.phase, ModeCommand::Start).map_err(conflict)?;
                 self.command(ModeCommand::Start)?;
+                // With no goal the planner is neutral in position and the
+                // robot wanders (1.6 m in 80 steps); it holds its start instead.
+                let mut goal = lock(&self.goal);
+                if goal.is_none() {
+                    let here =
+                        Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
+                    *goal = Some((here, s.time));
+                }
             }
             crate::api::ModeName::Hold => self.command(ModeCommand::Hold)?,
             crate::api::ModeName::Stop => {
