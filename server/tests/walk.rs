@@ -64,3 +64,21 @@ fn a_fall_is_detected_and_the_rope_catches_the_robot() {
     assert!(s.fall_time.unwrap() > 2.0);
     assert!(s.caught, "the rope did not hold the robot: {s:?}");
 }
+
+/// Goals drive the walk and change while it walks: the robot first holds its
+/// start, then a point 0.8 m ahead and 0.3 m to the side is set 5 s in. It is
+/// reached (estimator's frame, within 0.15 m) and held to the end.
+#[test]
+fn a_goal_set_while_walking_is_reached_and_held() {
+    let r = walk::run(&scenario(
+        "steps = 60\nseed = 5\n[goal]\npoint = [0.8, 0.3]\nstart_time = 5.0\n",
+    ))
+    .unwrap();
+    let s = &r.summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    let goal = s.goal.as_ref().unwrap();
+    let reached = goal.reached_step.unwrap_or_else(|| panic!("never reached: {s:?}"));
+    assert!(reached > 2, "the goal was set after the first steps: {goal:?}");
+    assert!(goal.held_steps >= 20, "{goal:?}");
+    assert!(s.distance_to_goal_estimate.unwrap() < 0.15, "{:?}", s.distance_to_goal_estimate);
+}
