@@ -823,11 +823,7 @@ impl StateMachine {
                 r.drive = Drive::Damping;
                 r.support = Support::Dual;
             }
-            Phase::Releasing => {
-                r.drive = Drive::WholeBody;
-                r.support = Support::Dual;
-            }
-            Phase::DualSupport => {
+            Phase::Releasing | Phase::DualSupport => {
                 r.drive = Drive::WholeBody;
                 r.support = Support::Dual;
             }
