@@ -44,35 +44,24 @@ fn zerr(e: impl std::fmt::Display) -> NodeError {
     NodeError::Zenoh(e.to_string())
 }
 
-/// A Zenoh config from the plain network section: mode, explicit endpoints,
-/// multicast scouting off (never left at Zenoh's default).
+/// The bridge's session from its `[network]` section, through the project's
+/// one builder ([`pointfoot_net::zenoh_config`]): explicit endpoints,
+/// multicast and gossip scouting off, and it keeps trying to connect (the
+/// server may start after the bridge). A JSON5 file replaces mode and
+/// endpoints.
 pub fn zenoh_config(net: &NetworkConfig) -> Result<zenoh::Config, NodeError> {
-    if !net.zenoh_config.as_os_str().is_empty() {
-        let path = &net.zenoh_config;
-        let mut c = zenoh::Config::from_file(path).map_err(|e| NodeError::Config {
-            key: "network.zenoh_config".into(),
-            reason: format!("{}: {e}", path.display()),
-        })?;
-        for key in ["scouting/multicast/enabled", "scouting/gossip/enabled"] {
-            c.insert_json5(key, "false")
-                .map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })?;
-        }
-        return Ok(c);
-    }
-    let mut c = zenoh::Config::default();
-    let mut set = |key: &str, value: String| {
-        c.insert_json5(key, &value)
-            .map_err(|e| NodeError::Config { key: key.into(), reason: e.to_string() })
+    let file = !net.zenoh_config.as_os_str().is_empty();
+    let spec = pointfoot_net::SessionSpec {
+        mode: &net.mode,
+        listen: if file { &[] } else { &net.listen },
+        connect: if file { &[] } else { &net.connect },
+        file: file.then_some(net.zenoh_config.as_path()),
+        connect_timeout: None,
     };
-    set("mode", format!("\"{}\"", net.mode))?;
-    set("scouting/multicast/enabled", "false".into())?;
-    set("scouting/gossip/enabled", "false".into())?;
-    set("listen/endpoints", serde_json::to_string(&net.listen).expect("strings serialize"))?;
-    set("connect/endpoints", serde_json::to_string(&net.connect).expect("strings serialize"))?;
-    // Keep trying to connect: the server may start after the bridge.
-    set("connect/timeout_ms", "-1".into())?;
-    set("connect/exit_on_failure", "false".into())?;
-    Ok(c)
+    pointfoot_net::zenoh_config(&spec).map_err(|e| NodeError::Config {
+        key: if file { "network.zenoh_config" } else { "network" }.into(),
+        reason: e.to_string(),
+    })
 }
 
 /// What the callbacks hand to the physics thread.

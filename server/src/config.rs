@@ -34,7 +34,7 @@ pub struct ServeConfig {
 pub struct ZenohSection {
     /// Endpoints the server's session listens on (bridges and clients connect here).
     pub listen: Vec<String>,
-    /// A Zenoh JSON5 config replacing `listen` (multicast scouting is forced off).
+    /// A Zenoh JSON5 config replacing `listen` (multicast and gossip scouting are forced off).
     pub config: PathBuf,
     /// Rate of the status publication on `<ns>/data/server/status`, Hz; 0 turns it off.
     pub status_rate: f64,

@@ -44,31 +44,20 @@ struct CommandFrame {
 /// How long a lockstep exchange waits for the bridge's answer.
 pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_millis(50);
 
-/// A Zenoh config for the server: the given listen endpoints (loopback by
-/// default), multicast and gossip scouting off. A user's JSON5 file is taken
-/// as it is, except that multicast scouting is forced off.
+/// The server's Zenoh config: a peer listening on `listen` (loopback by
+/// default) or the user's JSON5 file, built by the project's one builder
+/// ([`pointfoot_net::zenoh_config`]: multicast and gossip off).
 pub fn server_zenoh_config(
-    file: Option<&std::path::Path>,
+    file: &std::path::Path,
     listen: &[String],
 ) -> anyhow::Result<zenoh::Config> {
-    let mut c = match file {
-        Some(path) => zenoh::Config::from_file(path)
-            .map_err(|e| anyhow::anyhow!("{}: not a Zenoh JSON5 config: {e}", path.display()))?,
-        None => {
-            let mut c = zenoh::Config::default();
-            let set = |c: &mut zenoh::Config, key: &str, value: String| {
-                c.insert_json5(key, &value).map_err(|e| anyhow::anyhow!("zenoh config {key}: {e}"))
-            };
-            set(&mut c, "mode", "\"peer\"".into())?;
-            set(&mut c, "listen/endpoints", serde_json::to_string(listen)?)?;
-            set(&mut c, "connect/endpoints", "[]".into())?;
-            set(&mut c, "scouting/gossip/enabled", "false".into())?;
-            c
-        }
+    let file = (!file.as_os_str().is_empty()).then_some(file);
+    let spec = pointfoot_net::SessionSpec {
+        listen: if file.is_some() { &[] } else { listen },
+        file,
+        ..pointfoot_net::SessionSpec::peer(&[], &[])
     };
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .map_err(|e| anyhow::anyhow!("zenoh config: {e}"))?;
-    Ok(c)
+    pointfoot_net::zenoh_config(&spec).map_err(|e| anyhow::anyhow!("zenoh.config: {e}"))
 }
 
 #[derive(Debug)]

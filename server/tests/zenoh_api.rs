@@ -24,17 +24,9 @@ fn free_port() -> u16 {
 }
 
 fn config(listen: Option<u16>, connect: Option<u16>) -> zenoh::Config {
-    let mut c = zenoh::Config::default();
-    let ep = |p: Option<u16>| {
-        serde_json::to_string(&p.map(|p| vec![format!("tcp/127.0.0.1:{p}")]).unwrap_or_default())
-            .unwrap()
-    };
-    c.insert_json5("mode", "\"peer\"").unwrap();
-    c.insert_json5("listen/endpoints", &ep(listen)).unwrap();
-    c.insert_json5("connect/endpoints", &ep(connect)).unwrap();
-    c.insert_json5("scouting/multicast/enabled", "false").unwrap();
-    c.insert_json5("scouting/gossip/enabled", "false").unwrap();
-    c
+    let ep = |p: Option<u16>| p.map(|p| vec![format!("tcp/127.0.0.1:{p}")]).unwrap_or_default();
+    let (listen, connect) = (ep(listen), ep(connect));
+    pointfoot_net::zenoh_config(&pointfoot_net::SessionSpec::peer(&listen, &connect)).unwrap()
 }
 
 struct Fixture {

@@ -30,38 +30,22 @@ pub fn client_config(
     connect: Option<&str>,
     timeout: Duration,
 ) -> Result<zenoh::Config, ClientError> {
-    let usage = |key: &str, e: zenoh::Error| ClientError::Usage(format!("zenoh config {key}: {e}"));
-    let mut c = match file {
-        Some(path) => zenoh::Config::from_file(path).map_err(|e| {
-            ClientError::Usage(format!("{}: not a Zenoh JSON5 config: {e}", path.display()))
-        })?,
-        None => {
-            let mut c = zenoh::Config::default();
-            c.insert_json5("mode", "\"peer\"").map_err(|e| usage("mode", e))?;
-            c.insert_json5("listen/endpoints", "[]").map_err(|e| usage("listen/endpoints", e))?;
-            c
-        }
+    let build = |connect: &[String]| {
+        let spec = pointfoot_net::SessionSpec {
+            file,
+            connect_timeout: Some(timeout),
+            ..pointfoot_net::SessionSpec::peer(&[], connect)
+        };
+        pointfoot_net::zenoh_config(&spec).map_err(|e| ClientError::Usage(e.to_string()))
     };
-    let file_connects = file.is_some()
-        && c.get_json("connect/endpoints")
-            .ok()
-            .and_then(|s| serde_json::from_str::<Value>(&s).ok())
-            .is_some_and(|v| v.as_array().is_some_and(|a| !a.is_empty()));
-    if connect.is_some() || !file_connects {
-        let endpoints = serde_json::to_string(&[connect.unwrap_or(DEFAULT_CONNECT)])
-            .map_err(|e| ClientError::Usage(e.to_string()))?;
-        c.insert_json5("connect/endpoints", &endpoints)
-            .map_err(|e| usage("connect/endpoints", e))?;
-    }
-    let ms = timeout.as_millis().clamp(1, i64::MAX as u128).to_string();
-    c.insert_json5("connect/timeout_ms", &ms).map_err(|e| usage("connect/timeout_ms", e))?;
-    c.insert_json5("connect/exit_on_failure", "true")
-        .map_err(|e| usage("connect/exit_on_failure", e))?;
-    c.insert_json5("scouting/multicast/enabled", "false")
-        .map_err(|e| usage("scouting/multicast/enabled", e))?;
-    c.insert_json5("scouting/gossip/enabled", "false")
-        .map_err(|e| usage("scouting/gossip/enabled", e))?;
-    Ok(c)
+    let given: Vec<String> = connect.map(str::to_owned).into_iter().collect();
+    let c = build(&given)?;
+    let connects = c
+        .get_json("connect/endpoints")
+        .ok()
+        .and_then(|s| serde_json::from_str::<Value>(&s).ok())
+        .is_some_and(|v| v.as_array().is_some_and(|a| !a.is_empty()));
+    if connects { Ok(c) } else { build(&[DEFAULT_CONNECT.to_owned()]) }
 }
 
 pub struct ZenohTransport {

@@ -208,15 +208,9 @@ fn serve(args: &PlanArgs, key: &str) -> Result<()> {
     PLANNERS
         .build(&serde_json::from_value::<PluginSpec>(planner.clone()).context("--planner")?)
         .context("--planner")?;
-    let mut c = zenoh::Config::default();
-    let set = |c: &mut zenoh::Config, k: &str, v: String| {
-        c.insert_json5(k, &v).map_err(|e| anyhow!("zenoh config {k}: {e}"))
-    };
-    set(&mut c, "mode", "\"peer\"".into())?;
-    set(&mut c, "connect/endpoints", serde_json::to_string(&[&args.connect])?)?;
-    set(&mut c, "listen/endpoints", "[]".into())?;
-    set(&mut c, "scouting/multicast/enabled", "false".into())?;
-    set(&mut c, "scouting/gossip/enabled", "false".into())?;
+    let connect = [args.connect.clone()];
+    let c = pointfoot_net::zenoh_config(&pointfoot_net::SessionSpec::peer(&[], &connect))
+        .context("--connect")?;
     let session =
         zenoh::open(c).wait().map_err(|e| anyhow!("opening Zenoh to {}: {e}", args.connect))?;
     // Plans are short (tens of µs): answering on Zenoh's callback thread is fine.

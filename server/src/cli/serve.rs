@@ -86,8 +86,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         anyhow::bail!("robot.namespace: \"{namespace}\" is not a valid Zenoh key prefix");
     }
     // One session for the robot link and the API; it listens where bridges and clients connect.
-    let file = (!cfg.zenoh.config.as_os_str().is_empty()).then_some(cfg.zenoh.config.as_path());
-    let zcfg = zenoh_link::server_zenoh_config(file, &cfg.zenoh.listen)?;
+    let zcfg = zenoh_link::server_zenoh_config(&cfg.zenoh.config, &cfg.zenoh.listen)?;
     let session = zenoh::open(zcfg).wait().map_err(|e| {
         anyhow::anyhow!("opening the Zenoh session (zenoh.listen {:?}): {e}", cfg.zenoh.listen)
     })?;

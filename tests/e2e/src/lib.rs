@@ -218,16 +218,9 @@ pub struct ZenohClient {
 
 impl ZenohClient {
     pub fn connect(port: u16, ns: &str) -> ZenohClient {
-        let mut c = zenoh::Config::default();
-        for (k, v) in [
-            ("mode", "\"peer\"".to_owned()),
-            ("connect/endpoints", format!("[\"tcp/127.0.0.1:{port}\"]")),
-            ("listen/endpoints", "[]".to_owned()),
-            ("scouting/multicast/enabled", "false".to_owned()),
-            ("scouting/gossip/enabled", "false".to_owned()),
-        ] {
-            c.insert_json5(k, &v).unwrap();
-        }
+        let connect = [format!("tcp/127.0.0.1:{port}")];
+        let spec = pointfoot_net::SessionSpec::peer(&[], &connect);
+        let c = pointfoot_net::zenoh_config(&spec).expect("a loopback peer config");
         let session = zenoh::open(c).wait().expect("opening the client session");
         ZenohClient { session, ns: ns.to_owned() }
     }
