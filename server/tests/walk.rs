@@ -32,6 +32,24 @@ fn two_hundred_steps_with_seas_and_sensor_noise() {
     assert!(!s.caught);
 }
 
+/// Torque-source actuators: a fixed outward footstep bias gives these a
+/// walk width near the reach limit (the width a bias gives depends on the
+/// step timing, and these step on time where the SEAs land late); steered
+/// to the width target, the same defaults walk at 0.3 m. Seed 9 fell after
+/// 48 steps with the fixed bias.
+#[test]
+fn torque_sources_walk_at_the_steered_width() {
+    let ideal = "seed = 9\n[goal]\npoint = [0.0, 0.0]\n[bridge.actuators]\nideal = true\n";
+    let r = walk::run(&scenario(&format!("steps = 300\n{ideal}"))).unwrap();
+    let s = &r.summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert!((s.step_width.mean - 0.3).abs() < 0.03, "{:?}", s.step_width);
+    let fixed = walk::run(&scenario(&format!("steps = 40\n{ideal}[gait]\nwidth_target = 0.0\n")))
+        .unwrap()
+        .summary;
+    assert!(fixed.step_width.mean > 0.4, "fixed bias: {:?}", fixed.step_width);
+}
+
 /// A lockstep run repeats bit for bit from its seed: the plan replies are
 /// applied at a fixed robot time, not when a thread happens to answer.
 #[test]

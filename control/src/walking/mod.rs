@@ -270,6 +270,8 @@ pub struct StateMachine {
     /// CoM height where the start-up left it, and when the rise to the surface began.
     rise: Option<(f64, f64)>,
     yaw_target: f64,
+    /// The outward footstep bias now (`width_bias`, steered to `width_target`).
+    width_bias: f64,
     reference: Reference,
     harness: [Option<HarnessRequest>; 4],
     events: Events,
@@ -338,6 +340,7 @@ impl StateMachine {
             hold_height: 0.0,
             rise: None,
             yaw_target: 0.0,
+            width_bias: params.width_bias,
             reference: Reference::default(),
             harness: [None; 4],
             events: Events::new(),
@@ -354,6 +357,9 @@ impl StateMachine {
 
     /// New gait parameters, from the next phase change on (durations) or at once (the rest).
     pub fn set_params(&mut self, params: GaitParams) {
+        if params.width_bias != self.params.width_bias {
+            self.width_bias = params.width_bias;
+        }
         self.params = params;
     }
 
@@ -563,6 +569,7 @@ impl StateMachine {
                 if sensed || elapsed >= p.land + p.landing_timeout {
                     self.touchdown = e.feet[f_idx];
                     self.touchdown_contact = sensed;
+                    self.steer_width();
                     self.steps += 1;
                     let target = self.landing_target().unwrap_or(self.touchdown);
                     self.events.push(Event::Touchdown {
@@ -758,16 +765,32 @@ impl StateMachine {
     /// approached at the same rate as without it.
     fn bias_width(&self, target: &mut Vector3<f64>) {
         let p = &self.params;
-        if p.width_bias == 0.0 {
+        if self.width_bias == 0.0 {
             return;
         }
-        let sign = self.stance.other().lateral_sign();
-        let (s, c) = self.yaw_target.sin_cos();
-        // The heading's lateral axis, pointing to the swing foot's side.
-        let lateral = Vector3::new(-s, c, 0.0) * sign;
+        let lateral = self.lateral_axis();
         let current = (*target - self.stance_foot).dot(&lateral);
-        let room = (p.step_y[1] - current).max(0.0);
-        *target += lateral * p.width_bias.min(room);
+        let shift = self
+            .width_bias
+            .clamp((p.step_y[0] - current).min(0.0), (p.step_y[1] - current).max(0.0));
+        *target += lateral * shift;
+    }
+
+    /// The heading's lateral axis, towards the swing foot's side.
+    fn lateral_axis(&self) -> Vector3<f64> {
+        let (s, c) = self.yaw_target.sin_cos();
+        Vector3::new(-s, c, 0.0) * self.stance.other().lateral_sign()
+    }
+
+    /// At a touchdown: the bias moves towards the width target.
+    fn steer_width(&mut self) {
+        let p = &self.params;
+        if p.width_target <= 0.0 {
+            return;
+        }
+        let width = (self.touchdown - self.stance_foot).dot(&self.lateral_axis());
+        self.width_bias = (self.width_bias + p.width_gain * (p.width_target - width))
+            .clamp(-p.width_bias, 2.0 * p.width_bias);
     }
 
     fn set_landing(&mut self, plan: FootstepPlan, origin: PlanOrigin, t: f64) {

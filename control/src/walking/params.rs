@@ -52,6 +52,17 @@ pub struct GaitParams {
     /// attracting width instead of contracting onto the no-overlap limit
     /// (see `StateMachine::bias_width`).
     pub width_bias: f64,
+    /// Walk width the outward bias is steered to, m (0: the bias stays at
+    /// `width_bias`). After each touchdown the bias moves by `width_gain` ×
+    /// (target − the step's width), within [−width_bias, 2 width_bias]. The
+    /// width a fixed bias gives depends on the step timing (the formula at
+    /// `StateMachine::bias_width`, with T the real step time, late
+    /// touchdowns included): 0.29 m on the SEA robot, 0.51 m on torque
+    /// sources, which hit the reach limit and fell. Steered slowly (a step's
+    /// width alternates with the next, and a fast gain excites that), the
+    /// same defaults hold both at 0.30 m.
+    pub width_target: f64,
+    pub width_gain: f64,
     /// Reachable steps relative to the stance foot: [min, max] forward, m.
     pub step_x: [f64; 2],
     /// [min, max] lateral distance towards the swing side, m; the minimum is
@@ -93,6 +104,8 @@ impl Default for GaitParams {
             landing_depth: 0.01,
             touchdown_speed: 0.05,
             width_bias: 0.03,
+            width_target: 0.3,
+            width_gain: 0.03,
             step_x: [-0.4, 0.4],
             step_y: [0.1, 0.6],
             handover: 0.5,
@@ -163,6 +176,10 @@ impl PluginParams for GaitParams {
             "each footstep this much further out towards its own side than the velocity-reversal root (m)",
         )
         .range(0.0, 0.3),
+        ParamSpec::new("width_target", ParamKind::Number, "walk width the bias is steered to (m; 0: fixed bias)")
+            .range(0.0, 1.0),
+        ParamSpec::new("width_gain", ParamKind::Number, "bias change per metre of width error, per step")
+            .range(0.0, 2.0),
         ParamSpec::new("step_x", ParamKind::Pair, "[min, max] forward step (m)").range(-2.0, 2.0),
         ParamSpec::new(
             "step_y",

@@ -136,6 +136,8 @@ class GaitParams:
     landing_depth: float
     touchdown_speed: float
     width_bias: float
+    width_target: float
+    width_gain: float
     step_x: tuple[float, float]
     step_y: tuple[float, float]
     handover: float
