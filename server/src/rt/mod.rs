@@ -186,6 +186,10 @@ impl LoopStatus {
 }
 
 /// A change the loop applies at a tick boundary.
+#[expect(
+    clippy::large_enum_variant,
+    reason = "passed by value through a bounded queue; boxing the gait would free it on the RT thread"
+)]
 pub enum Update {
     /// A controller for the slot, configured by the caller.
     Controller(Box<dyn WholeBodyController>),
