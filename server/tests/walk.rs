@@ -50,6 +50,27 @@ fn torque_sources_walk_at_the_steered_width() {
     assert!(fixed.step_width.mean > 0.4, "fixed bias: {:?}", fixed.step_width);
 }
 
+/// Pushes in the middle of a lift (0.1 s on the base): a 2 N·s shove
+/// sideways is caught by the next steps; a 12 N·s one is not, and the
+/// record says so.
+#[test]
+fn a_push_is_applied_once_and_reported_with_its_outcome() {
+    let push = |fy: f64| {
+        scenario(&format!(
+            "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[[push]]\nphase = \"lift\"\nstep = 10\nat = 0.5\nforce = [0.0, {fy}, 0.0]\nduration = 0.1\n"
+        ))
+    };
+    let s = walk::run(&push(20.0)).unwrap().summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert_eq!(s.pushes.len(), 1);
+    let p = &s.pushes[0];
+    assert_eq!((p.step, p.survived), (10, true));
+    assert!((p.impulse[1] - 2.0).abs() < 1e-12, "{p:?}");
+    let s = walk::run(&push(120.0)).unwrap().summary;
+    assert!(s.fell && s.caught, "{s:?}");
+    assert!(!s.pushes[0].survived && s.fall_time.unwrap() > s.pushes[0].time, "{s:?}");
+}
+
 /// A lockstep run repeats bit for bit from its seed: the plan replies are
 /// applied at a fixed robot time, not when a thread happens to answer.
 #[test]

@@ -25,7 +25,7 @@ use nalgebra::{Matrix3, Vector3};
 use pointfoot_plugins::pip::{self, PipState};
 use pointfoot_plugins::planner::lipm_fallback;
 use pointfoot_plugins::{FootstepPlan, HeightSurface, PlanRequest, Side};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 pub use params::GaitParams;
 use swing::{Swing, ramp};
@@ -35,7 +35,7 @@ use crate::estimator::Estimate;
 use crate::reference::{Drive, PointSetpoint, Reference, Setpoint, Support, foot_index};
 
 /// Where the robot is in its life cycle and, while walking, in its step.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Phase {
     /// Held in the harness by the start-up controller.

@@ -12,6 +12,7 @@
 //! keeps the last seconds for the plots (`plot`).
 
 pub mod plot;
+pub mod push;
 pub mod scenario;
 
 use std::collections::VecDeque;
@@ -76,6 +77,8 @@ pub struct Summary {
     pub slip: SlipSummary,
     /// The simulated rope harness holds the robot at the end (it caught a fall).
     pub caught: bool,
+    /// The scenario's pushes as applied.
+    pub pushes: Vec<push::PushRecord>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -333,6 +336,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
     let mut end_after: Option<f64> = None;
     let mut steps = 0u64;
     let mut tick = 0u64;
+    let mut pushes = push::PushSchedule::new(&s.pushes, &r.robot, r.gait);
 
     loop {
         tick += 1;
@@ -426,6 +430,9 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         }
         let phase = stack.machine().phase();
         let walking = phase.is_walking();
+        for d in pushes.due(t, phase, stack.machine().stance(), steps) {
+            hw.bridge_mut().disturb(&d).context("scenario [[push]]")?;
+        }
         // Reversal: from each switch, the first sign change of each axis's velocity.
         if let Some(sw) = pending_switch
             && t >= sw
@@ -586,6 +593,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
     let pooled = sorted(reversals.iter().flatten().map(|x| x.abs()).collect());
     let plan_sorted = sorted(plan_us.clone());
     let slip_total = slip_end - slip0.unwrap_or(slip_end);
+    let fall_at = fall.as_ref().map(|f| f.0);
     let summary = Summary {
         seed: s.seed,
         actuators: if r.bridge.actuators.ideal { "ideal" } else { "sea" },
@@ -626,6 +634,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             per_step: if steps > 0 { slip_total / steps as f64 } else { 0.0 },
         },
         caught: hw.bridge_mut().ground_truth().fallen,
+        pushes: pushes.finish(fall_at),
     };
     Ok(WalkResult { summary, trace })
 }

@@ -11,6 +11,7 @@ use pointfoot_model::config::Robot;
 use serde::Deserialize;
 use serde_json::Value;
 
+use super::push::PushSpec;
 use crate::api::{Goal, PluginSpecBody};
 
 /// The scenario as written.
@@ -51,6 +52,9 @@ pub struct Scenario {
     pub gait: Option<toml::Table>,
     #[serde(default)]
     pub goal: Option<GoalSection>,
+    /// `[[push]]` entries: forces on the robot at a time or a step's phase.
+    #[serde(default, rename = "push")]
+    pub pushes: Vec<PushSpec>,
 }
 
 /// A goal as on the API, with the robot time at which it is set.
@@ -121,6 +125,9 @@ impl Scenario {
             bail!("scenario field `start_time`: {} must be ≥ 0 s", self.start_time);
         }
         let robot = self.load_robot(dir)?;
+        for (k, p) in self.pushes.iter().enumerate() {
+            p.validate(k, &robot)?;
+        }
         let bridge = self.bridge_config()?;
         let gait = match &self.gait {
             None => GaitParams::default(),
@@ -233,5 +240,47 @@ mod tests {
         assert!(e.to_string().contains("nois"), "{e}");
         let s: Scenario = toml::from_str("seed = 3\n").unwrap();
         assert!(s.resolve(Path::new(".")).unwrap_err().to_string().contains("steps"));
+    }
+
+    #[test]
+    fn bad_pushes_are_refused_with_their_field() {
+        let push = |body: &str| {
+            let s: Scenario = toml::from_str(&format!(
+                "steps = 10\n[[push]]\ntime = 3.0\nforce = [0.0, 0.0, 0.0]\nduration = 0.1\n[[push]]\n{body}"
+            ))
+            .unwrap();
+            s.resolve(Path::new(".")).map(|r| r.scenario.pushes.len())
+        };
+        assert_eq!(
+            push(
+                "phase = \"lift\"\nstep = 4\nat = 0.5\nforce = [0.0, 20.0, 0.0]\nduration = 0.1\n"
+            )
+            .unwrap(),
+            2
+        );
+        for (body, field) in [
+            ("force = [1.0, 0.0, 0.0]\nduration = 0.1\n", "push[1].time"),
+            (
+                "time = 1.0\nphase = \"lift\"\nforce = [1.0, 0.0, 0.0]\nduration = 0.1\n",
+                "push[1].time",
+            ),
+            ("phase = \"lift\"\nforce = [1.0, 0.0, 0.0]\nduration = 0.1\n", "push[1].step"),
+            (
+                "phase = \"held\"\nstep = 1\nforce = [1.0, 0.0, 0.0]\nduration = 0.1\n",
+                "push[1].phase",
+            ),
+            ("time = 1.0\nforce = [1.0, 0.0, 0.0]\nduration = 0.0\n", "push[1].duration"),
+            (
+                "time = 1.0\nforce = [1.0, 0.0, 0.0]\nduration = 0.1\nbody = \"wing\"\n",
+                "push[1].body",
+            ),
+            (
+                "phase = \"lift\"\nstep = 1\nat = 1.5\nforce = [1.0, 0.0, 0.0]\nduration = 0.1\n",
+                "push[1].at",
+            ),
+        ] {
+            let e = push(body).unwrap_err().to_string();
+            assert!(e.contains(field), "{body}: {e}");
+        }
     }
 }
