@@ -26,6 +26,7 @@ fn two_hundred_steps_with_seas_and_sensor_noise() {
     assert!(s.distance_to_goal.unwrap() < 0.3, "{:?}", s.distance_to_goal);
     assert!(s.goal.as_ref().unwrap().held_steps >= 100, "{:?}", s.goal);
     assert_eq!(s.planner_fallbacks, 0);
+    assert_eq!(s.deviation_replans, 0, "the plan's prediction held on an undisturbed walk");
     assert!(s.estimator_error.com_relative_rms < 0.01, "{:?}", s.estimator_error);
     assert!(s.estimator_error.com_velocity_rms < 0.05, "{:?}", s.estimator_error);
     assert!(s.step_width.min > 0.09, "feet overlapped: {:?}", s.step_width);
@@ -51,8 +52,9 @@ fn torque_sources_walk_at_the_steered_width() {
 }
 
 /// Pushes in the middle of a lift (0.1 s on the base): a 2 N·s shove
-/// sideways is caught by the next steps; a 12 N·s one is not, and the
-/// record says so.
+/// sideways is caught by the next steps; a 12 N·s one towards the stance
+/// foot's side (where the next footstep would have to cross over) is not,
+/// and the record says so.
 #[test]
 fn a_push_is_applied_once_and_reported_with_its_outcome() {
     let push = |fy: f64| {
@@ -66,9 +68,28 @@ fn a_push_is_applied_once_and_reported_with_its_outcome() {
     let p = &s.pushes[0];
     assert_eq!((p.step, p.survived), (10, true));
     assert!((p.impulse[1] - 2.0).abs() < 1e-12, "{p:?}");
-    let s = walk::run(&push(120.0)).unwrap().summary;
+    let s = walk::run(&push(-120.0)).unwrap().summary;
+    assert_eq!(s.pushes[0].stance, pointfoot_plugins::Side::Right);
     assert!(s.fell && s.caught, "{s:?}");
     assert!(!s.pushes[0].survived && s.fall_time.unwrap() > s.pushes[0].time, "{s:?}");
+}
+
+/// An 8 N·s shove forward in the middle of a lift, after the plan: the
+/// CoM leaves the plan's prediction, the state machine re-plans once and
+/// the robot steps out of it; planning once, as the paper does, it falls.
+#[test]
+fn a_push_after_the_plan_is_caught_by_a_re_plan() {
+    let push = |deviation: f64| {
+        scenario(&format!(
+            "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[gait]\nreplan_deviation = {deviation}\n[[push]]\nphase = \"lift\"\nstep = 10\nat = 0.5\nforce = [80.0, 0.0, 0.0]\nduration = 0.1\n"
+        ))
+    };
+    let s = walk::run(&push(0.2)).unwrap().summary;
+    assert!(!s.fell && s.pushes[0].survived, "{s:?}");
+    assert_eq!(s.deviation_replans, 1);
+    let s = walk::run(&push(0.0)).unwrap().summary;
+    assert!(s.fell && !s.pushes[0].survived, "{s:?}");
+    assert_eq!(s.deviation_replans, 0);
 }
 
 /// A lockstep run repeats bit for bit from its seed: the plan replies are

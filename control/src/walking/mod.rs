@@ -279,11 +279,25 @@ pub struct StateMachine {
     fall: Option<(f64, FallReason)>,
     pending_command: Option<ModeCommand>,
     lift_deadline_fallbacks: u64,
+    /// The last plan request: its time, CoM state and stance foot (x, y,
+    /// CoM height above its ground), for `replan_deviation`.
+    plan_from: Option<(f64, PipState, [f64; 3])>,
+    deviation_replans: u64,
 }
 
 /// Yaw (about world z) of a rotation.
 fn yaw_of(r: &Matrix3<f64>) -> f64 {
     r[(1, 0)].atan2(r[(0, 0)])
+}
+
+/// How far the estimated CoM velocity is from the LIPM's prediction, m/s,
+/// from the state `s0` at `t0` over the stance foot `[x, y, height]`.
+fn deviation((t0, s0, foot): (f64, PipState, [f64; 3]), e: &Estimate, t: f64) -> f64 {
+    let w = (pointfoot_model::model::GRAVITY / foot[2].max(0.1)).sqrt();
+    let (sh, ch) = ((w * (t - t0)).sinh(), (w * (t - t0)).cosh());
+    let vx = (s0.x - foot[0]) * w * sh + s0.xd * ch;
+    let vy = (s0.y - foot[1]) * w * sh + s0.yd * ch;
+    (e.com_velocity.x - vx).hypot(e.com_velocity.y - vy)
 }
 
 /// Torso tilt: the angle between its z axis and the world's.
@@ -348,6 +362,8 @@ impl StateMachine {
             fall: None,
             pending_command: None,
             lift_deadline_fallbacks: 0,
+            plan_from: None,
+            deviation_replans: 0,
         }
     }
 
@@ -406,6 +422,11 @@ impl StateMachine {
     /// fallback set the landing (a host's fallbacks are the host's to count).
     pub fn lift_deadline_fallbacks(&self) -> u64 {
         self.lift_deadline_fallbacks
+    }
+
+    /// Re-plans posted because the CoM left the plan's prediction (`replan_deviation`).
+    pub fn deviation_replans(&self) -> u64 {
+        self.deviation_replans
     }
 
     /// The current landing target (foot centre, estimator frame), while one is set.
@@ -682,6 +703,8 @@ impl StateMachine {
             limits: Some(self.params.limits()),
             goal: None,
         };
+        let height = e.com.z - request.stance[2];
+        self.plan_from = Some((t, request.state, [stance.x, stance.y, height]));
         let ticket = PlanTicket { id: self.next_id, time: t, request };
         self.next_id += 1;
         self.posted = Some(ticket);
@@ -692,13 +715,24 @@ impl StateMachine {
     /// `replan_until` left, from the measured state: the landing target then
     /// absorbs what the PIP did not predict (the swing leg's own momentum,
     /// tracking errors). The paper plans once (`replan_period` 0).
+    /// Also re-plans, once per departure, when the CoM velocity leaves the
+    /// last plan's prediction by `replan_deviation` (a push).
     fn maybe_replan(&mut self, e: &Estimate, t: f64) {
         let p = &self.params;
-        if p.replan_period <= 0.0 || !self.planned || self.outstanding.is_some() {
+        if !self.planned || self.outstanding.is_some() {
             return;
         }
         let left = p.lift + p.land - (t - self.lift_start);
-        if left > p.replan_until && t - self.last_request >= p.replan_period - 1e-9 {
+        if left <= p.replan_until {
+            return;
+        }
+        let periodic = p.replan_period > 0.0 && t - self.last_request >= p.replan_period - 1e-9;
+        let pushed = p.replan_deviation > 0.0
+            && self.plan_from.is_some_and(|from| deviation(from, e, t) > p.replan_deviation);
+        if pushed && !periodic {
+            self.deviation_replans += 1;
+        }
+        if periodic || pushed {
             self.post_plan_request(e, t);
         }
     }

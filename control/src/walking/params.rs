@@ -36,6 +36,12 @@ pub struct GaitParams {
     pub replan_period: f64,
     /// No re-planning once the nominal landing is this close, s.
     pub replan_until: f64,
+    /// Re-plan when the measured CoM velocity leaves the last plan's
+    /// prediction (the LIPM from the state it was made from) by more than
+    /// this, m/s (0: never). A push after the plan would otherwise land the
+    /// foot where the undisturbed CoM needed it; on an undisturbed walk the
+    /// prediction holds to a few cm/s and this never fires.
+    pub replan_deviation: f64,
     /// After the nominal landing, how long the foot may keep descending
     /// before the landing gives up on contact, s.
     pub landing_timeout: f64,
@@ -100,6 +106,7 @@ impl Default for GaitParams {
             plan_ratio: 0.65,
             replan_period: 0.0,
             replan_until: 0.06,
+            replan_deviation: 0.2,
             landing_timeout: 0.08,
             landing_depth: 0.01,
             touchdown_speed: 0.05,
@@ -152,6 +159,12 @@ impl PluginParams for GaitParams {
             "no re-planning once the nominal landing is this close (s)",
         )
         .range(0.0, 1.0),
+        ParamSpec::new(
+            "replan_deviation",
+            ParamKind::Number,
+            "re-plan when the CoM velocity leaves the plan's prediction by this (m/s); 0: never",
+        )
+        .range(0.0, 10.0),
         ParamSpec::new(
             "landing_timeout",
             ParamKind::Number,

@@ -73,6 +73,8 @@ pub struct Summary {
     pub tick_compute_us: Quantiles,
     pub planner_time_us: Quantiles,
     pub planner_fallbacks: u64,
+    /// Re-plans posted because the CoM left the plan's prediction (`replan_deviation`).
+    pub deviation_replans: u64,
     /// Distance the feet slid on the ground while walking, m, and per step.
     pub slip: SlipSummary,
     /// The simulated rope harness holds the robot at the end (it caught a fall).
@@ -629,6 +631,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             max: plan_sorted.last().copied().unwrap_or(f64::NAN),
         },
         planner_fallbacks: host_fallbacks + stack.machine().lift_deadline_fallbacks(),
+        deviation_replans: stack.machine().deviation_replans(),
         slip: SlipSummary {
             total: slip_total,
             per_step: if steps > 0 { slip_total / steps as f64 } else { 0.0 },

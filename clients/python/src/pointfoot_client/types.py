@@ -132,6 +132,7 @@ class GaitParams:
     plan_ratio: float
     replan_period: float
     replan_until: float
+    replan_deviation: float
     landing_timeout: float
     landing_depth: float
     touchdown_speed: float
