@@ -92,6 +92,23 @@ fn a_push_after_the_plan_is_caught_by_a_re_plan() {
     assert_eq!(s.deviation_replans, 0);
 }
 
+/// Every scenario shipped in docs/walking/ resolves (robot, bridge, gait,
+/// goal, pushes).
+#[test]
+fn every_shipped_scenario_resolves() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/walking");
+    let mut n = 0;
+    for entry in std::fs::read_dir(&dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let (s, base) = Scenario::from_file(&path).unwrap();
+            s.resolve(&base).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+            n += 1;
+        }
+    }
+    assert!(n >= 4, "{n} scenarios in {}", dir.display());
+}
+
 /// A lockstep run repeats bit for bit from its seed: the plan replies are
 /// applied at a fixed robot time, not when a thread happens to answer.
 #[test]
