@@ -51,24 +51,30 @@ fn torque_sources_walk_at_the_steered_width() {
     assert!(fixed.step_width.mean > 0.4, "fixed bias: {:?}", fixed.step_width);
 }
 
+/// 30 steps in place, pushed for 0.1 s half-way through the lift of step
+/// 10 (right foot in stance) with `force`, the re-plan on deviation at
+/// `deviation` m/s.
+fn mid_lift_push(force: [f64; 3], deviation: f64) -> walk::Summary {
+    let [fx, fy, fz] = force;
+    let text = format!(
+        "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[gait]\nreplan_deviation = {deviation}\n[[push]]\nphase = \"lift\"\nstep = 10\nat = 0.5\nforce = [{fx}, {fy}, {fz}]\nduration = 0.1\n"
+    );
+    walk::run(&scenario(&text)).unwrap().summary
+}
+
 /// Pushes in the middle of a lift (0.1 s on the base): a 2 N·s shove
 /// sideways is caught by the next steps; a 12 N·s one towards the stance
 /// foot's side (where the next footstep would have to cross over) is not,
 /// and the record says so.
 #[test]
 fn a_push_is_applied_once_and_reported_with_its_outcome() {
-    let push = |fy: f64| {
-        scenario(&format!(
-            "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[[push]]\nphase = \"lift\"\nstep = 10\nat = 0.5\nforce = [0.0, {fy}, 0.0]\nduration = 0.1\n"
-        ))
-    };
-    let s = walk::run(&push(20.0)).unwrap().summary;
+    let s = mid_lift_push([0.0, 20.0, 0.0], 0.2);
     assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
     assert_eq!(s.pushes.len(), 1);
     let p = &s.pushes[0];
     assert_eq!((p.step, p.survived), (10, true));
     assert!((p.impulse[1] - 2.0).abs() < 1e-12, "{p:?}");
-    let s = walk::run(&push(-120.0)).unwrap().summary;
+    let s = mid_lift_push([0.0, -120.0, 0.0], 0.2);
     assert_eq!(s.pushes[0].stance, pointfoot_plugins::Side::Right);
     assert!(s.fell && s.caught, "{s:?}");
     assert!(!s.pushes[0].survived && s.fall_time.unwrap() > s.pushes[0].time, "{s:?}");
@@ -79,15 +85,10 @@ fn a_push_is_applied_once_and_reported_with_its_outcome() {
 /// the robot steps out of it; planning once, as the paper does, it falls.
 #[test]
 fn a_push_after_the_plan_is_caught_by_a_re_plan() {
-    let push = |deviation: f64| {
-        scenario(&format!(
-            "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[gait]\nreplan_deviation = {deviation}\n[[push]]\nphase = \"lift\"\nstep = 10\nat = 0.5\nforce = [80.0, 0.0, 0.0]\nduration = 0.1\n"
-        ))
-    };
-    let s = walk::run(&push(0.2)).unwrap().summary;
+    let s = mid_lift_push([80.0, 0.0, 0.0], 0.2);
     assert!(!s.fell && s.pushes[0].survived, "{s:?}");
     assert_eq!(s.deviation_replans, 1);
-    let s = walk::run(&push(0.0)).unwrap().summary;
+    let s = mid_lift_push([80.0, 0.0, 0.0], 0.0);
     assert!(s.fell && !s.pushes[0].survived, "{s:?}");
     assert_eq!(s.deviation_replans, 0);
 }

@@ -23,7 +23,7 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector3};
 use pointfoot_plugins::pip::{self, PipState};
-use pointfoot_plugins::planner::lipm_fallback;
+use pointfoot_plugins::planner::{lipm_fallback, lipm_propagate};
 use pointfoot_plugins::{FootstepPlan, HeightSurface, PlanRequest, Side};
 use serde::{Deserialize, Serialize};
 
@@ -293,11 +293,9 @@ fn yaw_of(r: &Matrix3<f64>) -> f64 {
 /// How far the estimated CoM velocity is from the LIPM's prediction, m/s,
 /// from the state `s0` at `t0` over the stance foot `[x, y, height]`.
 fn deviation((t0, s0, foot): (f64, PipState, [f64; 3]), e: &Estimate, t: f64) -> f64 {
-    let w = (pointfoot_model::model::GRAVITY / foot[2].max(0.1)).sqrt();
-    let (sh, ch) = ((w * (t - t0)).sinh(), (w * (t - t0)).cosh());
-    let vx = (s0.x - foot[0]) * w * sh + s0.xd * ch;
-    let vy = (s0.y - foot[1]) * w * sh + s0.yd * ch;
-    (e.com_velocity.x - vx).hypot(e.com_velocity.y - vy)
+    let w = (pip::GRAVITY / foot[2].max(0.1)).sqrt();
+    let s = lipm_propagate(&s0, [foot[0], foot[1]], w, t - t0);
+    (e.com_velocity.x - s.xd).hypot(e.com_velocity.y - s.yd)
 }
 
 /// Torso tilt: the angle between its z axis and the world's.
@@ -404,6 +402,11 @@ impl StateMachine {
     }
 
     /// The stance foot of the current or coming single support.
+    /// Robot time at which the current phase began.
+    pub fn phase_start(&self) -> f64 {
+        self.phase_start
+    }
+
     pub fn stance(&self) -> Side {
         self.stance
     }

@@ -93,6 +93,20 @@ pub struct GaitParams {
     pub max_lean: f64,
 }
 
+impl GaitParams {
+    /// The nominal duration of a phase of a step, s (None: not a step phase).
+    pub fn nominal(&self, phase: super::Phase) -> Option<f64> {
+        use super::Phase;
+        match phase {
+            Phase::DualSupport => Some(self.dual_support),
+            Phase::SupportToLift | Phase::LandToSupport => Some(self.transition),
+            Phase::Lift => Some(self.lift),
+            Phase::Land => Some(self.land),
+            _ => None,
+        }
+    }
+}
+
 impl Default for GaitParams {
     fn default() -> Self {
         GaitParams {

@@ -36,6 +36,14 @@ fn lipm_axis(x0: f64, v0: f64, p: f64, w: f64, t: f64) -> (f64, f64) {
     (p + (x0 - p) * c + v0 / w * s, w * (x0 - p) * s + v0 * c)
 }
 
+/// The LIPM over the point `foot` (x, y) at frequency `w` = √(g/h): the
+/// state after `t` from `s`.
+pub fn lipm_propagate(s: &PipState, foot: [f64; 2], w: f64, t: f64) -> PipState {
+    let (x, xd) = lipm_axis(s.x, s.xd, foot[0], w, t);
+    let (y, yd) = lipm_axis(s.y, s.yd, foot[1], w, t);
+    PipState::new(x, xd, y, yd)
+}
+
 impl FootstepPlanner for Lipm {
     fn name(&self) -> &'static str {
         "lipm"

@@ -24,7 +24,7 @@ mod newton;
 mod qp;
 
 pub use bisection::Bisection;
-pub use lipm::{Lipm, lipm_fallback};
+pub use lipm::{Lipm, lipm_fallback, lipm_propagate};
 pub use newton::{Newton, NewtonParams};
 pub use qp::{Qp, QpParams};
 

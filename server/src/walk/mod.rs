@@ -432,7 +432,9 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         }
         let phase = stack.machine().phase();
         let walking = phase.is_walking();
-        for d in pushes.due(t, phase, stack.machine().stance(), steps) {
+        let machine = stack.machine();
+        let since = t - machine.phase_start();
+        for d in pushes.due(t, phase, since, machine.stance(), steps) {
             hw.bridge_mut().disturb(&d).context("scenario [[push]]")?;
         }
         // Reversal: from each switch, the first sign change of each axis's velocity.

@@ -52,7 +52,7 @@ impl PushSpec {
                 bail!("{}: {t} must be a robot time ≥ 0 s", field("time"))
             }
             (None, Some(p)) => {
-                if nominal(p, &GaitParams::default()).is_none() {
+                if GaitParams::default().nominal(p).is_none() {
                     bail!("{}: {p:?} is not a phase of a step", field("phase"));
                 }
                 if self.step.is_none() {
@@ -99,17 +99,6 @@ fn base_link(robot: &Robot) -> String {
         .unwrap_or_default()
 }
 
-/// The nominal duration of a step's phase, s (None: not a step phase).
-fn nominal(phase: Phase, g: &GaitParams) -> Option<f64> {
-    match phase {
-        Phase::DualSupport => Some(g.dual_support),
-        Phase::SupportToLift | Phase::LandToSupport => Some(g.transition),
-        Phase::Lift => Some(g.lift),
-        Phase::Land => Some(g.land),
-        _ => None,
-    }
-}
-
 /// A push that was applied, and what followed (`pointfoot walk`'s summary).
 #[derive(Debug, Clone, Serialize)]
 pub struct PushRecord {
@@ -132,32 +121,35 @@ pub struct PushRecord {
 pub struct PushSchedule {
     pending: Vec<(PushSpec, String)>,
     gait: GaitParams,
-    phase: Option<(Phase, f64)>,
     pub applied: Vec<PushRecord>,
 }
 
 impl PushSchedule {
     pub fn new(specs: &[PushSpec], robot: &Robot, gait: GaitParams) -> Self {
         let pending = specs.iter().map(|s| (s.clone(), s.body_name(robot))).collect();
-        PushSchedule { pending, gait, phase: None, applied: Vec::new() }
+        PushSchedule { pending, gait, applied: Vec::new() }
     }
 
-    /// The pushes due at robot time `t` in `phase` (on `stance`) after `steps` touchdowns.
-    pub fn due(&mut self, t: f64, phase: Phase, stance: Side, steps: u64) -> Vec<Disturbance> {
-        if self.phase.is_none_or(|(p, _)| p != phase) {
-            self.phase = Some((phase, t));
-        }
+    /// The pushes due at robot time `t`, `since` s into `phase` (on
+    /// `stance`), after `steps` touchdowns.
+    pub fn due(
+        &mut self,
+        t: f64,
+        phase: Phase,
+        since: f64,
+        stance: Side,
+        steps: u64,
+    ) -> Vec<Disturbance> {
         if self.pending.is_empty() {
             return Vec::new();
         }
-        let since = t - self.phase.map_or(t, |(_, t0)| t0);
         let gait = self.gait;
         let fires = |s: &PushSpec| match (s.time, s.phase) {
             (Some(t0), _) => t >= t0,
             (None, Some(p)) => {
                 p == phase
                     && s.step == Some(steps)
-                    && nominal(p, &gait).is_some_and(|d| since >= s.at * d)
+                    && gait.nominal(p).is_some_and(|d| since >= s.at * d)
             }
             _ => false,
         };
