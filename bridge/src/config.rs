@@ -147,6 +147,28 @@ pub enum GroundConfig {
     Heightmap { origin: [f64; 2], spacing: f64, heights: Vec<Vec<f64>> },
 }
 
+impl GroundConfig {
+    /// The heightmap of `height(x, y)` on `rows × cols` nodes from `origin`:
+    /// how a ground described as a function (a height surface) becomes
+    /// terrain the feet touch. Bilinear between nodes, so a C² function is
+    /// met within max(|hxx| + |hyy|)·spacing²/8.
+    pub fn sampled(
+        origin: [f64; 2],
+        spacing: f64,
+        rows: usize,
+        cols: usize,
+        height: impl Fn(f64, f64) -> f64,
+    ) -> GroundConfig {
+        let heights = (0..rows)
+            .map(|i| {
+                let y = origin[1] + i as f64 * spacing;
+                (0..cols).map(|j| height(origin[0] + j as f64 * spacing, y)).collect()
+            })
+            .collect();
+        GroundConfig::Heightmap { origin, spacing, heights }
+    }
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct BoxConfig {

@@ -219,4 +219,26 @@ mod tests {
         assert!((g.normal - n).norm() < 1e-12);
         assert!((g.depth - 0.1 * n.z).abs() < 1e-12);
     }
+
+    /// A sampled function is met within the bilinear bound
+    /// max(|hxx| + |hyy|)·spacing²/8, exactly at the nodes, and clamped to
+    /// the edge heights outside.
+    #[test]
+    fn a_sampled_ground_is_within_the_bilinear_bound() {
+        let f = |x: f64, y: f64| 0.03 * (3.0 * x).sin() * (2.0 * y + 1.0).sin();
+        let spacing = 0.02;
+        let ground = GroundConfig::sampled([-1.0, -0.5], spacing, 51, 101, f);
+        let t = Terrain::new(&TerrainConfig { ground, friction: 0.8, boxes: vec![] });
+        let kappa = 0.03 * (9.0 + 4.0);
+        let bound = kappa * spacing * spacing / 8.0;
+        let mut worst: f64 = 0.0;
+        for i in 0..400 {
+            let (x, y) = (-1.0 + 2.0 * (i as f64 * 0.618_034).fract(), -0.5 + i as f64 / 400.0);
+            worst = worst.max((t.height(x, y).unwrap() - f(x, y)).abs());
+        }
+        assert!(worst <= bound, "{worst} > {bound}");
+        assert!(worst > 0.1 * bound, "the check is too easy: {worst}");
+        assert!((t.height(-0.98, -0.46).unwrap() - f(-0.98, -0.46)).abs() < 1e-15);
+        assert!((t.height(5.0, 0.0).unwrap() - t.height(1.0, 0.0).unwrap()).abs() < 1e-15);
+    }
 }

@@ -2,6 +2,7 @@
 //! Zenoh queryables (the same types serve both). Inputs validate themselves
 //! and name the offending field.
 
+use pointfoot_plugins::Registry;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 use utoipa::ToSchema;
@@ -27,6 +28,27 @@ pub struct PluginSpecBody {
     #[serde(default)]
     #[schema(value_type = Object)]
     pub params: Value,
+}
+
+impl PluginSpecBody {
+    /// The parameters with every omitted one at its schema default, so that
+    /// what is reported (or derived from) is what the plugin runs with.
+    pub fn with_defaults<T: ?Sized>(&self, registry: &Registry<T>) -> Value {
+        let mut out = match &self.params {
+            Value::Object(m) => m.clone(),
+            _ => serde_json::Map::new(),
+        };
+        if let Ok(entry) = registry.entry(&self.kind)
+            && let Some(props) = (entry.schema)().get("properties").and_then(Value::as_object)
+        {
+            for (k, p) in props {
+                if let Some(d) = p.get("default") {
+                    out.entry(k.clone()).or_insert_with(|| d.clone());
+                }
+            }
+        }
+        Value::Object(out)
+    }
 }
 
 /// One available plugin of a slot.

@@ -235,24 +235,6 @@ fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
     m.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Fills omitted parameters with their defaults from the plugin's schema.
-fn with_defaults<T: ?Sized>(registry: &Registry<T>, spec: &PluginSpecBody) -> Value {
-    let mut out = match &spec.params {
-        Value::Object(m) => m.clone(),
-        _ => serde_json::Map::new(),
-    };
-    if let Ok(entry) = registry.entry(&spec.kind)
-        && let Some(props) = (entry.schema)().get("properties").and_then(Value::as_object)
-    {
-        for (k, p) in props {
-            if let Some(d) = p.get("default") {
-                out.entry(k.clone()).or_insert_with(|| d.clone());
-            }
-        }
-    }
-    Value::Object(out)
-}
-
 /// Builds a planner slot's plugin: a registered planner, or `remote` on the session.
 fn build_planner(
     zenoh: Option<&zenoh::Session>,
@@ -276,7 +258,7 @@ fn build_planner(
         return Ok((active, Planner::Remote(Arc::new(planner))));
     }
     let built = PLANNERS.build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))?;
-    let active = PluginSpecBody { kind: spec.kind.clone(), params: with_defaults(&PLANNERS, spec) };
+    let active = PluginSpecBody { kind: spec.kind.clone(), params: spec.with_defaults(&PLANNERS) };
     Ok((active, Planner::Local(Arc::from(built))))
 }
 
@@ -294,7 +276,7 @@ impl App {
     ) -> Result<App, ApiError> {
         let s = SURFACES.build(&PluginSpec::with_params(&surface.kind, surface.params.clone()))?;
         let (planner, p) = build_planner(zenoh.as_ref(), &planner)?;
-        let surface = PluginSpecBody { params: with_defaults(&SURFACES, &surface), ..surface };
+        let surface = PluginSpecBody { params: surface.with_defaults(&SURFACES), ..surface };
         let terrain =
             PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) };
         Ok(App {
@@ -558,7 +540,7 @@ impl App {
                     Arc::from(SURFACES.build(&ps).map_err(|e| refused(e.into()))?);
                 let active = PluginSpecBody {
                     kind: spec.kind.clone(),
-                    params: with_defaults(&SURFACES, &spec),
+                    params: spec.with_defaults(&SURFACES),
                 };
                 // The state machine's CoM height target follows it from the next tick.
                 lock(&self.control)

@@ -160,3 +160,27 @@ fn a_goal_set_while_walking_is_reached_and_held() {
     assert!(goal.held_steps >= 20, "{goal:?}");
     assert!(s.distance_to_goal_estimate.unwrap() < 0.15, "{:?}", s.distance_to_goal_estimate);
 }
+
+/// The paper's platform (§V.A), named once in `[terrain]`: the simulated
+/// ground is its heightmap and the CoM surface the same platform raised.
+/// The goal crosses it at 0.2 m/s and waits beyond: the robot steps up on
+/// the 7 cm top and down again (its feet land on the top, then back on the
+/// ground past it), the CoM within 1 cm RMS of the surface throughout.
+#[test]
+fn the_robot_walks_over_the_platform_after_a_moving_goal() {
+    let r = walk::run(&scenario(
+        "steps = 45\nseed = 1\n[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, direction = [1.0, 0.0], start = 0.5, ramp = 0.3, top = 0.6 }\n[goal]\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 12.5, point = [2.5, 0.0] }]\nstart_time = 4.0\n",
+    ))
+    .unwrap();
+    let s = &r.summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert!(s.com_height_error_rms < 0.01, "CoM height error {} m RMS", s.com_height_error_rms);
+    // The true foot centre is the foot radius above the ground it stands on.
+    let on_top = r.trace.steps.iter().filter(|k| (k.landed[2] - 0.095).abs() < 0.005).count();
+    assert!(on_top >= 4, "{on_top} footsteps on the platform top");
+    let past =
+        r.trace.steps.iter().skip_while(|k| k.landed[2] < 0.09).skip_while(|k| k.landed[2] > 0.03);
+    assert!(past.filter(|k| k.landed[0] > 1.7 && (k.landed[2] - 0.025).abs() < 0.005).count() >= 4);
+    assert!(s.distance_to_goal.unwrap() < 0.15, "{:?}", s.distance_to_goal);
+    assert_eq!(s.planner_fallbacks, 0);
+}

@@ -561,7 +561,7 @@ impl StateMachine {
                     self.planned = false;
                     self.swing = Some(Swing::new(
                         self.liftoff,
-                        p.lift_height,
+                        p.lift_height + self.clearance(),
                         p.lift,
                         p.land,
                         p.landing_depth,
@@ -817,6 +817,29 @@ impl StateMachine {
     fn lateral_axis(&self) -> Vector3<f64> {
         let (s, c) = self.yaw_target.sin_cos();
         Vector3::new(-s, c, 0.0) * self.stance.other().lateral_sign()
+    }
+
+    /// How much higher than `lift_height` the swing rises, so that it clears
+    /// the highest ground it may be asked to step onto: the reachable box
+    /// (`step_x` × `step_y` from the stance foot, on the swing side) on a
+    /// 9 × 5 grid, above the ground it leaves. The apex is set at lift-off,
+    /// before the plan says where the foot lands: stepping onto the paper's
+    /// platform, a 5 cm apex met its ramp half-way and the foot touched down
+    /// short. Zero on flat ground.
+    fn clearance(&self) -> f64 {
+        let p = &self.params;
+        let base = self.ground_under(&self.liftoff);
+        let (s, c) = self.yaw_target.sin_cos();
+        let (forward, lateral) = (Vector3::new(c, s, 0.0), self.lateral_axis());
+        let mut top = base;
+        for i in 0..9 {
+            let dx = p.step_x[0] + (p.step_x[1] - p.step_x[0]) * f64::from(i) / 8.0;
+            for j in 0..5 {
+                let dy = p.step_y[0] + (p.step_y[1] - p.step_y[0]) * f64::from(j) / 4.0;
+                top = top.max(self.ground_under(&(self.stance_foot + forward * dx + lateral * dy)));
+            }
+        }
+        top - base
     }
 
     /// At a touchdown: the bias moves towards the width target.

@@ -6,8 +6,6 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result};
 use clap::Args;
-use pointfoot_plugins::SURFACES;
-use pointfoot_plugins::registry::PluginSpec;
 use pointfoot_server::walk::{self, Scenario};
 
 #[derive(Debug, Args)]
@@ -59,9 +57,7 @@ pub fn run(args: WalkArgs) -> Result<()> {
     let resolved = scenario.resolve(&dir)?;
     let result = walk::run(&resolved)?;
     if let Some(dir) = &args.plot {
-        let spec = &resolved.scenario.surface;
-        let surface = SURFACES.build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))?;
-        walk::plot::write(dir, &result.trace, surface.as_ref())
+        walk::plot::write(dir, &result.trace, resolved.surface.as_ref(), resolved.terrain.as_ref())
             .with_context(|| format!("writing the figures into {}", dir.display()))?;
     }
     if let Some(path) = &args.trace {

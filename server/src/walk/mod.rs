@@ -26,7 +26,7 @@ use pointfoot_bridge::Bridge;
 use pointfoot_control::walking::{Event, ModeCommand, Phase};
 use pointfoot_control::{CONTROLLERS, ControlStack, JointCommand, Measurement};
 use pointfoot_plugins::registry::PluginSpec;
-use pointfoot_plugins::{FootstepPlanner, HeightSurface, PLANNERS, PipState, SURFACES};
+use pointfoot_plugins::{FootstepPlanner, PLANNERS, PipState};
 use serde::Serialize;
 
 use crate::hardware::EmbeddedBridge;
@@ -205,8 +205,8 @@ pub struct Trace {
     pub recent: VecDeque<Sample>,
     /// Every step.
     pub steps: Vec<StepRecord>,
-    /// The true CoM every 10 ms over the whole run (x, y).
-    pub path: Vec<[f64; 2]>,
+    /// The true CoM every 10 ms while walking.
+    pub path: Vec<[f64; 3]>,
     pub goal_path: Vec<[f64; 2]>,
     pub t_reversal: [f64; 2],
 }
@@ -276,14 +276,7 @@ const MOVING: f64 = 0.02;
 /// Runs a resolved scenario to its end (steps, duration or a fall).
 pub fn run(r: &Resolved) -> Result<WalkResult> {
     let s = &r.scenario;
-    let build_surface = |spec: &crate::api::PluginSpecBody, what: &str| {
-        SURFACES
-            .build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))
-            .map(Arc::<dyn HeightSurface>::from)
-            .with_context(|| format!("scenario [{what}]"))
-    };
-    let surface = build_surface(&s.surface, "surface")?;
-    let terrain = build_surface(&s.terrain, "terrain")?;
+    let (surface, terrain) = (r.surface.clone(), r.terrain.clone());
     let planner: Arc<dyn FootstepPlanner> = Arc::from(
         PLANNERS
             .build(&PluginSpec::with_params(&s.planner.kind, s.planner.params.clone()))
@@ -491,8 +484,8 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             slip0.get_or_insert(slip);
             slip_end = slip;
         }
-        if tick.is_multiple_of(10) {
-            trace.path.push([true_com.x, true_com.y]);
+        if walking && tick.is_multiple_of(10) {
+            trace.path.push(true_com.into());
             if let Some(g) = goal_at(t) {
                 trace.goal_path.push(g);
             }

@@ -2,7 +2,9 @@
 //! portraits x–ẋ and y–ẏ of the last steps with the planner's predicted path
 //! after each switch and its planned reversal; the footsteps from above,
 //! planned against landed, with the CoM path and the goal; the CoM height
-//! against the surface; the joint and spring torques.
+//! against the surface; the joint and spring torques; on uneven terrain, the
+//! paper's Fig. 3 view: the CoM height and the footsteps over the ground
+//! along the direction of travel, the whole run.
 
 use std::path::Path;
 
@@ -28,8 +30,13 @@ fn range(values: impl Iterator<Item = f64>, pad: f64) -> (f64, f64) {
 }
 
 /// Writes `phase_x.png`, `phase_y.png`, `footsteps.png`, `height.png` and
-/// `torques.png` into `dir`.
-pub fn write(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<()> {
+/// `torques.png` into `dir`, and `profile.png` when the terrain is not flat.
+pub fn write(
+    dir: &Path,
+    trace: &Trace,
+    surface: &dyn HeightSurface,
+    terrain: &dyn HeightSurface,
+) -> Result<()> {
     if trace.recent.is_empty() {
         bail!("nothing to plot: the run recorded no samples");
     }
@@ -38,6 +45,76 @@ pub fn write(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
     footsteps(dir, trace)?;
     height(dir, trace)?;
     torques(dir, trace)?;
+    if terrain.flat_height().is_none() {
+        profile(dir, trace, surface, terrain)?;
+    }
+    Ok(())
+}
+
+/// The whole run seen from the side, along the axis the CoM travelled
+/// most: above, the true CoM height against the CoM surface; below, the
+/// ground under the CoM and where each foot landed. Each panel has its own
+/// scale, so millimetres of tracking error stay visible.
+fn profile(
+    dir: &Path,
+    trace: &Trace,
+    surface: &dyn HeightSurface,
+    terrain: &dyn HeightSurface,
+) -> Result<()> {
+    let spread = |k: usize| {
+        let (lo, hi) = range(trace.path.iter().map(|p| p[k]), 0.0);
+        hi - lo
+    };
+    let k = if spread(0) >= spread(1) { 0 } else { 1 };
+    let x_desc = format!("{} (m)", ["x", "y"][k]);
+    let s = |p: &[f64; 3]| p[k];
+    let (s0, s1) = range(trace.path.iter().map(s), 0.05);
+    let com: Vec<(f64, f64)> = trace.path.iter().map(|p| (s(p), p[2])).collect();
+    let target: Vec<(f64, f64)> =
+        trace.path.iter().map(|p| (s(p), surface.height(p[0], p[1]))).collect();
+    let ground: Vec<(f64, f64)> =
+        trace.path.iter().map(|p| (s(p), terrain.height(p[0], p[1]))).collect();
+    let feet: Vec<(f64, f64)> = trace.steps.iter().map(|r| (r.landed[k], r.landed[2])).collect();
+    let path = dir.join("profile.png");
+    let root = BitMapBackend::new(&path, (1100, 700)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let root = root.titled("The whole run from the side", ("sans-serif", 20))?;
+    let (upper, lower) = root.split_vertically(350);
+
+    let (z0, z1) = range(com.iter().chain(&target).map(|p| p.1), 0.1);
+    let mut chart = ChartBuilder::on(&upper)
+        .margin(12)
+        .x_label_area_size(30)
+        .y_label_area_size(60)
+        .build_cartesian_2d(s0..s1, z0..z1)?;
+    chart.configure_mesh().x_desc(x_desc.as_str()).y_desc("CoM z (m)").draw()?;
+    chart
+        .draw_series(LineSeries::new(target, BLACK.stroke_width(1)))?
+        .label("CoM surface h(x, y)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
+    chart
+        .draw_series(LineSeries::new(com, BLUE.stroke_width(2)))?
+        .label("CoM z (true)")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+
+    let (g0, g1) = range(ground.iter().chain(&feet).map(|p| p.1), 0.15);
+    let mut chart = ChartBuilder::on(&lower)
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(60)
+        .build_cartesian_2d(s0..s1, g0..g1)?;
+    chart.configure_mesh().x_desc(x_desc.as_str()).y_desc("ground z (m)").draw()?;
+    chart
+        .draw_series(LineSeries::new(ground, BLACK.stroke_width(2)))?
+        .label("ground under the CoM")
+        .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
+    chart
+        .draw_series(feet.iter().map(|&p| Cross::new(p, 4, RED.filled())))?
+        .label("foot landed (true foot centre)")
+        .legend(|(x, y)| Cross::new((x + 10, y), 4, RED.filled()));
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    root.present()?;
     Ok(())
 }
 

@@ -1,13 +1,22 @@
 //! A walking scenario (TOML): the robot, how long, the simulated bridge's
 //! overrides, the plugins, the gait and the goal. Every key is optional but
 //! `steps` or `duration`; unknown keys are refused with their name.
+//!
+//! The world is named once, in `[terrain]`: it is the ground the feet touch
+//! in the simulated bridge (sampled into a heightmap unless it is flat), the
+//! ground model of the state machine and the planner, and, raised by
+//! `com_height`, the CoM height surface unless `[surface]` names another.
 
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use pointfoot_bridge::BridgeConfig;
+use pointfoot_bridge::config::GroundConfig;
 use pointfoot_control::walking::GaitParams;
 use pointfoot_model::config::Robot;
+use pointfoot_plugins::registry::PluginSpec;
+use pointfoot_plugins::{HeightSurface, SURFACES};
 use serde::Deserialize;
 use serde_json::Value;
 
@@ -38,11 +47,22 @@ pub struct Scenario {
     /// Overrides of the bridge config (the keys of `deploy/bridge.toml`).
     #[serde(default)]
     pub bridge: Option<toml::Table>,
-    #[serde(default = "default_surface")]
-    pub surface: PluginSpecBody,
-    /// The ground model of the planner, the state machine and the estimator.
+    /// The CoM height surface. Default: `[terrain]` raised by `com_height`.
+    #[serde(default)]
+    pub surface: Option<PluginSpecBody>,
+    /// The ground: the simulated ground (unless `[bridge.terrain.ground]`
+    /// gives another, to test an unmodelled world) and the ground model of
+    /// the planner, the state machine and the estimator. Its `z0` (or a
+    /// grid's heights) is the ground's height: `z0` defaults to 0 here, not
+    /// to the plugin's CoM-height default.
     #[serde(default = "default_terrain")]
     pub terrain: PluginSpecBody,
+    /// CoM height above the terrain, m, for the default `[surface]`.
+    #[serde(default = "default_com_height")]
+    pub com_height: f64,
+    /// Where a non-flat terrain is sampled for the simulated ground.
+    #[serde(default)]
+    pub ground_map: GroundMap,
     #[serde(default = "default_planner")]
     pub planner: PluginSpecBody,
     #[serde(default = "default_controller")]
@@ -55,6 +75,46 @@ pub struct Scenario {
     /// `[[push]]` entries: forces on the robot at a time or a step's phase.
     #[serde(default, rename = "push")]
     pub pushes: Vec<PushSpec>,
+}
+
+/// The heightmap a non-flat `[terrain]` becomes in the simulated bridge: a
+/// square around the origin; beyond it the edge heights continue.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GroundMap {
+    /// Half the side of the square, m.
+    pub half_size: f64,
+    /// Node spacing, m (bilinear between nodes: the paper's platform ramp
+    /// is met within 0.2 mm at 2 cm).
+    pub spacing: f64,
+}
+
+impl Default for GroundMap {
+    fn default() -> Self {
+        Self { half_size: 8.0, spacing: 0.02 }
+    }
+}
+
+impl GroundMap {
+    /// The bridge's ground for `terrain`: a plane when it is flat, else its heightmap.
+    fn ground(&self, terrain: &dyn HeightSurface) -> Result<GroundConfig> {
+        if let Some(height) = terrain.flat_height() {
+            return Ok(GroundConfig::Plane { height, slope: [0.0, 0.0] });
+        }
+        let nodes = (2.0 * self.half_size / self.spacing).round() + 1.0;
+        if !(self.half_size.is_finite() && self.half_size > 0.0) {
+            bail!("scenario field `ground_map.half_size`: {} must be > 0 m", self.half_size);
+        }
+        if !(self.spacing.is_finite() && self.spacing > 0.0 && nodes <= 4001.0) {
+            bail!(
+                "scenario field `ground_map.spacing`: {} m must be > 0 and give at most 4001 nodes a side ({nodes} here)",
+                self.spacing
+            );
+        }
+        let n = nodes as usize;
+        let origin = [-self.half_size, -self.half_size];
+        Ok(GroundConfig::sampled(origin, self.spacing, n, n, |x, y| terrain.height(x, y)))
+    }
 }
 
 /// A goal as on the API, with the robot time at which it is set.
@@ -78,8 +138,8 @@ fn default_start_time() -> f64 {
 fn spec(kind: &str, params: Value) -> PluginSpecBody {
     PluginSpecBody { kind: kind.into(), params }
 }
-fn default_surface() -> PluginSpecBody {
-    spec("flat", serde_json::json!({"z0": 0.85}))
+fn default_com_height() -> f64 {
+    0.85
 }
 fn default_terrain() -> PluginSpecBody {
     spec("flat", serde_json::json!({"z0": 0.0}))
@@ -99,6 +159,37 @@ pub struct Resolved {
     pub bridge: BridgeConfig,
     pub gait: GaitParams,
     pub goal: Option<(Goal, f64)>,
+    /// The CoM height surface as run (`[surface]`, or the raised terrain) and built.
+    pub surface_spec: PluginSpecBody,
+    pub surface: Arc<dyn HeightSurface>,
+    /// The terrain as run (its `z0` filled) and built.
+    pub terrain_spec: PluginSpecBody,
+    pub terrain: Arc<dyn HeightSurface>,
+}
+
+fn build_surface(spec: &PluginSpecBody, what: &str) -> Result<Arc<dyn HeightSurface>> {
+    SURFACES
+        .build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))
+        .map(Arc::<dyn HeightSurface>::from)
+        .with_context(|| format!("scenario [{what}]"))
+}
+
+/// `spec` with its ground height (`z0`, or a grid's heights) raised by `dz`.
+fn raised(spec: &PluginSpecBody, dz: f64) -> Result<PluginSpecBody> {
+    let mut params = spec.with_defaults(&SURFACES);
+    if let Some(z0) = params.get_mut("z0").filter(|z| z.is_number()) {
+        *z0 = (z0.as_f64().unwrap_or(0.0) + dz).into();
+    } else if let Some(Value::Array(rows)) = params.get_mut("heights") {
+        for h in rows.iter_mut().filter_map(Value::as_array_mut).flatten() {
+            *h = (h.as_f64().unwrap_or(f64::NAN) + dz).into();
+        }
+    } else {
+        bail!(
+            "scenario: a `{}` terrain has no `z0` or `heights` to raise by `com_height`; give [surface]",
+            spec.kind
+        );
+    }
+    Ok(PluginSpecBody { kind: spec.kind.clone(), params })
 }
 
 impl Scenario {
@@ -128,7 +219,30 @@ impl Scenario {
         for (k, p) in self.pushes.iter().enumerate() {
             p.validate(k, &robot)?;
         }
-        let bridge = self.bridge_config()?;
+        if !(self.com_height.is_finite() && self.com_height > 0.0) {
+            bail!("scenario field `com_height`: {} must be > 0 m", self.com_height);
+        }
+        let mut terrain_spec = self.terrain.clone();
+        if terrain_spec.params.is_null() {
+            terrain_spec.params = Value::Object(serde_json::Map::new());
+        }
+        let has_z0 = terrain_spec.with_defaults(&SURFACES).get("z0").is_some();
+        if let Value::Object(m) = &mut terrain_spec.params
+            && has_z0
+        {
+            m.entry("z0").or_insert(0.0.into());
+        }
+        let terrain = build_surface(&terrain_spec, "terrain")?;
+        let surface_spec = match &self.surface {
+            Some(s) => s.clone(),
+            None => raised(&terrain_spec, self.com_height)?,
+        };
+        let surface = build_surface(&surface_spec, "surface")?;
+        let ground = match self.bridge_sets_ground() {
+            true => None,
+            false => Some(self.ground_map.ground(terrain.as_ref())?),
+        };
+        let bridge = self.bridge_config(ground)?;
         let gait = match &self.gait {
             None => GaitParams::default(),
             Some(t) => {
@@ -150,7 +264,17 @@ impl Scenario {
                 Some((goal, g.start_time))
             }
         };
-        Ok(Resolved { scenario: self, robot, bridge, gait, goal })
+        Ok(Resolved {
+            scenario: self,
+            robot,
+            bridge,
+            gait,
+            goal,
+            surface_spec,
+            surface,
+            terrain_spec,
+            terrain,
+        })
     }
 
     fn load_robot(&self, dir: &Path) -> Result<Robot> {
@@ -184,9 +308,19 @@ impl Scenario {
         )
     }
 
+    /// Whether `[bridge.terrain.ground]` is given.
+    fn bridge_sets_ground(&self) -> bool {
+        self.bridge
+            .as_ref()
+            .and_then(|b| b.get("terrain"))
+            .and_then(|t| t.as_table())
+            .is_some_and(|t| t.contains_key("ground"))
+    }
+
     /// The bridge's defaults with the scenario's `[bridge]` table merged in
-    /// (tables recursively), the seed applied, lockstep timing.
-    fn bridge_config(&self) -> Result<BridgeConfig> {
+    /// (tables recursively), the terrain's ground (unless the table gives
+    /// one), the seed applied, lockstep timing.
+    fn bridge_config(&self, ground: Option<GroundConfig>) -> Result<BridgeConfig> {
         let mut base = toml::Table::try_from(BridgeConfig::default()).context("bridge defaults")?;
         if let Some(over) = &self.bridge {
             merge(&mut base, over);
@@ -194,6 +328,9 @@ impl Scenario {
         let mut cfg: BridgeConfig = toml::Value::Table(base)
             .try_into()
             .map_err(|e: toml::de::Error| anyhow::anyhow!("scenario [bridge]: {e}"))?;
+        if let Some(g) = ground {
+            cfg.terrain.ground = g;
+        }
         cfg.sensors.seed = self.seed;
         cfg.timing.mode = pointfoot_bridge::config::TimingMode::Lockstep;
         cfg.validate().map_err(|e| anyhow::anyhow!("scenario [bridge]: {e}"))?;
@@ -240,6 +377,56 @@ mod tests {
         assert!(e.to_string().contains("nois"), "{e}");
         let s: Scenario = toml::from_str("seed = 3\n").unwrap();
         assert!(s.resolve(Path::new(".")).unwrap_err().to_string().contains("steps"));
+    }
+
+    /// `[terrain]` is named once: its `z0` is the ground (0 unless given),
+    /// the CoM surface is it raised by `com_height`, the bridge's ground is
+    /// its heightmap (a plane when flat) unless `[bridge.terrain.ground]`
+    /// gives another.
+    #[test]
+    fn the_terrain_is_the_ground_the_surface_and_the_bridge_world() {
+        let platform = "[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, start = 0.5, ramp = 0.3, top = 0.6 }\n";
+        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{platform}"))
+            .unwrap()
+            .resolve(Path::new("."))
+            .unwrap();
+        assert_eq!(r.terrain_spec.params["z0"], 0.0);
+        assert_eq!(r.surface_spec.params["z0"], 0.85);
+        let world = pointfoot_bridge::terrain::Terrain::new(&r.bridge.terrain);
+        for x in [-1.0, 0.3, 0.55, 0.65, 0.75, 1.0, 1.5, 1.62, 3.0] {
+            let ground = r.terrain.height(x, 0.1);
+            assert!((r.surface.height(x, 0.1) - ground - 0.85).abs() < 1e-12, "{x}");
+            // Bilinear at 2 cm: the ramp's curvature 3.8 m⁻¹ gives 0.2 mm.
+            assert!((world.height(x, 0.1).unwrap() - ground).abs() < 2e-4, "{x}");
+        }
+        let r = toml::from_str::<Scenario>("steps = 1\ncom_height = 0.5\n")
+            .unwrap()
+            .resolve(Path::new("."))
+            .unwrap();
+        assert_eq!(r.surface.flat_height(), Some(0.5));
+        assert_eq!(r.bridge.terrain.ground, GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] });
+        let own = "[bridge.terrain.ground]\nkind = \"plane\"\nheight = 0.0\nslope = [0.0, 0.0]\n";
+        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{platform}{own}"))
+            .unwrap()
+            .resolve(Path::new("."))
+            .unwrap();
+        assert!(matches!(r.bridge.terrain.ground, GroundConfig::Plane { .. }));
+        assert!(r.terrain.flat_height().is_none());
+        let grid = "[terrain]\nkind = \"grid\"\nparams = { origin = [0.0, 0.0], spacing = 1.0, heights = [[0.0, 0.1], [0.2, 0.3]] }\n";
+        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{grid}"))
+            .unwrap()
+            .resolve(Path::new("."))
+            .unwrap();
+        assert!((r.surface.height(0.5, 0.5) - r.terrain.height(0.5, 0.5) - 0.85).abs() < 1e-12);
+        for bad in ["com_height = -1.0\n", "[ground_map]\nspacing = 0.0001\n"] {
+            let text = format!(
+                "steps = 1\n{bad}{}",
+                if bad.contains("ground_map") { platform } else { "" }
+            );
+            let e = toml::from_str::<Scenario>(&text).unwrap().resolve(Path::new(".")).unwrap_err();
+            let field = bad.split([' ', ']']).next().unwrap().trim_start_matches('[');
+            assert!(e.to_string().contains(field), "{bad}: {e}");
+        }
     }
 
     #[test]
