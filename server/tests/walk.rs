@@ -184,3 +184,23 @@ fn the_robot_walks_over_the_platform_after_a_moving_goal() {
     assert!(s.distance_to_goal.unwrap() < 0.15, "{:?}", s.distance_to_goal);
     assert_eq!(s.planner_fallbacks, 0);
 }
+
+/// `foot_placement_error`: with every footstep 1 cm off (at random, in a
+/// disc), the robot keeps walking in place; the landings differ from the
+/// undisturbed run's and the sensor noise is the same draw (its own stream).
+#[test]
+fn a_random_landing_error_is_absorbed_by_the_next_steps() {
+    let text = |r: f64| {
+        format!("steps = 120\nseed = 2\nfoot_placement_error = {r}\n[goal]\npoint = [0.0, 0.0]\n")
+    };
+    let off = walk::run(&scenario(&text(0.01))).unwrap();
+    let s = &off.summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert_eq!(s.steps, 120);
+    assert!(s.distance_to_goal_estimate.unwrap() < 0.15, "{:?}", s.distance_to_goal_estimate);
+    let clean = walk::run(&scenario(&text(0.0))).unwrap();
+    let first = |r: &walk::WalkResult| r.trace.steps[0].planned_footstep.unwrap();
+    let (a, b) = (first(&off), first(&clean));
+    let moved = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
+    assert!(moved > 0.0 && moved <= 0.01 + 1e-12, "the first footstep moved by {moved} m");
+}

@@ -167,6 +167,11 @@ pub enum Event {
         origin: PlanOrigin,
         footstep: [f64; 3],
         switch_state: [f64; 4],
+        /// The planner's [ẋ(t′x), ẏ(t′y)] at its own root, before the goal
+        /// bias and the limits, on the coupled PIP: how far its search was
+        /// from a true velocity reversal (a decoupled search shows its error
+        /// here on coupled surfaces), m/s.
+        root_residual: [f64; 2],
     },
     /// A foot touched down (or gave up on contact) and the step count rose.
     Touchdown {
@@ -872,6 +877,7 @@ impl StateMachine {
             origin,
             footstep: f,
             switch_state: [s.x, s.xd, s.y, s.yd],
+            root_residual: plan.root_residual,
         });
     }
 

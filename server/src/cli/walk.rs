@@ -7,6 +7,7 @@ use std::path::PathBuf;
 use anyhow::{Context, Result};
 use clap::Args;
 use pointfoot_server::walk::{self, Scenario};
+use serde_json::Value;
 
 #[derive(Debug, Args)]
 pub struct WalkArgs {
@@ -21,6 +22,9 @@ pub struct WalkArgs {
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Override the scenario's planner (`kind`, default parameters).
+    #[arg(long, value_name = "KIND")]
+    pub planner: Option<String>,
     /// Torque-source actuators instead of the SEAs (the bridge's `actuators.ideal`).
     #[arg(long)]
     pub ideal_actuators: bool,
@@ -45,6 +49,9 @@ pub fn run(args: WalkArgs) -> Result<()> {
     }
     if let Some(s) = args.seed {
         scenario.seed = s;
+    }
+    if let Some(kind) = args.planner {
+        scenario.planner = pointfoot_server::api::PluginSpecBody { kind, params: Value::Null };
     }
     if args.ideal_actuators {
         let bridge = scenario.bridge.get_or_insert_with(toml::Table::new);

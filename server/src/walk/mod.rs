@@ -26,7 +26,9 @@ use pointfoot_bridge::Bridge;
 use pointfoot_control::walking::{Event, ModeCommand, Phase};
 use pointfoot_control::{CONTROLLERS, ControlStack, JointCommand, Measurement};
 use pointfoot_plugins::registry::PluginSpec;
-use pointfoot_plugins::{FootstepPlanner, PLANNERS, PipState};
+use pointfoot_plugins::{FootstepPlanner, HeightSurface, PLANNERS, PipState};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::hardware::EmbeddedBridge;
@@ -73,6 +75,10 @@ pub struct Summary {
     pub tick_compute_us: Quantiles,
     pub planner_time_us: Quantiles,
     pub planner_fallbacks: u64,
+    /// |[ẋ(t′x), ẏ(t′y)]| at each planner's own root (before the goal bias),
+    /// on the coupled PIP, per axis, m/s: ~0 for a search that solves the
+    /// coupled problem; a decoupled one's error on a coupled surface.
+    pub plan_root_residual: [Quantiles; 2],
     /// Re-plans posted because the CoM left the plan's prediction (`replan_deviation`).
     pub deviation_replans: u64,
     /// Distance the feet slid on the ground while walking, m, and per step.
@@ -238,6 +244,16 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
+/// Quantiles of sorted values (NaN when there are none).
+fn quantiles(sorted: &[f64]) -> Quantiles {
+    Quantiles {
+        p50: quantile(sorted, 0.5),
+        p95: quantile(sorted, 0.95),
+        p99: quantile(sorted, 0.99),
+        max: sorted.last().copied().unwrap_or(f64::NAN),
+    }
+}
+
 fn sorted(mut v: Vec<f64>) -> Vec<f64> {
     v.sort_by(f64::total_cmp);
     v
@@ -267,6 +283,28 @@ struct Reversal {
     switch_time: f64,
     sign: [f64; 2],
     done: [bool; 2],
+}
+
+/// `foot_placement_error`: each delivered footstep moved by a seeded offset,
+/// uniform in a disc (the footstep's height follows the terrain).
+struct PlacementError {
+    radius: f64,
+    rng: ChaCha8Rng,
+}
+
+impl PlacementError {
+    fn new(radius: f64, seed: u64) -> Self {
+        // Its own stream: the sensor noise of a seed stays what it was.
+        Self { radius, rng: ChaCha8Rng::seed_from_u64(seed ^ 0x666f_6f74_7374_6570) }
+    }
+
+    fn displace(&mut self, footstep: &mut [f64; 3], terrain: &dyn HeightSurface) {
+        let r = self.radius * self.rng.random::<f64>().sqrt();
+        let a = std::f64::consts::TAU * self.rng.random::<f64>();
+        footstep[0] += r * a.cos();
+        footstep[1] += r * a.sin();
+        footstep[2] = terrain.height(footstep[0], footstep[1]);
+    }
 }
 
 /// Velocity below which a step does not count for the reversal statistics
@@ -326,12 +364,14 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
     let mut est_touchdowns: Vec<[f64; 2]> = Vec::new();
     let mut est_sum = Vector3::<f64>::zeros();
     let mut last_plan: Option<(PipState, [f64; 3])> = None;
+    let mut root_residuals: Vec<[f64; 2]> = Vec::new();
     let mut slip0: Option<f64> = None;
     let mut slip_end = 0.0;
     let mut end_after: Option<f64> = None;
     let mut steps = 0u64;
     let mut tick = 0u64;
     let mut pushes = push::PushSchedule::new(&s.pushes, &r.robot, r.gait);
+    let mut placement = PlacementError::new(s.foot_placement_error, s.seed);
 
     loop {
         tick += 1;
@@ -363,10 +403,13 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
                 planner.clone(),
                 Duration::from_secs(5),
             );
-            if let Ok(o) = outcome {
+            if let Ok(mut o) = outcome {
                 plan_us.push(o.elapsed_us);
                 let fallback = matches!(o.source, PlanSource::Fallback { .. });
                 host_fallbacks += u64::from(fallback);
+                if s.foot_placement_error > 0.0 {
+                    placement.displace(&mut o.plan.footstep, terrain.as_ref());
+                }
                 machine.deliver_plan(ticket.id, o.plan, fallback);
             }
         }
@@ -408,9 +451,10 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
                         yaw: yaw(&truth.q[3..7]),
                     });
                 }
-                Event::Plan { switch_state, footstep, .. } => {
+                Event::Plan { switch_state, footstep, root_residual, .. } => {
                     let [x, xd, y, yd] = switch_state;
                     last_plan = Some((PipState::new(x, xd, y, yd), footstep));
+                    root_residuals.push(root_residual.map(f64::abs));
                 }
                 Event::Fall { time, reason, .. } => {
                     let reason = serde_json::to_value(reason)
@@ -619,13 +663,13 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             com_velocity_rms: (e_v2 / e_n.max(1) as f64).sqrt(),
         },
         tick_compute_us: quantiles_us(&compute),
-        planner_time_us: Quantiles {
-            p50: quantile(&plan_sorted, 0.5),
-            p95: quantile(&plan_sorted, 0.95),
-            p99: quantile(&plan_sorted, 0.99),
-            max: plan_sorted.last().copied().unwrap_or(f64::NAN),
-        },
+        planner_time_us: quantiles(&plan_sorted),
         planner_fallbacks: host_fallbacks + stack.machine().lift_deadline_fallbacks(),
+        plan_root_residual: [0, 1].map(|k| {
+            quantiles(&sorted(
+                root_residuals.iter().map(|r| r[k]).filter(|r| r.is_finite()).collect(),
+            ))
+        }),
         deviation_replans: stack.machine().deviation_replans(),
         slip: SlipSummary {
             total: slip_total,
@@ -635,4 +679,41 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         pushes: pushes.finish(fall_at),
     };
     Ok(WalkResult { summary, trace })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pointfoot_plugins::surface::Platform;
+
+    /// The offsets lie in the disc and are uniform over its area (E r² =
+    /// R²/2, a quarter of them inside R/2, the four quadrants equally
+    /// often, within 4σ of 20 000 draws); the footstep's height is the
+    /// terrain's under its new place.
+    #[test]
+    fn placement_errors_are_uniform_in_the_disc() {
+        let terrain = Platform::new(0.0, 0.07, [1.0, 0.0], 0.0, 0.3, 0.6).unwrap();
+        let radius = 0.02;
+        let mut e = PlacementError::new(radius, 7);
+        let n = 20_000;
+        let (mut r2, mut inner, mut quadrant) = (0.0, 0, [0usize; 4]);
+        for _ in 0..n {
+            let mut f = [0.1, 0.0, 0.0];
+            e.displace(&mut f, &terrain);
+            let (dx, dy) = (f[0] - 0.1, f[1]);
+            let d2 = dx * dx + dy * dy;
+            assert!(d2 <= radius * radius * (1.0 + 1e-12));
+            assert!((f[2] - terrain.height(f[0], f[1])).abs() < 1e-15);
+            r2 += d2 / (radius * radius);
+            inner += usize::from(d2 < 0.25 * radius * radius);
+            quadrant[usize::from(dx < 0.0) + 2 * usize::from(dy < 0.0)] += 1;
+        }
+        let n_f = n as f64;
+        // r²/R² is uniform on [0, 1]: mean 1/2, σ of the mean 1/√(12 n).
+        assert!((r2 / n_f - 0.5).abs() < 4.0 / (12.0 * n_f).sqrt(), "{}", r2 / n_f);
+        let binomial =
+            |k: usize, p: f64| (k as f64 - n_f * p).abs() < 4.0 * (n_f * p * (1.0 - p)).sqrt();
+        assert!(binomial(inner, 0.25), "{inner}");
+        assert!(quadrant.iter().all(|&k| binomial(k, 0.25)), "{quadrant:?}");
+    }
 }

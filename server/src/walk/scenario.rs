@@ -72,6 +72,12 @@ pub struct Scenario {
     pub gait: Option<toml::Table>,
     #[serde(default)]
     pub goal: Option<GoalSection>,
+    /// Radius of a random landing error, m: every planned footstep is moved
+    /// by an offset drawn uniformly from a disc of this radius (seeded by
+    /// `seed`) before the swing goes there, and the controller is not told.
+    /// The paper's hardware walk was limited by such errors.
+    #[serde(default)]
+    pub foot_placement_error: f64,
     /// `[[push]]` entries: forces on the robot at a time or a step's phase.
     #[serde(default, rename = "push")]
     pub pushes: Vec<PushSpec>,
@@ -130,6 +136,38 @@ pub struct GoalSection {
     /// Robot time at which the goal is set, s (default 0: from the start).
     #[serde(default)]
     pub start_time: f64,
+    /// Go round the `waypoints` this many times (they must end where they
+    /// start): a goal that keeps the robot moving over a bounded terrain.
+    #[serde(default)]
+    pub repeat: Option<u32>,
+}
+
+impl GoalSection {
+    /// The waypoints, unrolled `repeat` times.
+    fn waypoints(&self) -> Result<Option<Vec<crate::api::Waypoint>>> {
+        let (Some(w), Some(n)) = (&self.waypoints, self.repeat) else {
+            return Ok(self.waypoints.clone());
+        };
+        let (Some(first), Some(last)) = (w.first(), w.last()) else {
+            bail!("scenario field `goal.repeat`: needs `goal.waypoints`");
+        };
+        if n == 0 || first.point != last.point || w.len() < 2 {
+            bail!(
+                "scenario field `goal.repeat`: {n} must be ≥ 1 and the waypoints must end where they start"
+            );
+        }
+        let period = last.t - first.t;
+        let mut out = w.clone();
+        for k in 1..n {
+            out.extend(
+                w[1..].iter().map(|p| crate::api::Waypoint {
+                    t: p.t + f64::from(k) * period,
+                    point: p.point,
+                }),
+            );
+        }
+        Ok(Some(out))
+    }
 }
 
 fn default_start_time() -> f64 {
@@ -219,6 +257,14 @@ impl Scenario {
         for (k, p) in self.pushes.iter().enumerate() {
             p.validate(k, &robot)?;
         }
+        if !(self.foot_placement_error.is_finite()
+            && (0.0..=0.5).contains(&self.foot_placement_error))
+        {
+            bail!(
+                "scenario field `foot_placement_error`: {} must be a radius in [0, 0.5] m",
+                self.foot_placement_error
+            );
+        }
         if !(self.com_height.is_finite() && self.com_height > 0.0) {
             bail!("scenario field `com_height`: {} must be > 0 m", self.com_height);
         }
@@ -238,11 +284,16 @@ impl Scenario {
             None => raised(&terrain_spec, self.com_height)?,
         };
         let surface = build_surface(&surface_spec, "surface")?;
-        let ground = match self.bridge_sets_ground() {
+        let ground = match self.bridge_sets("terrain", "ground") {
             true => None,
             false => Some(self.ground_map.ground(terrain.as_ref())?),
         };
-        let bridge = self.bridge_config(ground)?;
+        let mut bridge = self.bridge_config(ground)?;
+        if !self.bridge_sets("initial", "base_position") {
+            // The robot hangs in its harness above the ground it starts over.
+            let [x, y, z] = &mut bridge.initial.base_position;
+            *z += terrain.height(*x, *y);
+        }
         let gait = match &self.gait {
             None => GaitParams::default(),
             Some(t) => {
@@ -253,8 +304,7 @@ impl Scenario {
         let goal = match &self.goal {
             None => None,
             Some(g) => {
-                let goal =
-                    Goal { point: g.point, velocity: g.velocity, waypoints: g.waypoints.clone() };
+                let goal = Goal { point: g.point, velocity: g.velocity, waypoints: g.waypoints()? };
                 goal.validate().map_err(|e| {
                     anyhow::anyhow!("scenario field `goal.{}`: {}", e.field, e.reason)
                 })?;
@@ -308,13 +358,13 @@ impl Scenario {
         )
     }
 
-    /// Whether `[bridge.terrain.ground]` is given.
-    fn bridge_sets_ground(&self) -> bool {
+    /// Whether `[bridge.<table>.<key>]` is given.
+    fn bridge_sets(&self, table: &str, key: &str) -> bool {
         self.bridge
             .as_ref()
-            .and_then(|b| b.get("terrain"))
+            .and_then(|b| b.get(table))
             .and_then(|t| t.as_table())
-            .is_some_and(|t| t.contains_key("ground"))
+            .is_some_and(|t| t.contains_key(key))
     }
 
     /// The bridge's defaults with the scenario's `[bridge]` table merged in
@@ -391,6 +441,8 @@ mod tests {
             .resolve(Path::new("."))
             .unwrap();
         assert_eq!(r.terrain_spec.params["z0"], 0.0);
+        let start = BridgeConfig::default().initial.base_position;
+        assert_eq!(r.bridge.initial.base_position, start, "the platform starts at 0.5 m");
         assert_eq!(r.surface_spec.params["z0"], 0.85);
         let world = pointfoot_bridge::terrain::Terrain::new(&r.bridge.terrain);
         for x in [-1.0, 0.3, 0.55, 0.65, 0.75, 1.0, 1.5, 1.62, 3.0] {
@@ -404,7 +456,15 @@ mod tests {
             .resolve(Path::new("."))
             .unwrap();
         assert_eq!(r.surface.flat_height(), Some(0.5));
-        assert_eq!(r.bridge.terrain.ground, GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] });
+        assert!(matches!(r.bridge.terrain.ground, GroundConfig::Plane { height: 0.0, .. }));
+        let r = toml::from_str::<Scenario>(
+            "steps = 1\n[terrain]\nkind = \"plane\"\nparams = { z0 = 0.2, slope_x = 0.1 }\n",
+        )
+        .unwrap()
+        .resolve(Path::new("."))
+        .unwrap();
+        assert!((r.bridge.initial.base_position[2] - start[2] - 0.2).abs() < 1e-12);
+        assert!(matches!(r.bridge.terrain.ground, GroundConfig::Heightmap { .. }));
         let own = "[bridge.terrain.ground]\nkind = \"plane\"\nheight = 0.0\nslope = [0.0, 0.0]\n";
         let r = toml::from_str::<Scenario>(&format!("steps = 1\n{platform}{own}"))
             .unwrap()
