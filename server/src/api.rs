@@ -2,6 +2,9 @@
 //! Zenoh queryables (the same types serve both). Inputs validate themselves
 //! and name the offending field.
 
+use pointfoot_bridge::wire::Disturbance;
+use pointfoot_model::FrameKind;
+use pointfoot_model::config::Robot;
 use pointfoot_plugins::Registry;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -306,6 +309,70 @@ pub struct FootstepView {
     pub position: [f64; 3],
     /// Contact was sensed (false: the landing timed out).
     pub contact: bool,
+}
+
+/// A push on the simulated robot: a force on one of its links for a while,
+/// starting now (the bridge's `push` disturbance). The pushes of a walk
+/// scenario (`[[push]]`) take the same fields.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields)]
+pub struct PushBody {
+    /// World frame, N.
+    pub force: [f64; 3],
+    /// s, within (0, 5]: a push is a shove or an impact, not a load.
+    pub duration: f64,
+    /// The link pushed; default: the floating base's.
+    #[serde(default)]
+    pub body: Option<String>,
+    /// Where on the link, in its frame, m.
+    #[serde(default)]
+    pub point: [f64; 3],
+}
+
+/// Longest push, s.
+pub const MAX_PUSH_DURATION: f64 = 5.0;
+
+impl PushBody {
+    pub fn validate(&self, robot: &Robot) -> Result<(), FieldError> {
+        finite("force", &self.force)?;
+        finite("point", &self.point)?;
+        if !(self.duration > 0.0 && self.duration <= MAX_PUSH_DURATION) {
+            return Err(FieldError {
+                field: "duration".into(),
+                reason: format!("{} must be within (0, {MAX_PUSH_DURATION}] s", self.duration),
+            });
+        }
+        let body = self.link(robot);
+        if robot.model.frame_id(&body).is_none() {
+            return Err(FieldError {
+                field: "body".into(),
+                reason: format!("no link \"{body}\" in {}", robot.config.name),
+            });
+        }
+        Ok(())
+    }
+
+    /// The link pushed: `body`, or the floating base's (the body frame on joint 1).
+    pub fn link(&self, robot: &Robot) -> String {
+        self.body.clone().unwrap_or_else(|| {
+            let frames = &robot.model.frames;
+            frames
+                .iter()
+                .find(|f| f.parent_joint == 1 && f.kind == FrameKind::Body)
+                .map(|f| f.name.clone())
+                .unwrap_or_default()
+        })
+    }
+
+    /// The bridge's disturbance for it.
+    pub fn disturbance(&self, robot: &Robot) -> Disturbance {
+        Disturbance::Push {
+            link: self.link(robot),
+            point: self.point,
+            force: self.force,
+            duration: self.duration,
+        }
+    }
 }
 
 /// Engage or release the e-stop.

@@ -12,6 +12,7 @@ use std::sync::{Arc, Mutex, MutexGuard, Weak};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use pointfoot_bridge::wire::Disturbance;
 use pointfoot_control::CONTROLLERS;
 use pointfoot_control::stack::check_stack_command;
 use pointfoot_control::walking::{Event, GaitParams, ModeCommand, PlanTicket};
@@ -24,7 +25,7 @@ use utoipa::ToSchema;
 
 use crate::api::{
     ErrorBody, FallView, FootstepView, Goal, ModeRequest, ModeView, PlanBody, PluginInfo,
-    PluginSpecBody, SlotView, SwapResult,
+    PluginSpecBody, PushBody, SlotView, SwapResult,
 };
 use crate::planning::{PlanOutcome, PlanSource, PlanningWorker};
 use crate::remote_planner::{self, RemoteCall, RemotePlanner};
@@ -94,9 +95,12 @@ impl From<PluginError> for ApiError {
     }
 }
 
-/// Where e-stop commands go: straight to the robot, not through the loop.
-pub trait EstopSink: Send + Sync {
+/// Where e-stop commands and run-time disturbances go: straight to the
+/// robot's bridge, not through the control loop's command path.
+pub trait BridgeSink: Send + Sync {
     fn estop(&self, engaged: bool) -> Result<(), String>;
+    /// A disturbance of the simulated robot (a push), already validated.
+    fn disturb(&self, disturbance: Disturbance) -> Result<(), String>;
 }
 
 /// What the server knows about its robot link.
@@ -130,6 +134,8 @@ pub struct Counters {
     pub walk_plans: AtomicU64,
     pub zenoh_requests: AtomicU64,
     pub zenoh_rejected: AtomicU64,
+    /// Pushes sent to the robot's bridge.
+    pub pushes: AtomicU64,
 }
 
 /// The `/status` body.
@@ -205,7 +211,7 @@ pub struct App {
     /// so a lockstep run repeats).
     goal: Mutex<Option<(Goal, f64)>>,
     gait: Mutex<GaitParams>,
-    estop: Arc<dyn EstopSink>,
+    estop: Arc<dyn BridgeSink>,
     estop_engaged: AtomicBool,
     link: Arc<dyn LinkMonitor>,
     pub token: Option<String>,
@@ -269,7 +275,7 @@ impl App {
         controller: PluginSpecBody,
         surface: PluginSpecBody,
         planner: PluginSpecBody,
-        estop: Arc<dyn EstopSink>,
+        estop: Arc<dyn BridgeSink>,
         link: Arc<dyn LinkMonitor>,
         token: Option<String>,
         zenoh: Option<zenoh::Session>,
@@ -718,6 +724,17 @@ impl App {
         self.estop_engaged.load(Ordering::Relaxed)
     }
 
+    /// Pushes the simulated robot now; the push as applied (its link named).
+    pub fn push(&self, push: PushBody) -> Result<PushBody, ApiError> {
+        push.validate(&self.robot).map_err(|e| ApiError::field(e.field, e.reason))?;
+        let applied = PushBody { body: Some(push.link(&self.robot)), ..push };
+        self.estop
+            .disturb(applied.disturbance(&self.robot))
+            .map_err(|e| ApiError::new(503, "unavailable", e, None))?;
+        self.counters.pushes.fetch_add(1, Ordering::Relaxed);
+        Ok(applied)
+    }
+
     /// Sends the e-stop straight to the robot.
     pub fn set_estop(&self, engaged: bool) -> Result<(), ApiError> {
         self.estop.estop(engaged).map_err(|e| ApiError::new(503, "unavailable", e, None))?;
@@ -793,6 +810,12 @@ impl App {
             "counter",
             "Plugin swaps refused.",
             c.swaps_refused.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "pushes_total",
+            "counter",
+            "Pushes sent to the simulated robot.",
+            c.pushes.load(Ordering::Relaxed) as f64,
         );
         metric(
             "planner_fallbacks_total",

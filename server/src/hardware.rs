@@ -3,17 +3,18 @@
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError, sync_channel};
 
 use pointfoot_bridge::Bridge;
 use pointfoot_bridge::wire::{
-    self, CommandMsg, HardwareState, HarnessAction, HarnessCommand, WIRE_VERSION,
+    self, CommandMsg, Disturbance, HardwareState, HarnessAction, HarnessCommand, WIRE_VERSION,
 };
 use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{GainSchedule, JointCommand, Measurement};
 use pointfoot_model::config::Robot;
 use serde_json::{Value, json};
 
-use crate::app::{EstopSink, LinkMonitor};
+use crate::app::{BridgeSink, LinkMonitor};
 use crate::rt::{Hardware, HardwareError, Link, Timing};
 
 /// Joint damping commanded in safe mode, N·m·s/rad.
@@ -96,16 +97,33 @@ pub struct EmbeddedBridge {
     damp_next: bool,
     estop: Arc<AtomicBool>,
     estop_applied: bool,
+    disturbances: Receiver<Disturbance>,
 }
 
-/// The e-stop of an embedded bridge: a flag the bridge applies before its next step.
-#[derive(Debug, Clone)]
-pub struct EmbeddedEstop(pub Arc<AtomicBool>);
+/// Disturbances waiting for the embedded bridge's next step.
+const DISTURBANCE_QUEUE: usize = 16;
 
-impl EstopSink for EmbeddedEstop {
+/// The e-stop and disturbances of an embedded bridge: a flag and a bounded
+/// queue the control thread applies before the bridge's next step (a
+/// non-blocking receive; the loop never waits on the API).
+#[derive(Debug, Clone)]
+pub struct EmbeddedSink {
+    estop: Arc<AtomicBool>,
+    disturbances: SyncSender<Disturbance>,
+}
+
+impl BridgeSink for EmbeddedSink {
     fn estop(&self, engaged: bool) -> Result<(), String> {
-        self.0.store(engaged, Ordering::Release);
+        self.estop.store(engaged, Ordering::Release);
         Ok(())
+    }
+    fn disturb(&self, disturbance: Disturbance) -> Result<(), String> {
+        self.disturbances.try_send(disturbance).map_err(|e| match e {
+            TrySendError::Full(_) => {
+                format!("{DISTURBANCE_QUEUE} disturbances are waiting for the robot; try again")
+            }
+            TrySendError::Disconnected(_) => "the control loop has stopped".into(),
+        })
     }
 }
 
@@ -123,9 +141,10 @@ impl LinkMonitor for EmbeddedMonitor {
 }
 
 impl EmbeddedBridge {
-    pub fn new(bridge: Bridge, robot: &Robot, timing: Timing) -> (Self, EmbeddedEstop) {
+    pub fn new(bridge: Bridge, robot: &Robot, timing: Timing) -> (Self, EmbeddedSink) {
         let n = bridge.actuators();
         let estop = Arc::new(AtomicBool::new(false));
+        let (tx, disturbances) = sync_channel(DISTURBANCE_QUEUE);
         let hw = EmbeddedBridge {
             bridge,
             legs: actuator_legs(robot),
@@ -141,8 +160,9 @@ impl EmbeddedBridge {
             damp_next: false,
             estop: estop.clone(),
             estop_applied: false,
+            disturbances,
         };
-        (hw, EmbeddedEstop(estop))
+        (hw, EmbeddedSink { estop, disturbances: tx })
     }
 
     pub fn bridge(&self) -> &Bridge {
@@ -173,6 +193,10 @@ impl Hardware for EmbeddedBridge {
             self.bridge.set_estop(estop);
             self.estop_applied = estop;
         }
+        // Validated by the API; a disturbance the bridge still refuses is dropped.
+        while let Ok(d) = self.disturbances.try_recv() {
+            let _ = self.bridge.disturb(&d);
+        }
         self.seq += 1;
         fill_command(command, &self.legs, self.damp_next, self.seq, self.state_seq, &mut self.wire);
         self.damp_next = false;
@@ -193,5 +217,47 @@ impl Hardware for EmbeddedBridge {
 
     fn harness(&mut self, request: HarnessRequest) {
         self.bridge.harness(HarnessCommand::Action(harness_action(request)));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pointfoot_bridge::BridgeConfig;
+
+    /// A disturbance sent through the sink reaches the bridge before its
+    /// next step: the robot then moves exactly as a twin disturbed in
+    /// place, and differs from an undisturbed one.
+    #[test]
+    fn a_push_through_the_sink_is_applied_at_the_next_step() {
+        let robot = crate::config::ServeConfig::default().load_robot().unwrap();
+        let cfg = BridgeConfig::default();
+        let make = || {
+            let bridge = Bridge::new(robot.clone(), &cfg).unwrap();
+            EmbeddedBridge::new(bridge, &robot, Timing::Lockstep)
+        };
+        let (mut sent, sink) = make();
+        let (mut direct, _) = make();
+        let (mut quiet, _) = make();
+        let push = Disturbance::Push {
+            link: "torso".into(),
+            point: [0.0; 3],
+            force: [40.0, -30.0, 0.0],
+            duration: 0.05,
+        };
+        let n = robot.config.actuators.len();
+        let (cmd, mut m) = (JointCommand::zeros(n), Measurement::zeros(n));
+        for k in 0..100 {
+            if k == 20 {
+                sink.disturb(push.clone()).unwrap();
+                direct.bridge_mut().disturb(&push).unwrap();
+            }
+            for hw in [&mut sent, &mut direct, &mut quiet] {
+                hw.exchange(&cmd, &mut m).unwrap();
+            }
+        }
+        let v = |hw: &mut EmbeddedBridge| hw.bridge_mut().ground_truth().com_velocity;
+        assert_eq!(v(&mut sent), v(&mut direct));
+        assert_ne!(v(&mut sent), v(&mut quiet));
     }
 }

@@ -27,7 +27,7 @@ use utoipa::OpenApi;
 
 use crate::api::{
     ErrorBody, EstopBody, FallView, FootstepView, Goal, ModeName, ModeRequest, ModeView, PlanBody,
-    PluginSpecBody, SlotView, SwapResult,
+    PluginSpecBody, PushBody, SlotView, SwapResult,
 };
 use crate::app::{ApiError, App, StatusResponse};
 use crate::planning::PlanOutcome;
@@ -146,6 +146,7 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/v1/plan", axum::routing::post(post_plan))
         .route("/api/v1/mode", get(get_mode).put(put_mode))
         .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
+        .route("/api/v1/push", axum::routing::post(post_push))
         .route("/api/v1/telemetry", get(telemetry))
         .route("/metrics", get(metrics))
         .route("/openapi.json", get(openapi))
@@ -281,6 +282,15 @@ async fn put_estop(
     Ok(Json(EstopBody { engaged }))
 }
 
+#[utoipa::path(post, path = "/api/v1/push", request_body = PushBody,
+    responses((status = 200, body = PushBody, description = "the push as sent, its link named"), (status = 400, body = ErrorBody), (status = 503, body = ErrorBody)))]
+async fn post_push(
+    State(app): State<Arc<App>>,
+    ApiJson(b): ApiJson<PushBody>,
+) -> Result<Json<PushBody>, ApiError> {
+    Ok(Json(blocking(move || app.push(b)).await??))
+}
+
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct TelemetryQuery {
@@ -351,10 +361,12 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         put_mode,
         get_estop,
         put_estop,
+        post_push,
         telemetry
     ),
     components(schemas(
         ErrorBody,
+        PushBody,
         PluginSpecBody,
         SlotView,
         SwapResult,

@@ -154,6 +154,7 @@ pub fn dispatch(
             app.set_estop(b.engaged)?;
             json(b)
         }
+        ("push", Method::Post | Method::Put) => json(app.push(parse_json(body()?)?)?),
         ("metrics", Method::Get) => Ok(Answer::Text(app.metrics())),
         (r, m) if r.starts_with("plugins/") => {
             let slot = &r["plugins/".len()..];
@@ -165,14 +166,14 @@ pub fn dispatch(
         }
         (
             "status" | "plugins" | "goal" | "params" | "params/schema" | "plan" | "mode" | "estop"
-            | "metrics",
+            | "push" | "metrics",
             _,
         ) => Err(not_allowed()),
         _ => Err(ApiError::new(
             404,
             "not_found",
             format!(
-                "no resource `{route}` (status, plugins, plugins/<slot>, goal, params, params/schema, plan, mode, estop, metrics)"
+                "no resource `{route}` (status, plugins, plugins/<slot>, goal, params, params/schema, plan, mode, estop, push, metrics)"
             ),
             Some("key".into()),
         )),

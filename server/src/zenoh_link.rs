@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use pointfoot_bridge::keys::Keys;
 use pointfoot_bridge::wire::{
-    self, CommandMsg, EstopMsg, HardwareState, HarnessAction, HarnessCommand, HarnessMsg,
-    WIRE_VERSION,
+    self, CommandMsg, Disturbance, DisturbanceMsg, EstopMsg, HardwareState, HarnessAction,
+    HarnessCommand, HarnessMsg, WIRE_VERSION,
 };
 use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{JointCommand, Measurement};
@@ -23,7 +23,7 @@ use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
-use crate::app::{EstopSink, LinkMonitor};
+use crate::app::{BridgeSink, LinkMonitor};
 use crate::hardware::{actuator_legs, fill_command, fill_measurement, harness_action};
 use crate::rt::{Hardware, HardwareError, Link, Timing};
 
@@ -124,13 +124,14 @@ impl Drop for ZenohSession {
     }
 }
 
-/// The e-stop over Zenoh: straight to the bridge's e-stop key, reliable and never dropped.
+/// The e-stop and disturbances over Zenoh: straight to the bridge's own
+/// keys, reliable and never dropped.
 #[derive(Debug)]
-pub struct ZenohEstop {
+pub struct ZenohSink {
     session: Arc<ZenohSession>,
 }
 
-impl EstopSink for ZenohEstop {
+impl BridgeSink for ZenohSink {
     fn estop(&self, engaged: bool) -> Result<(), String> {
         let body = serde_json::to_vec(&EstopMsg { version: WIRE_VERSION, engaged })
             .map_err(|e| e.to_string())?;
@@ -138,6 +139,16 @@ impl EstopSink for ZenohEstop {
             .session
             .put(&self.session.keys.estop, body)
             .priority(Priority::RealTime)
+            .congestion_control(CongestionControl::Block)
+            .wait()
+            .map_err(|e| e.to_string())
+    }
+    fn disturb(&self, disturbance: Disturbance) -> Result<(), String> {
+        let body = serde_json::to_vec(&DisturbanceMsg { version: WIRE_VERSION, disturbance })
+            .map_err(|e| e.to_string())?;
+        self.session
+            .session
+            .put(&self.session.keys.disturbance, body)
             .congestion_control(CongestionControl::Block)
             .wait()
             .map_err(|e| e.to_string())
@@ -174,7 +185,7 @@ pub fn connect(
     namespace: &str,
     robot: &Robot,
     timing: Timing,
-) -> anyhow::Result<(ZenohHardware, ZenohEstop, ZenohMonitor)> {
+) -> anyhow::Result<(ZenohHardware, ZenohSink, ZenohMonitor)> {
     if !pointfoot_bridge::keys::valid_namespace(namespace) {
         anyhow::bail!("--robot: \"{namespace}\" is not a valid key prefix");
     }
@@ -317,7 +328,7 @@ pub fn connect(
     };
     Ok((
         hw,
-        ZenohEstop { session: zs },
+        ZenohSink { session: zs },
         ZenohMonitor { shared, timing, namespace: namespace.to_owned() },
     ))
 }

@@ -172,6 +172,16 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
         ("PUT", "/api/v1/params", r#"{"t_reversal": [0.2]}"#, 422, Some("t_reversal")),
         ("PUT", "/api/v1/mode", r#"{"mode": "start"}"#, 409, Some("mode")),
         ("PUT", "/api/v1/mode", r#"{"mode": "run"}"#, 422, None),
+        ("POST", "/api/v1/push", r#"{"force": [10, 0, 0], "duration": 0}"#, 422, Some("duration")),
+        ("POST", "/api/v1/push", r#"{"force": [10, 0], "duration": 0.1}"#, 422, None),
+        (
+            "POST",
+            "/api/v1/push",
+            r#"{"force": [1, 0, 0], "duration": 0.1, "body": "wing"}"#,
+            422,
+            Some("body"),
+        ),
+        ("POST", "/api/v1/push", r#"{"force": [1, 0, 0], "duration": 9}"#, 422, Some("duration")),
         ("GET", "/api/v1/telemetry?rate_hz=1000", "", 422, Some("rate_hz")),
         ("GET", "/api/v1/telemetry?rate=5", "", 400, Some("rate")),
         ("GET", "/api/v1/telemetry?rate_hz=fast", "", 400, Some("rate_hz")),
@@ -249,12 +259,34 @@ async fn goal_params_mode_estop_metrics_openapi() {
     assert_eq!(*estop.calls.lock().unwrap(), [true]);
     assert_eq!(call(&app, "GET", "/api/v1/estop", None, None).await.body["engaged"], true);
 
+    // A push goes to the bridge with its link named (the floating base's by default).
+    let r = call(
+        &app,
+        "POST",
+        "/api/v1/push",
+        Some(r#"{"force": [30, -10, 0], "duration": 0.1}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    assert_eq!(r.body["body"], "torso", "{}", r.text);
+    assert_eq!(
+        *estop.disturbances.lock().unwrap(),
+        [pointfoot_bridge::wire::Disturbance::Push {
+            link: "torso".into(),
+            point: [0.0; 3],
+            force: [30.0, -10.0, 0.0],
+            duration: 0.1
+        }]
+    );
+
     let r = call(&app, "GET", "/metrics", None, None).await;
     for name in [
         "pointfoot_ticks_total",
         "pointfoot_deadline_misses_total",
         "pointfoot_tick_compute_p99_seconds",
         "pointfoot_safe_mode",
+        "pointfoot_pushes_total",
     ] {
         assert!(
             r.text.contains(&format!("\n{name} "))
@@ -270,6 +302,7 @@ async fn goal_params_mode_estop_metrics_openapi() {
         "/api/v1/plugins/{slot}",
         "/api/v1/goal",
         "/api/v1/estop",
+        "/api/v1/push",
         "/api/v1/telemetry",
     ] {
         assert!(paths.contains_key(p), "openapi lacks {p}");
@@ -286,6 +319,7 @@ async fn a_token_guards_every_mutating_route() {
         ("PUT", "/api/v1/params", "{}"),
         ("PUT", "/api/v1/mode", r#"{"mode": "stop"}"#),
         ("POST", "/api/v1/estop", r#"{"engaged": true}"#),
+        ("POST", "/api/v1/push", r#"{"force": [10, 0, 0], "duration": 0.1}"#),
     ] {
         let b = (!body.is_empty()).then_some(body);
         assert_eq!(

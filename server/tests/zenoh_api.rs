@@ -31,7 +31,7 @@ fn config(listen: Option<u16>, connect: Option<u16>) -> zenoh::Config {
 
 struct Fixture {
     app: Arc<App>,
-    estop: Arc<common::RecordingEstop>,
+    estop: Arc<common::RecordingSink>,
     client: zenoh::Session,
     _api: ZenohApi,
     _server: zenoh::Session,
@@ -177,6 +177,14 @@ fn every_resource_round_trips() {
     );
     assert_eq!(query(c, "estop", None, None, None).unwrap()["engaged"], true);
     assert_eq!(*f.estop.calls.lock().unwrap(), vec![true]);
+    let push =
+        query(c, "push", Some(r#"{"force": [0.0, 20.0, 0.0], "duration": 0.2}"#), None, None)
+            .unwrap();
+    assert_eq!(push["body"], "torso", "{push}");
+    assert_eq!(f.estop.disturbances.lock().unwrap().len(), 1);
+    let e = query(c, "push", Some(r#"{"force": [0.0, 20.0, 0.0], "duration": -1}"#), None, None)
+        .unwrap_err();
+    assert_eq!((e["status"].as_u64(), e["field"].as_str()), (Some(422), Some("duration")), "{e}");
 
     let metrics = query(c, "metrics", None, None, None).unwrap();
     let text = metrics.as_str().unwrap();

@@ -421,6 +421,21 @@ def test_estop_engage_and_release(client: Client) -> None:
     assert client.estop() is False
 
 
+def test_a_push_reaches_the_robot_and_a_bad_one_names_its_field(client: Client) -> None:
+    def pushes() -> float:
+        lines = [ln for ln in client.metrics().splitlines() if ln.startswith("pointfoot_pushes_total ")]
+        return float(lines[0].split()[1])
+
+    before = pushes()
+    sent = client.push([20.0, 0.0, 0.0], 0.05)
+    assert sent == {"force": [20.0, 0.0, 0.0], "duration": 0.05, "body": "torso", "point": [0.0, 0.0, 0.0]}
+    assert pushes() == before + 1
+    for kwargs, field in (({"duration": 0.0}, "duration"), ({"body": "wing"}, "body")):
+        with pytest.raises(InvalidField) as e:
+            client.push([1.0, 0.0, 0.0], **kwargs)  # type: ignore[arg-type]
+        assert e.value.field == field
+
+
 # --- planning ---------------------------------------------------------------------
 
 

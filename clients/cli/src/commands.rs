@@ -87,6 +87,24 @@ pub fn run(t: &dyn Transport, command: &Command, json: bool) -> Result<(), Clien
                 )]
             });
         }
+        Command::Push { force, duration, body, point } => {
+            let mut request = json!({"force": force, "duration": duration});
+            if let Some(b) = body {
+                request["body"] = json!(b);
+            }
+            if let Some(p) = point {
+                request["point"] = json!(p);
+            }
+            let answer = t.request(Method::Post, "push", Some(&request))?.into_json();
+            show(&answer, json, |v| {
+                vec![format!(
+                    "pushed {} with {} N for {} s",
+                    v["body"].as_str().unwrap_or("?"),
+                    v["force"],
+                    v["duration"]
+                )]
+            });
+        }
         Command::Metrics => match t.get("metrics")? {
             Answer::Text(text) if json => print_json(&output::metrics_json(&text)),
             Answer::Text(text) => print!("{text}"),

@@ -72,8 +72,12 @@ impl Transport for HttpTransport {
                 }
                 req.call()
             }
-            Method::Put => {
-                let mut req = self.agent.put(&url);
+            Method::Put | Method::Post => {
+                let mut req = if method == Method::Put {
+                    self.agent.put(&url)
+                } else {
+                    self.agent.post(&url)
+                };
                 if let Some(a) = &auth {
                     req = req.header("Authorization", a);
                 }

@@ -116,6 +116,23 @@ pub enum Command {
         #[arg(value_enum)]
         action: Option<EstopAction>,
     },
+    /// Push the simulated robot now: a force on a link for a while (the
+    /// embedded bridge, or an external simulated one over Zenoh).
+    #[command(allow_negative_numbers = true)]
+    Push {
+        /// Force in the world frame, N: FX FY FZ.
+        #[arg(num_args = 3, value_names = ["FX", "FY", "FZ"], required = true)]
+        force: Vec<f64>,
+        /// How long, s (at most 5).
+        #[arg(long, value_name = "SECONDS", default_value_t = 0.1)]
+        duration: f64,
+        /// The link pushed (default: the floating base's).
+        #[arg(long, value_name = "LINK")]
+        body: Option<String>,
+        /// Where on the link, in its frame, m.
+        #[arg(long, num_args = 3, value_names = ["X", "Y", "Z"])]
+        point: Option<Vec<f64>>,
+    },
     /// The server's Prometheus metrics (`--json`: an object name → value).
     Metrics,
 }

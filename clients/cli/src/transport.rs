@@ -12,6 +12,7 @@ use serde_json::Value;
 pub enum Method {
     Get,
     Put,
+    Post,
     Delete,
 }
 
@@ -20,6 +21,7 @@ impl Method {
         match self {
             Method::Get => "GET",
             Method::Put => "PUT",
+            Method::Post => "POST",
             Method::Delete => "DELETE",
         }
     }

@@ -462,6 +462,15 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
     assert!(c(&["estop", "off"]).ok(&tag("estop off")).stdout.contains("released"));
     assert_eq!(c(&["--json", "estop"]).json(&tag("estop")), json!({"engaged": false}));
 
+    // push (the robot is held in its harness)
+    let p = c(&["--json", "push", "15", "-5", "0", "--duration", "0.05"]).json(&tag("push"));
+    assert_eq!(
+        p,
+        json!({"force": [15.0, -5.0, 0.0], "duration": 0.05, "body": "torso", "point": [0.0, 0.0, 0.0]})
+    );
+    assert!(c(&["push", "0", "10", "0"]).ok(&tag("push")).stdout.contains("pushed torso"));
+    c(&["push", "1", "0", "0", "--duration", "6"]).fails(1, &tag("push too long"), "duration");
+
     // metrics
     let m = c(&["metrics"]).ok(&tag("metrics")).stdout;
     assert!(m.contains("# TYPE pointfoot_ticks_total counter"), "{m}");

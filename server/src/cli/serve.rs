@@ -12,7 +12,7 @@ use pointfoot_control::{CONTROLLERS, ControlStack};
 use pointfoot_plugins::SURFACES;
 use pointfoot_plugins::registry::PluginSpec;
 use pointfoot_plugins::surface::Flat;
-use pointfoot_server::app::{App, EstopSink, LinkMonitor};
+use pointfoot_server::app::{App, BridgeSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
 use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
 use pointfoot_server::{http, rt, zenoh_api, zenoh_link};
@@ -92,7 +92,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     })?;
     let (hardware, estop, monitor): (
         Box<dyn rt::Hardware>,
-        Arc<dyn EstopSink>,
+        Arc<dyn BridgeSink>,
         Arc<dyn LinkMonitor>,
     ) = match cfg.bridge.mode {
         BridgeMode::Embedded => {

@@ -4,12 +4,14 @@
 //! disturbance (the one a running bridge takes over Zenoh), and reported
 //! with what the robot did after it.
 
-use anyhow::{Result, bail};
+use anyhow::{Result, anyhow, bail};
 use pointfoot_bridge::wire::Disturbance;
 use pointfoot_control::walking::{GaitParams, Phase};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::planner::Side;
 use serde::{Deserialize, Serialize};
+
+use crate::api::PushBody;
 
 /// One `[[push]]` entry as written.
 #[derive(Debug, Clone, Deserialize)]
@@ -38,9 +40,6 @@ pub struct PushSpec {
     pub point: [f64; 3],
 }
 
-/// Longest push, s: a push is an impact or a shove, not a load.
-const MAX_DURATION: f64 = 5.0;
-
 impl PushSpec {
     /// Checks the entry (`index` is its place among the `[[push]]` entries).
     pub fn validate(&self, index: usize, robot: &Robot) -> Result<()> {
@@ -67,36 +66,19 @@ impl PushSpec {
         if !(0.0..=1.0).contains(&self.at) {
             bail!("{}: {} must be within [0, 1] (a share of the phase)", field("at"), self.at);
         }
-        if !self.force.iter().all(|f| f.is_finite()) {
-            bail!("{}: {:?} must be finite", field("force"), self.force);
-        }
-        if !self.point.iter().all(|f| f.is_finite()) {
-            bail!("{}: {:?} must be finite", field("point"), self.point);
-        }
-        if !(self.duration > 0.0 && self.duration <= MAX_DURATION) {
-            bail!("{}: {} must be within (0, {MAX_DURATION}] s", field("duration"), self.duration);
-        }
-        let body = self.body_name(robot);
-        if robot.model.frame_id(&body).is_none() {
-            bail!("{}: no link \"{body}\" in {}", field("body"), robot.config.name);
-        }
-        Ok(())
+        // The push itself follows the API's rule (`POST /api/v1/push`).
+        self.push().validate(robot).map_err(|e| anyhow!("{}: {}", field(&e.field), e.reason))
     }
 
-    fn body_name(&self, robot: &Robot) -> String {
-        self.body.clone().unwrap_or_else(|| base_link(robot))
+    /// What is pushed, and how hard (the API's push body).
+    pub fn push(&self) -> PushBody {
+        PushBody {
+            force: self.force,
+            duration: self.duration,
+            body: self.body.clone(),
+            point: self.point,
+        }
     }
-}
-
-/// The frame of the floating base's body (joint 1).
-fn base_link(robot: &Robot) -> String {
-    robot
-        .model
-        .frames
-        .iter()
-        .find(|f| f.parent_joint == 1)
-        .map(|f| f.name.clone())
-        .unwrap_or_default()
 }
 
 /// A push that was applied, and what followed (`pointfoot walk`'s summary).
@@ -119,14 +101,14 @@ pub struct PushRecord {
 /// The scenario's pushes, each fired once.
 #[derive(Debug)]
 pub struct PushSchedule {
-    pending: Vec<(PushSpec, String)>,
+    pending: Vec<(PushSpec, Disturbance)>,
     gait: GaitParams,
     pub applied: Vec<PushRecord>,
 }
 
 impl PushSchedule {
     pub fn new(specs: &[PushSpec], robot: &Robot, gait: GaitParams) -> Self {
-        let pending = specs.iter().map(|s| (s.clone(), s.body_name(robot))).collect();
+        let pending = specs.iter().map(|s| (s.clone(), s.push().disturbance(robot))).collect();
         PushSchedule { pending, gait, applied: Vec::new() }
     }
 
@@ -157,7 +139,7 @@ impl PushSchedule {
         let mut k = 0;
         while k < self.pending.len() {
             if fires(&self.pending[k].0) {
-                let (s, link) = self.pending.remove(k);
+                let (s, disturbance) = self.pending.remove(k);
                 self.applied.push(PushRecord {
                     time: t,
                     step: steps,
@@ -168,12 +150,7 @@ impl PushSchedule {
                     impulse: s.force.map(|f| f * s.duration),
                     survived: true,
                 });
-                out.push(Disturbance::Push {
-                    link,
-                    point: s.point,
-                    force: s.force,
-                    duration: s.duration,
-                });
+                out.push(disturbance);
             } else {
                 k += 1;
             }

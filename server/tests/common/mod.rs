@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 use pointfoot_control::{JointImpedance, JointImpedanceParams};
 use pointfoot_model::config::Robot;
 use pointfoot_server::api::PluginSpecBody;
-use pointfoot_server::app::{App, EstopSink, LinkMonitor};
+use pointfoot_server::app::{App, BridgeSink, LinkMonitor};
 use pointfoot_server::rt::mock::HeldLegs;
 use pointfoot_server::rt::{self, LoopConfig};
 use serde_json::{Value, json};
@@ -36,12 +36,17 @@ pub fn wait_for(
 }
 
 #[derive(Default)]
-pub struct RecordingEstop {
+pub struct RecordingSink {
     pub calls: Mutex<Vec<bool>>,
+    pub disturbances: Mutex<Vec<pointfoot_bridge::wire::Disturbance>>,
 }
-impl EstopSink for RecordingEstop {
+impl BridgeSink for RecordingSink {
     fn estop(&self, engaged: bool) -> Result<(), String> {
         self.calls.lock().unwrap().push(engaged);
+        Ok(())
+    }
+    fn disturb(&self, d: pointfoot_bridge::wire::Disturbance) -> Result<(), String> {
+        self.disturbances.lock().unwrap().push(d);
         Ok(())
     }
 }
@@ -56,13 +61,13 @@ impl LinkMonitor for AlwaysAlive {
     }
 }
 
-pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingEstop>) {
+pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingSink>) {
     let robot = hume();
     let (hw, _, _) = HeldLegs::new(robot.clone());
     let ctrl = JointImpedance::new(JointImpedanceParams::default()).unwrap();
     let handle =
         rt::spawn(robot.clone(), Box::new(hw), Box::new(ctrl), LoopConfig::default()).unwrap();
-    let estop = Arc::new(RecordingEstop::default());
+    let estop = Arc::new(RecordingSink::default());
     let app = App::new(
         robot,
         handle,

@@ -208,8 +208,15 @@ fn every_route_round_trips_over_http_and_zenoh() {
     zq("estop", Some(r#"{"engaged": false}"#), None);
     assert_eq!(server.get("/api/v1/estop")["engaged"], false);
 
+    // A push on the embedded robot (held in its harness), over each transport.
+    let push = r#"{"force": [20.0, 0.0, 0.0], "duration": 0.05}"#;
+    let (code, text) = server.http("POST", "/api/v1/push", Some(push), None);
+    assert_eq!(code, 200, "{text}");
+    assert_eq!(serde_json::from_str::<Value>(&text).unwrap(), zq("push", Some(push), None));
+
     let text = zq("metrics", None, None);
     assert!(text.as_str().unwrap().contains("pointfoot_plugin_swaps_total"), "{text}");
+    assert!(text.as_str().unwrap().contains("\npointfoot_pushes_total 2\n"), "{text}");
     let (code, openapi) = server.http("GET", "/openapi.json", None, None);
     assert_eq!(code, 200);
     assert!(openapi.contains("/api/v1/plugins/{slot}"));

@@ -179,6 +179,26 @@ class Client(abc.ABC):
             return bool(self._request("GET", "estop")["engaged"])
         return bool(self._request("PUT", "estop", {"engaged": bool(engaged)})["engaged"])
 
+    def push(
+        self,
+        force: Sequence[float],
+        duration: float = 0.1,
+        *,
+        body: str | None = None,
+        point: Sequence[float] | None = None,
+    ) -> dict[str, Any]:
+        """Pushes the simulated robot now: ``force`` (world frame, N) on link
+        ``body`` (default the floating base's) at ``point`` (link frame, m)
+        for ``duration`` s (at most 5). Returns the push as sent, its link
+        named. A bad field raises :class:`InvalidField` naming it.
+        """
+        request: dict[str, Any] = {"force": [float(f) for f in force], "duration": float(duration)}
+        if body is not None:
+            request["body"] = body
+        if point is not None:
+            request["point"] = [float(p) for p in point]
+        return dict(self._request("POST", "push", request))
+
     def plan(self, request: Mapping[str, Any]) -> PlanOutcome:
         """Plans one footstep with the server's active surface and planner.
 
