@@ -145,8 +145,11 @@ pub struct GoalSection {
 impl GoalSection {
     /// The waypoints, unrolled `repeat` times.
     fn waypoints(&self) -> Result<Option<Vec<crate::api::Waypoint>>> {
-        let (Some(w), Some(n)) = (&self.waypoints, self.repeat) else {
+        let Some(n) = self.repeat else {
             return Ok(self.waypoints.clone());
+        };
+        let Some(w) = &self.waypoints else {
+            bail!("scenario field `goal.repeat`: needs `goal.waypoints`");
         };
         let (Some(first), Some(last)) = (w.first(), w.last()) else {
             bail!("scenario field `goal.repeat`: needs `goal.waypoints`");
@@ -478,6 +481,24 @@ mod tests {
             .resolve(Path::new("."))
             .unwrap();
         assert!((r.surface.height(0.5, 0.5) - r.terrain.height(0.5, 0.5) - 0.85).abs() < 1e-12);
+        let circle = "[goal]\nrepeat = 3\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 2.0, point = [1.0, 0.0] }, { t = 4.0, point = [0.0, 0.0] }]\n";
+        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{circle}"))
+            .unwrap()
+            .resolve(Path::new("."))
+            .unwrap();
+        let goal = r.goal.unwrap().0;
+        assert_eq!(goal.waypoints.as_ref().unwrap().len(), 7);
+        assert_eq!(goal.position_at(10.0), [1.0, 0.0]);
+        for bad in [
+            "[goal]\nrepeat = 2\npoint = [1.0, 0.0]\n",
+            "[goal]\nrepeat = 2\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 2.0, point = [1.0, 0.0] }]\n",
+        ] {
+            let e = toml::from_str::<Scenario>(&format!("steps = 1\n{bad}"))
+                .unwrap()
+                .resolve(Path::new("."))
+                .unwrap_err();
+            assert!(e.to_string().contains("goal.repeat"), "{bad}: {e}");
+        }
         for bad in ["com_height = -1.0\n", "[ground_map]\nspacing = 0.0001\n"] {
             let text = format!(
                 "steps = 1\n{bad}{}",
