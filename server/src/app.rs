@@ -211,7 +211,7 @@ pub struct App {
     /// so a lockstep run repeats).
     goal: Mutex<Option<(Goal, f64)>>,
     gait: Mutex<GaitParams>,
-    estop: Arc<dyn BridgeSink>,
+    bridge: Arc<dyn BridgeSink>,
     estop_engaged: AtomicBool,
     link: Arc<dyn LinkMonitor>,
     pub token: Option<String>,
@@ -275,7 +275,7 @@ impl App {
         controller: PluginSpecBody,
         surface: PluginSpecBody,
         planner: PluginSpecBody,
-        estop: Arc<dyn BridgeSink>,
+        bridge: Arc<dyn BridgeSink>,
         link: Arc<dyn LinkMonitor>,
         token: Option<String>,
         zenoh: Option<zenoh::Session>,
@@ -295,7 +295,7 @@ impl App {
             }),
             goal: Mutex::new(None),
             gait: Mutex::new(GaitParams::default()),
-            estop,
+            bridge,
             estop_engaged: AtomicBool::new(false),
             link,
             token,
@@ -728,7 +728,7 @@ impl App {
     pub fn push(&self, push: PushBody) -> Result<PushBody, ApiError> {
         push.validate(&self.robot).map_err(|e| ApiError::field(e.field, e.reason))?;
         let applied = PushBody { body: Some(push.link(&self.robot)), ..push };
-        self.estop
+        self.bridge
             .disturb(applied.disturbance(&self.robot))
             .map_err(|e| ApiError::new(503, "unavailable", e, None))?;
         self.counters.pushes.fetch_add(1, Ordering::Relaxed);
@@ -737,7 +737,7 @@ impl App {
 
     /// Sends the e-stop straight to the robot.
     pub fn set_estop(&self, engaged: bool) -> Result<(), ApiError> {
-        self.estop.estop(engaged).map_err(|e| ApiError::new(503, "unavailable", e, None))?;
+        self.bridge.estop(engaged).map_err(|e| ApiError::new(503, "unavailable", e, None))?;
         self.estop_engaged.store(engaged, Ordering::Relaxed);
         Ok(())
     }

@@ -105,7 +105,8 @@ const DISTURBANCE_QUEUE: usize = 16;
 
 /// The e-stop and disturbances of an embedded bridge: a flag and a bounded
 /// queue the control thread applies before the bridge's next step (a
-/// non-blocking receive; the loop never waits on the API).
+/// non-blocking, lock-free receive; the loop never waits on the API). A
+/// push's message is freed on the control thread, once per push.
 #[derive(Debug, Clone)]
 pub struct EmbeddedSink {
     estop: Arc<AtomicBool>,
