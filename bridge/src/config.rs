@@ -123,6 +123,23 @@ pub struct TerrainConfig {
     pub friction: f64,
     /// Axis-aligned boxes standing on the ground (the paper's platform).
     pub boxes: Vec<BoxConfig>,
+    /// Regions of the ground with their own friction coefficient (a wet or
+    /// polished patch); the ground's shape is unchanged. The last patch
+    /// containing a point wins.
+    #[serde(default)]
+    pub patches: Vec<PatchConfig>,
+}
+
+/// A friction patch: an axis-aligned rectangle of the ground.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchConfig {
+    /// Centre (x, y), m.
+    pub center: [f64; 2],
+    /// Size (x, y), m.
+    pub size: [f64; 2],
+    /// Coulomb friction coefficient inside it.
+    pub friction: f64,
 }
 
 impl Default for TerrainConfig {
@@ -131,6 +148,7 @@ impl Default for TerrainConfig {
             ground: GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] },
             friction: 0.8,
             boxes: Vec::new(),
+            patches: Vec::new(),
         }
     }
 }
@@ -258,6 +276,12 @@ pub struct SensorConfig {
     pub torque_noise: f64,
     /// Foot switch threshold on the normal force, N.
     pub contact_threshold: f64,
+    /// A fixed IMU orientation error (a mounting or calibration error,
+    /// base frame, rotation vector), rad; applied with or without `noise`.
+    pub orientation_bias: [f64; 3],
+    /// Fixed link-encoder offsets in actuator order (a calibration error),
+    /// rad; empty: none. Applied with or without `noise`.
+    pub joint_offsets: Vec<f64>,
 }
 
 impl Default for SensorConfig {
@@ -276,6 +300,8 @@ impl Default for SensorConfig {
             velocity_noise: 0.01,
             torque_noise: 0.05,
             contact_threshold: 20.0,
+            orientation_bias: [0.0; 3],
+            joint_offsets: Vec::new(),
         }
     }
 }
@@ -553,6 +579,17 @@ impl BridgeConfig {
                 }
             }
         }
+        for (i, q) in t.patches.iter().enumerate() {
+            positive(&format!("terrain.patches[{i}].size[0]"), q.size[0])?;
+            positive(&format!("terrain.patches[{i}].size[1]"), q.size[1])?;
+            non_negative(&format!("terrain.patches[{i}].friction"), q.friction)?;
+            if !q.center.iter().all(|x| x.is_finite()) {
+                return Err(BridgeError::config(
+                    format!("terrain.patches[{i}].center"),
+                    "must be finite",
+                ));
+            }
+        }
         for (i, b) in t.boxes.iter().enumerate() {
             positive(&format!("terrain.boxes[{i}].size[0]"), b.size[0])?;
             positive(&format!("terrain.boxes[{i}].size[1]"), b.size[1])?;
@@ -594,6 +631,13 @@ impl BridgeConfig {
             ("sensors.contact_threshold", s.contact_threshold),
         ] {
             non_negative(f, v)?;
+        }
+        let bias = s.orientation_bias.iter().chain(&s.joint_offsets);
+        if !bias.clone().all(|b| b.is_finite()) || bias.map(|b| b.abs()).fold(0.0, f64::max) > 0.5 {
+            return Err(BridgeError::config(
+                "sensors.orientation_bias / joint_offsets",
+                "must be finite and within ±0.5 rad",
+            ));
         }
         let h = &self.harness;
         for (f, v) in [

@@ -57,7 +57,8 @@ impl Sensors {
         let (q, v) = (sim.q(), sim.v());
         for (k, sea) in sim.seas().iter().enumerate() {
             let (iq, iv) = (robot.q_index[k], robot.v_index[k]);
-            out.joint_position[k] = quantize(q[iq], self.cfg.link_encoder_resolution);
+            let offset = self.cfg.joint_offsets.get(k).copied().unwrap_or(0.0);
+            out.joint_position[k] = quantize(q[iq] + offset, self.cfg.link_encoder_resolution);
             out.joint_velocity[k] = v[iv] + self.noise(self.cfg.velocity_noise);
             if sim.is_ideal() {
                 out.motor_position[k] = out.joint_position[k];
@@ -78,7 +79,10 @@ impl Sensors {
             self.noise(self.cfg.orientation_noise),
             self.noise(self.cfg.orientation_noise),
         );
-        let measured = orientation * UnitQuaternion::from_scaled_axis(tilt);
+        let bias = Vector3::from(self.cfg.orientation_bias);
+        let measured = orientation
+            * UnitQuaternion::from_scaled_axis(bias)
+            * UnitQuaternion::from_scaled_axis(tilt);
         let c = measured.quaternion().coords;
         out.imu.orientation = [c.x, c.y, c.z, c.w];
         let w = Vector3::new(v[3], v[4], v[5]);

@@ -94,6 +94,13 @@ impl Simulator {
     pub fn new(robot: Robot, cfg: &BridgeConfig) -> Result<Simulator, BridgeError> {
         cfg.validate()?;
         let na = robot.config.actuators.len();
+        let offsets = cfg.sensors.joint_offsets.len();
+        if offsets != 0 && offsets != na {
+            return Err(BridgeError::config(
+                "sensors.joint_offsets",
+                format!("expected {na} entries (actuator order), got {offsets}"),
+            ));
+        }
         if !cfg.initial.joints.is_empty() && cfg.initial.joints.len() != na {
             return Err(BridgeError::config(
                 "initial.joints",

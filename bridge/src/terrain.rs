@@ -45,6 +45,8 @@ pub struct Terrain {
     ground: Ground,
     ground_friction: f64,
     boxes: Vec<BoxTop>,
+    /// Friction patches of the ground: (lo, hi, friction).
+    patches: Vec<([f64; 2], [f64; 2], f64)>,
     /// Run-time friction override (a fault): multiplies every coefficient.
     friction_scale: f64,
 }
@@ -75,7 +77,19 @@ impl Terrain {
                 friction: b.friction,
             })
             .collect();
-        Terrain { ground, ground_friction: cfg.friction, boxes, friction_scale: 1.0 }
+        let patches = cfg
+            .patches
+            .iter()
+            .map(|q| {
+                let half = [0.5 * q.size[0], 0.5 * q.size[1]];
+                (
+                    [q.center[0] - half[0], q.center[1] - half[1]],
+                    [q.center[0] + half[0], q.center[1] + half[1]],
+                    q.friction,
+                )
+            })
+            .collect();
+        Terrain { ground, ground_friction: cfg.friction, boxes, patches, friction_scale: 1.0 }
     }
 
     /// No ground and no boxes.
@@ -84,6 +98,7 @@ impl Terrain {
             ground: Ground::None,
             ground_friction: 0.0,
             boxes: Vec::new(),
+            patches: Vec::new(),
             friction_scale: 1.0,
         }
     }
@@ -95,6 +110,14 @@ impl Terrain {
 
     pub fn friction_scale(&self) -> f64 {
         self.friction_scale
+    }
+
+    /// The ground's friction coefficient at (x, y): the last patch there, or the ground's.
+    fn ground_friction_at(&self, x: f64, y: f64) -> f64 {
+        let inside = |(lo, hi, _): &&([f64; 2], [f64; 2], f64)| {
+            (lo[0]..=hi[0]).contains(&x) && (lo[1]..=hi[1]).contains(&y)
+        };
+        self.patches.iter().rev().find(inside).map_or(self.ground_friction, |p| p.2)
     }
 
     /// Ground height and gradient at (x, y), if there is a ground.
@@ -150,7 +173,12 @@ impl Terrain {
             };
         if let Some((h, [gx, gy])) = self.ground_plane(c.x, c.y) {
             let normal = Vector3::new(-gx, -gy, 1.0).normalize();
-            consider(Vector3::new(c.x, c.y, h), normal, self.ground_friction, f64::INFINITY);
+            consider(
+                Vector3::new(c.x, c.y, h),
+                normal,
+                self.ground_friction_at(c.x, c.y),
+                f64::INFINITY,
+            );
         }
         for b in &self.boxes {
             if (b.lo[0]..=b.hi[0]).contains(&c.x) && (b.lo[1]..=b.hi[1]).contains(&c.y) {
@@ -169,7 +197,7 @@ impl Terrain {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::BoxConfig;
+    use crate::config::{BoxConfig, PatchConfig};
 
     #[test]
     fn plane_incline_and_box_geometry() {
@@ -182,6 +210,7 @@ mod tests {
                 height: 3.0,
                 friction: 0.3,
             }],
+            patches: vec![],
         };
         let t = Terrain::new(&cfg);
         // Sphere of radius 0.1 whose centre lies 0.05 from the inclined plane along its normal.
@@ -198,6 +227,34 @@ mod tests {
         assert!(t.contact(&Vector3::new(1.0, 0.0, 1.0), 0.1).is_none());
     }
 
+    /// A patch changes the ground's friction inside it (the last one wins),
+    /// not its shape; a box on it keeps its own.
+    #[test]
+    fn friction_patches_override_the_ground_inside_them() {
+        let patch =
+            |center: [f64; 2], friction: f64| PatchConfig { center, size: [1.0, 0.5], friction };
+        let cfg = TerrainConfig {
+            ground: GroundConfig::Plane { height: 0.0, slope: [0.0, 0.0] },
+            friction: 0.8,
+            boxes: vec![BoxConfig {
+                center: [1.2, 0.0],
+                size: [0.2, 0.2],
+                height: 0.05,
+                friction: 0.6,
+            }],
+            patches: vec![patch([1.0, 0.0], 0.2), patch([1.4, 0.0], 0.35)],
+        };
+        let t = Terrain::new(&cfg);
+        let mu = |x: f64, y: f64, z: f64| t.contact(&Vector3::new(x, y, z), 0.02).unwrap().friction;
+        assert_eq!(mu(0.0, 0.0, 0.01), 0.8);
+        assert_eq!(mu(0.7, 0.2, 0.01), 0.2);
+        assert_eq!(mu(1.45, -0.2, 0.01), 0.35, "the later patch wins where they overlap");
+        assert_eq!(mu(1.2, 0.0, 0.06), 0.6, "a box keeps its own");
+        assert_eq!(mu(0.7, 0.3, 0.01), 0.8, "outside in y");
+        let depth = t.contact(&Vector3::new(0.7, 0.2, 0.01), 0.02).unwrap().depth;
+        assert!((depth - 0.01).abs() < 1e-15);
+    }
+
     #[test]
     fn heightmap_is_bilinear() {
         let cfg = TerrainConfig {
@@ -208,6 +265,7 @@ mod tests {
             },
             friction: 0.5,
             boxes: vec![],
+            patches: vec![],
         };
         let t = Terrain::new(&cfg);
         // h = x + 2 y on this grid: exactly bilinear (and planar).
@@ -228,7 +286,8 @@ mod tests {
         let f = |x: f64, y: f64| 0.03 * (3.0 * x).sin() * (2.0 * y + 1.0).sin();
         let spacing = 0.02;
         let ground = GroundConfig::sampled([-1.0, -0.5], spacing, 51, 101, f);
-        let t = Terrain::new(&TerrainConfig { ground, friction: 0.8, boxes: vec![] });
+        let t =
+            Terrain::new(&TerrainConfig { ground, friction: 0.8, boxes: vec![], patches: vec![] });
         let kappa = 0.03 * (9.0 + 4.0);
         let bound = kappa * spacing * spacing / 8.0;
         let mut worst: f64 = 0.0;

@@ -220,3 +220,38 @@ fn incline_sticks_below_and_slips_above_the_friction_angle() {
     assert!(slide < -0.01, "did not slide above the friction angle");
     assert!((along - expected).abs() / expected < 0.01, "{along} vs {expected}");
 }
+
+/// Fixed sensor biases (`sensor_bias` in a walk scenario): with noise off,
+/// each link encoder reads its offset more (to the encoder's resolution) and
+/// the IMU reads the true orientation turned by the bias; a wrong count of
+/// offsets is refused with its field.
+#[test]
+fn fixed_sensor_biases_are_what_the_sensors_read() {
+    use pointfoot_bridge::sensors::Sensors;
+    let robot = hume();
+    let mut cfg = BridgeConfig::default();
+    cfg.robot = hume_toml();
+    cfg.sensors.noise = false;
+    let sim = Simulator::new(robot.clone(), &cfg).unwrap();
+    let n = robot.config.actuators.len();
+    let mut biased = cfg.sensors.clone();
+    biased.joint_offsets = (0..n).map(|k| 0.01 * (k as f64 + 1.0)).collect();
+    biased.orientation_bias = [0.02, -0.03, 0.01];
+    let (mut clean, mut off) = (Sensors::empty_state(n), Sensors::empty_state(n));
+    Sensors::new(&cfg.sensors).sample(&sim, &mut clean);
+    Sensors::new(&biased).sample(&sim, &mut off);
+    let resolution = cfg.sensors.link_encoder_resolution;
+    for k in 0..n {
+        let d = off.joint_position[k] - clean.joint_position[k];
+        assert!((d - biased.joint_offsets[k]).abs() <= resolution, "joint {k}: {d}");
+    }
+    let q = |o: [f64; 4]| {
+        nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(o[3], o[0], o[1], o[2]))
+    };
+    let turn = (q(clean.imu.orientation).inverse() * q(off.imu.orientation)).scaled_axis();
+    assert!((turn - Vector3::from(biased.orientation_bias)).norm() < 1e-12, "{turn}");
+    let mut bad = cfg.clone();
+    bad.sensors.joint_offsets = vec![0.01; n - 1];
+    let e = Simulator::new(robot, &bad).unwrap_err().to_string();
+    assert!(e.contains("sensors.joint_offsets"), "{e}");
+}

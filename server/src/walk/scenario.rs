@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
 use pointfoot_bridge::BridgeConfig;
-use pointfoot_bridge::config::GroundConfig;
+use pointfoot_bridge::config::{GroundConfig, PatchConfig};
 use pointfoot_control::walking::GaitParams;
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::registry::PluginSpec;
@@ -78,9 +78,28 @@ pub struct Scenario {
     /// The paper's hardware walk was limited by such errors.
     #[serde(default)]
     pub foot_placement_error: f64,
+    /// `[[friction_patch]]` entries: ground regions with their own friction
+    /// coefficient (`center`, `size`, `friction`; the bridge's
+    /// `terrain.patches`). The robot is not told.
+    #[serde(default, rename = "friction_patch")]
+    pub friction_patches: Vec<PatchConfig>,
+    /// Fixed sensor errors the robot is not told of (the bridge's
+    /// `sensors.orientation_bias` and `sensors.joint_offsets`).
+    #[serde(default)]
+    pub sensor_bias: Option<SensorBias>,
     /// `[[push]]` entries: forces on the robot at a time or a step's phase.
     #[serde(default, rename = "push")]
     pub pushes: Vec<PushSpec>,
+}
+
+/// `[sensor_bias]`: calibration errors of the simulated sensors.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SensorBias {
+    /// IMU orientation error, base frame, rotation vector, rad.
+    pub orientation: [f64; 3],
+    /// Link-encoder offsets in actuator order, rad (empty: none).
+    pub joints: Vec<f64>,
 }
 
 /// The heightmap a non-flat `[terrain]` becomes in the simulated bridge: a
@@ -268,6 +287,16 @@ impl Scenario {
                 self.foot_placement_error
             );
         }
+        let n = robot.config.actuators.len();
+        if let Some(b) = &self.sensor_bias
+            && !b.joints.is_empty()
+            && b.joints.len() != n
+        {
+            bail!(
+                "scenario field `sensor_bias.joints`: {} offsets for {n} actuators (actuator order)",
+                b.joints.len()
+            );
+        }
         if !(self.com_height.is_finite() && self.com_height > 0.0) {
             bail!("scenario field `com_height`: {} must be > 0 m", self.com_height);
         }
@@ -384,6 +413,11 @@ impl Scenario {
         if let Some(g) = ground {
             cfg.terrain.ground = g;
         }
+        cfg.terrain.patches.extend(self.friction_patches.iter().cloned());
+        if let Some(b) = &self.sensor_bias {
+            cfg.sensors.orientation_bias = b.orientation;
+            cfg.sensors.joint_offsets = b.joints.clone();
+        }
         cfg.sensors.seed = self.seed;
         cfg.timing.mode = pointfoot_bridge::config::TimingMode::Lockstep;
         cfg.validate().map_err(|e| anyhow::anyhow!("scenario [bridge]: {e}"))?;
@@ -498,6 +532,29 @@ mod tests {
                 .resolve(Path::new("."))
                 .unwrap_err();
             assert!(e.to_string().contains("goal.repeat"), "{bad}: {e}");
+        }
+        // Friction patches and sensor biases land in the bridge's config.
+        let r = toml::from_str::<Scenario>(
+            "steps = 1\n[[friction_patch]]\ncenter = [1.0, 0.0]\nsize = [1.0, 2.0]\nfriction = 0.2\n[sensor_bias]\norientation = [0.0, 0.02, 0.0]\njoints = [0.01, 0.0, 0.0, 0.0, 0.0, -0.01]\n",
+        )
+        .unwrap()
+        .resolve(Path::new("."))
+        .unwrap();
+        assert_eq!(r.bridge.terrain.patches.len(), 1);
+        assert_eq!(r.bridge.terrain.patches[0].friction, 0.2);
+        assert_eq!(r.bridge.sensors.orientation_bias, [0.0, 0.02, 0.0]);
+        assert_eq!(r.bridge.sensors.joint_offsets[5], -0.01);
+        for bad in [
+            "[sensor_bias]\njoints = [0.01]\n",
+            "[[friction_patch]]\ncenter = [0.0, 0.0]\nsize = [0.0, 1.0]\nfriction = 0.2\n",
+        ] {
+            let e = toml::from_str::<Scenario>(&format!("steps = 1\n{bad}"))
+                .unwrap()
+                .resolve(Path::new("."))
+                .unwrap_err();
+            let field =
+                if bad.contains("sensor") { "sensor_bias.joints" } else { "patches[0].size" };
+            assert!(format!("{e:#}").contains(field), "{bad}: {e:#}");
         }
         for bad in ["com_height = -1.0\n", "[ground_map]\nspacing = 0.0001\n"] {
             let text = format!(
