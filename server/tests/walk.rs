@@ -166,13 +166,13 @@ fn a_goal_set_while_walking_is_reached_and_held() {
 /// The goal crosses it at 0.2 m/s and waits beyond: the robot steps up on
 /// the 7 cm top and down again (its feet land on the top, then back on the
 /// ground past it), the CoM within 1 cm RMS of the surface throughout.
+const PLATFORM: &str = "seed = 1\n[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, direction = [1.0, 0.0], start = 0.5, ramp = 0.3, top = 0.6 }\n[goal]\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 12.5, point = [2.5, 0.0] }]\nstart_time = 4.0\n";
+
 #[test]
 fn the_robot_walks_over_the_platform_after_a_moving_goal() {
-    let r = walk::run(&scenario(
-        "steps = 45\nseed = 1\n[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, direction = [1.0, 0.0], start = 0.5, ramp = 0.3, top = 0.6 }\n[goal]\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 12.5, point = [2.5, 0.0] }]\nstart_time = 4.0\n",
-    ))
-    .unwrap();
+    let r = walk::run(&scenario(&format!("steps = 45\n{PLATFORM}"))).unwrap();
     let s = &r.summary;
+    assert_eq!(s.left_ground_map, None);
     assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
     assert!(s.com_height_error_rms < 0.01, "CoM height error {} m RMS", s.com_height_error_rms);
     // The true foot centre is the foot radius above the ground it stands on.
@@ -203,4 +203,17 @@ fn a_random_landing_error_is_absorbed_by_the_next_steps() {
     let (a, b) = (first(&off), first(&clean));
     let moved = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt();
     assert!(moved > 0.0 && moved <= 0.01 + 1e-12, "the first footstep moved by {moved} m");
+}
+
+/// A walk that leaves the heightmap its terrain was sampled into says when:
+/// past it the simulated ground is the map's edge, not the terrain.
+#[test]
+fn leaving_the_ground_map_is_reported() {
+    let r = walk::run(&scenario(&format!(
+        "steps = 25\nground_map = {{ half_size = 0.6 }}\n{PLATFORM}"
+    )))
+    .unwrap();
+    let t = r.summary.left_ground_map.expect("the goal leads past x = 0.6 m");
+    let start = r.trace.path.first().map_or(0.0, |p| p[0]);
+    assert!(t > 4.0 && start < 0.6, "left at {t} s");
 }

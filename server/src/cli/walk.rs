@@ -63,6 +63,12 @@ pub fn run(args: WalkArgs) -> Result<()> {
     }
     let resolved = scenario.resolve(&dir)?;
     let result = walk::run(&resolved)?;
+    if let Some(t) = result.summary.left_ground_map {
+        eprintln!(
+            "warning: the robot left the terrain's ground map (±{} m) at t = {t:.2} s; past it the simulated ground is the map's edge (scenario `ground_map`)",
+            resolved.ground_map.unwrap_or_default()
+        );
+    }
     if let Some(dir) = &args.plot {
         walk::plot::write(dir, &result.trace, resolved.surface.as_ref(), resolved.terrain.as_ref())
             .with_context(|| format!("writing the figures into {}", dir.display()))?;

@@ -87,6 +87,10 @@ pub struct Summary {
     pub caught: bool,
     /// The scenario's pushes as applied.
     pub pushes: Vec<push::PushRecord>,
+    /// Robot time at which the true CoM first left the heightmap the terrain
+    /// was sampled into (`ground_map`): beyond it the simulated ground is
+    /// the map's edge, not the terrain, and the run says nothing about it.
+    pub left_ground_map: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -365,6 +369,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
     let mut est_sum = Vector3::<f64>::zeros();
     let mut last_plan: Option<(PipState, [f64; 3])> = None;
     let mut root_residuals: Vec<[f64; 2]> = Vec::new();
+    let mut left_map: Option<f64> = None;
     let mut slip0: Option<f64> = None;
     let mut slip_end = 0.0;
     let mut end_after: Option<f64> = None;
@@ -504,6 +509,11 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
                     }
                 }
             }
+        }
+        if left_map.is_none()
+            && r.ground_map.is_some_and(|h| true_com.x.abs() > h || true_com.y.abs() > h)
+        {
+            left_map = Some(t);
         }
         step_sum += true_com;
         est_sum += stack.estimate().com;
@@ -677,6 +687,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         },
         caught: hw.bridge_mut().ground_truth().fallen,
         pushes: pushes.finish(fall_at),
+        left_ground_map: left_map,
     };
     Ok(WalkResult { summary, trace })
 }

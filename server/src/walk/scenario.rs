@@ -225,6 +225,9 @@ pub struct Resolved {
     /// The terrain as run (its `z0` filled) and built.
     pub terrain_spec: PluginSpecBody,
     pub terrain: Arc<dyn HeightSurface>,
+    /// Half the side of the heightmap the terrain became, when it did: the
+    /// simulated world matches the terrain only inside it.
+    pub ground_map: Option<f64>,
 }
 
 fn build_surface(spec: &PluginSpecBody, what: &str) -> Result<Arc<dyn HeightSurface>> {
@@ -320,6 +323,10 @@ impl Scenario {
             true => None,
             false => Some(self.ground_map.ground(terrain.as_ref())?),
         };
+        let ground_map = match ground {
+            Some(GroundConfig::Heightmap { .. }) => Some(self.ground_map.half_size),
+            _ => None,
+        };
         let mut bridge = self.bridge_config(ground)?;
         if !self.bridge_sets("initial", "base_position") {
             // The robot hangs in its harness above the ground it starts over.
@@ -356,6 +363,7 @@ impl Scenario {
             surface,
             terrain_spec,
             terrain,
+            ground_map,
         })
     }
 
