@@ -126,10 +126,10 @@ impl GroundMap {
         if let Some(height) = terrain.flat_height() {
             return Ok(GroundConfig::Plane { height, slope: [0.0, 0.0] });
         }
-        let nodes = (2.0 * self.half_size / self.spacing).round() + 1.0;
         if !(self.half_size.is_finite() && self.half_size > 0.0) {
             bail!("scenario field `ground_map.half_size`: {} must be > 0 m", self.half_size);
         }
+        let nodes = (2.0 * self.half_size / self.spacing).round() + 1.0;
         if !(self.spacing.is_finite() && self.spacing > 0.0 && nodes <= 4001.0) {
             bail!(
                 "scenario field `ground_map.spacing`: {} m must be > 0 and give at most 4001 nodes a side ({nodes} here)",
@@ -474,21 +474,24 @@ mod tests {
         assert!(s.resolve(Path::new(".")).unwrap_err().to_string().contains("steps"));
     }
 
+    /// A one-step scenario with `body` appended, resolved.
+    fn resolve(body: &str) -> Result<Resolved> {
+        toml::from_str::<Scenario>(&format!("steps = 1\n{body}"))?.resolve(Path::new("."))
+    }
+
+    const PLATFORM: &str = "[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, start = 0.5, ramp = 0.3, top = 0.6 }\n";
+
     /// `[terrain]` is named once: its `z0` is the ground (0 unless given),
     /// the CoM surface is it raised by `com_height`, the bridge's ground is
     /// its heightmap (a plane when flat) unless `[bridge.terrain.ground]`
-    /// gives another.
+    /// gives another, and the robot starts above it.
     #[test]
     fn the_terrain_is_the_ground_the_surface_and_the_bridge_world() {
-        let platform = "[terrain]\nkind = \"platform\"\nparams = { rise = 0.07, start = 0.5, ramp = 0.3, top = 0.6 }\n";
-        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{platform}"))
-            .unwrap()
-            .resolve(Path::new("."))
-            .unwrap();
+        let r = resolve(PLATFORM).unwrap();
         assert_eq!(r.terrain_spec.params["z0"], 0.0);
+        assert_eq!(r.surface_spec.params["z0"], 0.85);
         let start = BridgeConfig::default().initial.base_position;
         assert_eq!(r.bridge.initial.base_position, start, "the platform starts at 0.5 m");
-        assert_eq!(r.surface_spec.params["z0"], 0.85);
         let world = pointfoot_bridge::terrain::Terrain::new(&r.bridge.terrain);
         for x in [-1.0, 0.3, 0.55, 0.65, 0.75, 1.0, 1.5, 1.62, 3.0] {
             let ground = r.terrain.height(x, 0.1);
@@ -496,82 +499,59 @@ mod tests {
             // Bilinear at 2 cm: the ramp's curvature 3.8 m⁻¹ gives 0.2 mm.
             assert!((world.height(x, 0.1).unwrap() - ground).abs() < 2e-4, "{x}");
         }
-        let r = toml::from_str::<Scenario>("steps = 1\ncom_height = 0.5\n")
-            .unwrap()
-            .resolve(Path::new("."))
-            .unwrap();
+        let r = resolve("com_height = 0.5\n").unwrap();
         assert_eq!(r.surface.flat_height(), Some(0.5));
         assert!(matches!(r.bridge.terrain.ground, GroundConfig::Plane { height: 0.0, .. }));
-        let r = toml::from_str::<Scenario>(
-            "steps = 1\n[terrain]\nkind = \"plane\"\nparams = { z0 = 0.2, slope_x = 0.1 }\n",
-        )
-        .unwrap()
-        .resolve(Path::new("."))
-        .unwrap();
+        let r =
+            resolve("[terrain]\nkind = \"plane\"\nparams = { z0 = 0.2, slope_x = 0.1 }\n").unwrap();
         assert!((r.bridge.initial.base_position[2] - start[2] - 0.2).abs() < 1e-12);
         assert!(matches!(r.bridge.terrain.ground, GroundConfig::Heightmap { .. }));
         let own = "[bridge.terrain.ground]\nkind = \"plane\"\nheight = 0.0\nslope = [0.0, 0.0]\n";
-        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{platform}{own}"))
-            .unwrap()
-            .resolve(Path::new("."))
-            .unwrap();
+        let r = resolve(&format!("{PLATFORM}{own}")).unwrap();
         assert!(matches!(r.bridge.terrain.ground, GroundConfig::Plane { .. }));
         assert!(r.terrain.flat_height().is_none());
-        let grid = "[terrain]\nkind = \"grid\"\nparams = { origin = [0.0, 0.0], spacing = 1.0, heights = [[0.0, 0.1], [0.2, 0.3]] }\n";
-        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{grid}"))
-            .unwrap()
-            .resolve(Path::new("."))
-            .unwrap();
+        let r = resolve("[terrain]\nkind = \"grid\"\nparams = { origin = [0.0, 0.0], spacing = 1.0, heights = [[0.0, 0.1], [0.2, 0.3]] }\n").unwrap();
         assert!((r.surface.height(0.5, 0.5) - r.terrain.height(0.5, 0.5) - 0.85).abs() < 1e-12);
+    }
+
+    /// Closed waypoints go round `repeat` times.
+    #[test]
+    fn a_repeated_goal_goes_round_its_waypoints() {
         let circle = "[goal]\nrepeat = 3\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 2.0, point = [1.0, 0.0] }, { t = 4.0, point = [0.0, 0.0] }]\n";
-        let r = toml::from_str::<Scenario>(&format!("steps = 1\n{circle}"))
-            .unwrap()
-            .resolve(Path::new("."))
-            .unwrap();
-        let goal = r.goal.unwrap().0;
+        let goal = resolve(circle).unwrap().goal.unwrap().0;
         assert_eq!(goal.waypoints.as_ref().unwrap().len(), 7);
         assert_eq!(goal.position_at(10.0), [1.0, 0.0]);
-        for bad in [
-            "[goal]\nrepeat = 2\npoint = [1.0, 0.0]\n",
-            "[goal]\nrepeat = 2\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 2.0, point = [1.0, 0.0] }]\n",
-        ] {
-            let e = toml::from_str::<Scenario>(&format!("steps = 1\n{bad}"))
-                .unwrap()
-                .resolve(Path::new("."))
-                .unwrap_err();
-            assert!(e.to_string().contains("goal.repeat"), "{bad}: {e}");
-        }
-        // Friction patches and sensor biases land in the bridge's config.
-        let r = toml::from_str::<Scenario>(
-            "steps = 1\n[[friction_patch]]\ncenter = [1.0, 0.0]\nsize = [1.0, 2.0]\nfriction = 0.2\n[sensor_bias]\norientation = [0.0, 0.02, 0.0]\njoints = [0.01, 0.0, 0.0, 0.0, 0.0, -0.01]\n",
-        )
-        .unwrap()
-        .resolve(Path::new("."))
-        .unwrap();
+    }
+
+    /// Friction patches and sensor biases land in the bridge's config.
+    #[test]
+    fn patches_and_sensor_biases_reach_the_bridge() {
+        let r = resolve("[[friction_patch]]\ncenter = [1.0, 0.0]\nsize = [1.0, 2.0]\nfriction = 0.2\n[sensor_bias]\norientation = [0.0, 0.02, 0.0]\njoints = [0.01, 0.0, 0.0, 0.0, 0.0, -0.01]\n").unwrap();
         assert_eq!(r.bridge.terrain.patches.len(), 1);
         assert_eq!(r.bridge.terrain.patches[0].friction, 0.2);
         assert_eq!(r.bridge.sensors.orientation_bias, [0.0, 0.02, 0.0]);
         assert_eq!(r.bridge.sensors.joint_offsets[5], -0.01);
-        for bad in [
-            "[sensor_bias]\njoints = [0.01]\n",
-            "[[friction_patch]]\ncenter = [0.0, 0.0]\nsize = [0.0, 1.0]\nfriction = 0.2\n",
+    }
+
+    /// The new scenario entries refuse bad values with the field's name.
+    #[test]
+    fn bad_world_entries_are_refused_with_their_field() {
+        let open = "[goal]\nrepeat = 2\nwaypoints = [{ t = 0.0, point = [0.0, 0.0] }, { t = 2.0, point = [1.0, 0.0] }]\n";
+        let small_map = format!("[ground_map]\nspacing = 0.0001\n{PLATFORM}");
+        for (body, field) in [
+            ("[goal]\nrepeat = 2\npoint = [1.0, 0.0]\n", "goal.repeat"),
+            (open, "goal.repeat"),
+            ("[sensor_bias]\njoints = [0.01]\n", "sensor_bias.joints"),
+            (
+                "[[friction_patch]]\ncenter = [0.0, 0.0]\nsize = [0.0, 1.0]\nfriction = 0.2\n",
+                "patches[0].size",
+            ),
+            ("com_height = -1.0\n", "com_height"),
+            (small_map.as_str(), "ground_map.spacing"),
+            ("foot_placement_error = 0.9\n", "foot_placement_error"),
         ] {
-            let e = toml::from_str::<Scenario>(&format!("steps = 1\n{bad}"))
-                .unwrap()
-                .resolve(Path::new("."))
-                .unwrap_err();
-            let field =
-                if bad.contains("sensor") { "sensor_bias.joints" } else { "patches[0].size" };
-            assert!(format!("{e:#}").contains(field), "{bad}: {e:#}");
-        }
-        for bad in ["com_height = -1.0\n", "[ground_map]\nspacing = 0.0001\n"] {
-            let text = format!(
-                "steps = 1\n{bad}{}",
-                if bad.contains("ground_map") { platform } else { "" }
-            );
-            let e = toml::from_str::<Scenario>(&text).unwrap().resolve(Path::new(".")).unwrap_err();
-            let field = bad.split([' ', ']']).next().unwrap().trim_start_matches('[');
-            assert!(e.to_string().contains(field), "{bad}: {e}");
+            let e = format!("{:#}", resolve(body).unwrap_err());
+            assert!(e.contains(field), "{body}: {e}");
         }
     }
 
