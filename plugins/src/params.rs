@@ -25,6 +25,8 @@ pub enum ParamKind {
     Matrix,
     /// A boolean.
     Bool,
+    /// A string (a file path, a name).
+    Text,
 }
 
 /// One parameter of a plugin: name, type, range and what it means.
@@ -114,6 +116,13 @@ impl ParamSpec {
                     format!("expected a boolean, got {}", type_name(v)),
                 )
             }),
+            ParamKind::Text => v.as_str().map(|_| ()).ok_or_else(|| {
+                PluginError::invalid(
+                    plugin,
+                    name,
+                    format!("expected a string, got {}", type_name(v)),
+                )
+            }),
             ParamKind::Pair => {
                 let a = v.as_array().filter(|a| a.len() == 2).ok_or_else(|| {
                     PluginError::invalid(
@@ -183,6 +192,11 @@ impl ParamSpec {
             ParamKind::Bool => {
                 let mut m = Map::new();
                 m.insert("type".into(), json!("boolean"));
+                m
+            }
+            ParamKind::Text => {
+                let mut m = Map::new();
+                m.insert("type".into(), json!("string"));
                 m
             }
             ParamKind::Pair => {

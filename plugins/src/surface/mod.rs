@@ -12,12 +12,14 @@ use crate::params::{PluginParams, parse_params, schema_for};
 use crate::pip::{self, PipError, PipState};
 use crate::registry::{PluginEntry, Registry};
 
+mod fitted;
 mod flat;
 mod grid;
 mod plane;
 mod platform;
 mod waves;
 
+pub use fitted::{FitInfo, Fitted, MAX_UNKNOWNS};
 pub use flat::Flat;
 pub use grid::Grid;
 pub use plane::Plane;
@@ -238,8 +240,14 @@ pub(crate) const fn entry<S: SurfacePlugin>() -> PluginEntry<dyn HeightSurface> 
     }
 }
 
-static ENTRIES: [PluginEntry<dyn HeightSurface>; 5] =
-    [entry::<Flat>(), entry::<Plane>(), entry::<Platform>(), entry::<Waves>(), entry::<Grid>()];
+static ENTRIES: [PluginEntry<dyn HeightSurface>; 6] = [
+    entry::<Flat>(),
+    entry::<Plane>(),
+    entry::<Platform>(),
+    entry::<Waves>(),
+    entry::<Grid>(),
+    entry::<Fitted>(),
+];
 
 /// Every height surface, by name.
 pub static SURFACES: Registry<dyn HeightSurface> = Registry::new("surface", &ENTRIES);
