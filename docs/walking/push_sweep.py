@@ -7,6 +7,9 @@ nominal time (seeded), each in its own 30-step walk in place (seed = trial
 number). A push survives when the walk finishes without a fall.
 
     python3 docs/walking/push_sweep.py 1,1.5,2,3,4,5,6,8 [--jobs N] [--bin target/release/pointfoot]
+        [--gait 'step_time_scale = [0.7, 1.3]'] [--directions +x,-y]
+
+--gait adds lines to every walk's [gait] table, to compare options.
 """
 import argparse
 import json
@@ -40,8 +43,12 @@ def main():
     ap.add_argument("impulses", help="comma-separated impulses, N*s")
     ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--bin", default="target/release/pointfoot")
+    ap.add_argument("--gait", default="", help="TOML lines for [gait], ';'-separated")
+    ap.add_argument("--directions", default=",".join(DIRECTIONS), help="comma-separated, of +x,-x,+y,-y")
     a = ap.parse_args()
     impulses = [float(x) for x in a.impulses.split(",")]
+    directions = {d: DIRECTIONS[d] for d in a.directions.split(",")}
+    gait = "[gait]\n" + "".join(line.strip() + "\n" for line in a.gait.split(";") if line.strip())
     points = random_points(20)
     tmp = tempfile.mkdtemp(prefix="push-sweep-")
 
@@ -53,15 +60,16 @@ def main():
             f.write(
                 f'steps = 30\nseed = {k + 1}\n[goal]\npoint = [0.0, 0.0]\n[[push]]\nphase = "{phase}"\n'
                 f"step = 10\nat = {at:.4f}\nforce = [{force * dx}, {force * dy}, 0.0]\nduration = {DURATION}\n"
+                + gait
             )
         out = subprocess.run([a.bin, "walk", path], capture_output=True, text=True, check=True).stdout
         s = json.loads(out)
         return name, impulse, not s["fell"] and s["pushes"][0]["survived"]
 
-    jobs = [(n, d, j, k, p) for n, d in DIRECTIONS.items() for j in impulses for k, p in enumerate(points)]
+    jobs = [(n, d, j, k, p) for n, d in directions.items() for j in impulses for k, p in enumerate(points)]
     with ThreadPoolExecutor(a.jobs) as ex:
         results = list(ex.map(run, jobs))
-    for name in DIRECTIONS:
+    for name in directions:
         row = [f"{j}: {sum(1 for r in results if r[0] == name and r[1] == j and r[2])}/20" for j in impulses]
         print(name, "  ".join(row))
 

@@ -62,6 +62,28 @@ fn mid_lift_push(force: [f64; 3], deviation: f64) -> walk::Summary {
     walk::run(&scenario(&text)).unwrap().summary
 }
 
+/// A 5 N·s shove forward (0.21 m/s) early in the landing of step 10,
+/// seed 2: a point of the push sweep (docs/walking.md) where the step the
+/// reversal needs is beyond `step_x` at the nominal timing. With
+/// `step_time_scale` the re-plan runs the rest of the swing faster, the
+/// foot lands sooner and nearer, and the robot walks on; on the nominal
+/// timing it falls.
+#[test]
+fn a_retimed_swing_catches_a_push_the_nominal_timing_cannot() {
+    let run = |scale: [f64; 2]| {
+        let text = format!(
+            "steps = 30\nseed = 2\n[goal]\npoint = [0.0, 0.0]\n[gait]\nstep_time_scale = {scale:?}\n[[push]]\nphase = \"land\"\nstep = 10\nat = 0.1639\nforce = [50.0, 0.0, 0.0]\nduration = 0.1\n"
+        );
+        walk::run(&scenario(&text)).unwrap().summary
+    };
+    let s = run([0.7, 1.3]);
+    assert!(!s.fell && s.pushes[0].survived, "{s:?}");
+    assert!(s.retimed_plans >= 1, "{s:?}");
+    let s = run([1.0, 1.0]);
+    assert!(s.fell && !s.pushes[0].survived, "{s:?}");
+    assert_eq!(s.retimed_plans, 0);
+}
+
 /// Pushes in the middle of a lift (0.1 s on the base): a 2 N·s shove
 /// sideways is caught by the next steps; a 12 N·s one towards the stance
 /// foot's side (where the next footstep would have to cross over) is not,

@@ -172,6 +172,9 @@ pub enum Event {
         /// from a true velocity reversal (a decoupled search shows its error
         /// here on coupled surfaces), m/s.
         root_residual: [f64; 2],
+        /// The factor on the rest of the swing's time this plan set
+        /// (`step_time_scale`; 1: nominal timing).
+        time_scale: f64,
     },
     /// A foot touched down (or gave up on contact) and the step count rose.
     Touchdown {
@@ -258,9 +261,9 @@ pub struct StateMachine {
     stance: Side,
     phase_start: f64,
     liftoff: Vector3<f64>,
-    /// The swing of the current step, from the start of its lift.
+    /// The swing of the current step, on its own clock from the start of its lift.
     swing: Option<Swing>,
-    lift_start: f64,
+    clock: SwingClock,
     touchdown: Vector3<f64>,
     touchdown_contact: bool,
     next_id: u64,
@@ -288,6 +291,36 @@ pub struct StateMachine {
     /// CoM height above its ground), for `replan_deviation`.
     plan_from: Option<(f64, PipState, [f64; 3])>,
     deviation_replans: u64,
+    retimed_plans: u64,
+}
+
+/// The swing's time (nominal seconds since its lift began) as a function of
+/// robot time: `tau0 + rate (t − t0)`. The rate is 1 until a retimed plan
+/// (`step_time_scale`) runs the rest of the swing faster or slower: its whole
+/// remaining profile is stretched uniformly, so the set-point stays
+/// continuous in position.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SwingClock {
+    t0: f64,
+    tau0: f64,
+    rate: f64,
+}
+
+impl SwingClock {
+    fn start(t: f64) -> Self {
+        SwingClock { t0: t, tau0: 0.0, rate: 1.0 }
+    }
+    fn at(&self, t: f64) -> f64 {
+        self.tau0 + self.rate * (t - self.t0)
+    }
+    /// From `t` on, swing time runs at `rate`.
+    fn set_rate(&mut self, t: f64, rate: f64) {
+        *self = SwingClock { t0: t, tau0: self.at(t), rate };
+    }
+    /// Robot seconds until the swing time reaches `tau`.
+    fn until(&self, t: f64, tau: f64) -> f64 {
+        (tau - self.at(t)) / self.rate
+    }
 }
 
 /// Yaw (about world z) of a rotation.
@@ -345,7 +378,7 @@ impl StateMachine {
             phase_start: 0.0,
             liftoff: Vector3::zeros(),
             swing: None,
-            lift_start: 0.0,
+            clock: SwingClock::start(0.0),
             touchdown: Vector3::zeros(),
             touchdown_contact: false,
             next_id: 1,
@@ -367,6 +400,7 @@ impl StateMachine {
             lift_deadline_fallbacks: 0,
             plan_from: None,
             deviation_replans: 0,
+            retimed_plans: 0,
         }
     }
 
@@ -435,6 +469,11 @@ impl StateMachine {
     /// Re-plans posted because the CoM left the plan's prediction (`replan_deviation`).
     pub fn deviation_replans(&self) -> u64 {
         self.deviation_replans
+    }
+
+    /// Plan requests that retimed the rest of their swing (`step_time_scale`).
+    pub fn retimed_plans(&self) -> u64 {
+        self.retimed_plans
     }
 
     /// The current landing target (foot centre, estimator frame), while one is set.
@@ -571,18 +610,19 @@ impl StateMachine {
                         p.land,
                         p.landing_depth,
                     ));
-                    self.lift_start = t;
+                    self.clock = SwingClock::start(t);
                     self.enter(Phase::Lift, t);
                 }
             }
             Phase::Lift => {
-                if !self.planned && elapsed >= p.plan_ratio * p.lift {
+                let tau = self.clock.at(t);
+                if !self.planned && tau >= p.plan_ratio * p.lift {
                     self.post_plan_request(e, t);
                 } else {
                     self.maybe_replan(e, t);
                 }
                 self.take_reply(t);
-                if elapsed >= p.lift {
+                if self.clock.at(t) >= p.lift {
                     if self.landing_target().is_none() {
                         self.lift_deadline_fallback(e, t);
                     }
@@ -594,8 +634,8 @@ impl StateMachine {
             Phase::Land => {
                 self.maybe_replan(e, t);
                 self.take_reply(t);
-                let sensed = e.contact[f_idx] && elapsed >= 0.5 * p.land;
-                if sensed || elapsed >= p.land + p.landing_timeout {
+                let sensed = e.contact[f_idx] && self.clock.at(t) >= p.lift + 0.5 * p.land;
+                if sensed || self.clock.until(t, p.lift + p.land) <= -p.landing_timeout {
                     self.touchdown = e.feet[f_idx];
                     self.touchdown_contact = sensed;
                     self.steer_width();
@@ -697,20 +737,27 @@ impl StateMachine {
         self.planned = true;
         self.last_request = t;
         let stance = e.feet[foot_index(self.stance)];
-        // To the nominal switch: the rest of the swing, then the middle of
-        // the weight transfer.
-        let since_lift = t - self.lift_start;
+        // To the switch: the rest of the swing (nominal, or retimed below),
+        // then the middle of the weight transfer.
         let p = &self.params;
-        let time_to_switch = (p.lift + p.land - since_lift).max(0.0) + p.switch_after_touchdown();
-        let request = PlanRequest {
+        let remaining = (p.lift + p.land - self.clock.at(t)).max(0.0);
+        let mut request = PlanRequest {
             state: PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y),
             stance: [stance.x, stance.y, self.ground_under(&stance)],
-            time_to_switch,
+            time_to_switch: remaining + p.switch_after_touchdown(),
             t_reversal: Some(self.params.t_reversal),
             swing_side: self.stance.other(),
             limits: Some(self.params.limits()),
             goal: None,
         };
+        let scale = self.retime(&request, remaining);
+        if scale != 1.0 {
+            self.retimed_plans += 1;
+        }
+        if scale != 1.0 || self.clock.rate != 1.0 {
+            request.time_to_switch = scale * remaining + p.switch_after_touchdown();
+            self.clock.set_rate(t, 1.0 / scale);
+        }
         let height = e.com.z - request.stance[2];
         self.plan_from = Some((t, request.state, [stance.x, stance.y, height]));
         let ticket = PlanTicket { id: self.next_id, time: t, request };
@@ -730,7 +777,7 @@ impl StateMachine {
         if !self.planned || self.outstanding.is_some() {
             return;
         }
-        let left = p.lift + p.land - (t - self.lift_start);
+        let left = self.clock.until(t, p.lift + p.land);
         if left <= p.replan_until {
             return;
         }
@@ -866,7 +913,7 @@ impl StateMachine {
         let z = f[2] + self.offset + self.foot_radius;
         let mut target = Vector3::new(f[0], f[1], z);
         self.bias_width(&mut target);
-        let since_lift = t - self.lift_start;
+        let since_lift = self.clock.at(t);
         if let Some(swing) = &mut self.swing {
             swing.set_target(since_lift, target);
         }
@@ -878,7 +925,47 @@ impl StateMachine {
             footstep: f,
             switch_state: [s.x, s.xd, s.y, s.yd],
             root_residual: plan.root_residual,
+            time_scale: 1.0 / self.clock.rate,
         });
+    }
+
+    /// The factor on the swing's remaining (nominal) time `remaining` for
+    /// `request` (`step_time_scale`): 1 unless the LIPM misses the reversal
+    /// at the nominal timing by more than `retime_threshold`, else the factor
+    /// in tenths within the range that misses it least. A few closed forms,
+    /// no allocation.
+    fn retime(&self, request: &PlanRequest, remaining: f64) -> f64 {
+        let p = &self.params;
+        let [lo, hi] = p.step_time_scale;
+        if (lo == 1.0 && hi == 1.0) || remaining <= 0.0 {
+            return 1.0;
+        }
+        let common = p.fallback_planner();
+        let after = p.switch_after_touchdown();
+        let miss = |scale: f64| {
+            let r = PlanRequest { time_to_switch: scale * remaining + after, ..*request };
+            match lipm_fallback(&r, self.surface.as_ref(), &common) {
+                Ok(plan) => plan.residual[0].hypot(plan.residual[1]),
+                Err(_) => f64::INFINITY,
+            }
+        };
+        let mut best = (1.0, miss(1.0));
+        if best.1 <= p.retime_threshold {
+            return 1.0;
+        }
+        for k in 1..=20 {
+            for scale in [1.0 - 0.1 * f64::from(k), 1.0 + 0.1 * f64::from(k)] {
+                if scale < lo - 1e-9 || scale > hi + 1e-9 || scale < 0.05 {
+                    continue;
+                }
+                let m = miss(scale);
+                // A clear gain only: retiming for a mm/s is not worth its jerk.
+                if m < best.1 - 1e-3 {
+                    best = (scale, m);
+                }
+            }
+        }
+        best.0
     }
 
     fn fill_reference(&mut self, e: &Estimate) {
@@ -927,9 +1014,12 @@ impl StateMachine {
                 r.support = single;
                 r.schedule[f_idx] = GainSchedule::Swing;
                 if let Some(sw) = &self.swing {
-                    let since_lift = t - self.lift_start;
-                    r.free_foot = sw.at(since_lift);
-                    let late = since_lift - sw.duration() - 0.5 * p.land;
+                    // The profile is in swing time; its rates scale to robot time.
+                    let rate = self.clock.rate;
+                    r.free_foot = sw.at(self.clock.at(t));
+                    r.free_foot.velocity *= rate;
+                    r.free_foot.acceleration *= rate * rate;
+                    let late = -self.clock.until(t, sw.duration()) - 0.5 * p.land;
                     if late > 0.0 {
                         r.free_foot.position.z -= p.touchdown_speed * late;
                         r.free_foot.velocity.z = -p.touchdown_speed;

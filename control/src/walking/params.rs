@@ -42,6 +42,18 @@ pub struct GaitParams {
     /// foot where the undisturbed CoM needed it; on an undisturbed walk the
     /// prediction holds to a few cm/s and this never fires.
     pub replan_deviation: f64,
+    /// Step timing adjustment (the lab's LIPM planner scales its switch time
+    /// by 0.9 or 1.1 when the switch velocity is out of range): when the
+    /// LIPM says the reversal cannot be reached from the step limits at the
+    /// nominal timing, the rest of the swing is run faster or slower, by a
+    /// factor in [min, max] in tenths, whichever leaves the least reversal
+    /// error. A push forward makes the needed step longer as the stance
+    /// goes on; landing sooner shortens it. [1, 1]: off.
+    pub step_time_scale: [f64; 2],
+    /// Retime only when the nominal timing misses the reversal by more than
+    /// this, m/s (the lateral sway may sit on the no-overlap limit of an
+    /// undisturbed walk, missing it by a few cm/s).
+    pub retime_threshold: f64,
     /// After the nominal landing, how long the foot may keep descending
     /// before the landing gives up on contact, s.
     pub landing_timeout: f64,
@@ -121,6 +133,8 @@ impl Default for GaitParams {
             replan_period: 0.0,
             replan_until: 0.06,
             replan_deviation: 0.2,
+            step_time_scale: [1.0, 1.0],
+            retime_threshold: 0.05,
             landing_timeout: 0.08,
             landing_depth: 0.01,
             touchdown_speed: 0.05,
@@ -180,6 +194,18 @@ impl PluginParams for GaitParams {
         )
         .range(0.0, 10.0),
         ParamSpec::new(
+            "step_time_scale",
+            ParamKind::Pair,
+            "[min, max] factor on the swing's remaining time when the nominal timing cannot reach the reversal; [1, 1]: off",
+        )
+        .positive_range(0.0, 3.0),
+        ParamSpec::new(
+            "retime_threshold",
+            ParamKind::Number,
+            "retime only when the nominal timing misses the reversal by more than this (m/s)",
+        )
+        .range(0.0, 10.0),
+        ParamSpec::new(
             "landing_timeout",
             ParamKind::Number,
             "extra descent allowed after the nominal landing (s)",
@@ -235,6 +261,14 @@ impl PluginParams for GaitParams {
     ];
 
     fn check(&self, plugin: &'static str) -> Result<(), PluginError> {
+        let scale = self.step_time_scale;
+        if !(scale[0] <= 1.0 && 1.0 <= scale[1]) {
+            return Err(PluginError::invalid(
+                plugin,
+                "step_time_scale",
+                format!("[{}, {}] must contain 1 (the nominal timing)", scale[0], scale[1]),
+            ));
+        }
         for (field, v) in [("step_x", self.step_x), ("step_y", self.step_y)] {
             if v[0] > v[1] {
                 return Err(PluginError::invalid(

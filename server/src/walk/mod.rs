@@ -81,6 +81,9 @@ pub struct Summary {
     pub plan_root_residual: [Quantiles; 2],
     /// Re-plans posted because the CoM left the plan's prediction (`replan_deviation`).
     pub deviation_replans: u64,
+    /// Plan requests that ran the rest of their swing faster or slower
+    /// because the nominal timing could not reach the reversal (`step_time_scale`).
+    pub retimed_plans: u64,
     /// Distance the feet slid on the ground while walking, m, and per step.
     pub slip: SlipSummary,
     /// The simulated rope harness holds the robot at the end (it caught a fall).
@@ -681,6 +684,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             ))
         }),
         deviation_replans: stack.machine().deviation_replans(),
+        retimed_plans: stack.machine().retimed_plans(),
         slip: SlipSummary {
             total: slip_total,
             per_step: if steps > 0 { slip_total / steps as f64 } else { 0.0 },
