@@ -207,6 +207,24 @@ fn the_robot_walks_over_the_platform_after_a_moving_goal() {
     assert_eq!(s.planner_fallbacks, 0);
 }
 
+/// The waves walked on what the robot knows of them: a surface fitted to a
+/// 5 cm elevation map with 5 mm of height noise (docs/walking/waves-fitted.toml,
+/// 500 steps there, 100 here). The fit is within 1.5 mm RMS of the true
+/// waves, the CoM within 5 mm RMS of the fitted CoM surface, and every plan
+/// came from the planner.
+#[test]
+fn the_robot_walks_the_waves_it_knows_from_a_noisy_map() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/walking/waves-fitted.toml");
+    let (mut sc, base) = Scenario::from_file(&path).unwrap();
+    sc.steps = Some(100);
+    let s = walk::run(&sc.resolve(&base).unwrap()).unwrap().summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    let fit = s.elevation_fit.unwrap();
+    assert!(fit.truth_rms < 1.5e-3, "{fit:?}");
+    assert!(s.com_height_error_rms < 0.005, "CoM height error {} m RMS", s.com_height_error_rms);
+    assert_eq!(s.planner_fallbacks, 0);
+}
+
 /// `foot_placement_error`: with every footstep 1 cm off (at random, in a
 /// disc), the robot keeps walking in place; the landings differ from the
 /// undisturbed run's and the sensor noise is the same draw (its own stream).

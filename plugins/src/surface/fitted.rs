@@ -304,7 +304,7 @@ fn read_samples(path: &str) -> Result<Vec<[f64; 3]>, PluginError> {
 
 /// Samples from text, one `x y z` or `x,y,z` per line; on error, the
 /// 1-based line number and why.
-fn parse_samples(text: &str) -> Result<Vec<[f64; 3]>, (usize, String)> {
+pub fn parse_samples(text: &str) -> Result<Vec<[f64; 3]>, (usize, String)> {
     let mut out = Vec::new();
     for (k, raw) in text.lines().enumerate() {
         let line = raw.split('#').next().unwrap_or("").trim();

@@ -19,7 +19,7 @@ mod plane;
 mod platform;
 mod waves;
 
-pub use fitted::{FitInfo, Fitted, MAX_UNKNOWNS};
+pub use fitted::{FitInfo, Fitted, MAX_UNKNOWNS, parse_samples};
 pub use flat::Flat;
 pub use grid::Grid;
 pub use plane::Plane;

@@ -70,7 +70,7 @@ pub fn run(args: WalkArgs) -> Result<()> {
         );
     }
     if let Some(dir) = &args.plot {
-        walk::plot::write(dir, &result.trace, resolved.surface.as_ref(), resolved.terrain.as_ref())
+        walk::plot::write(dir, &result.trace, resolved.surface.as_ref(), resolved.world.as_ref())
             .with_context(|| format!("writing the figures into {}", dir.display()))?;
     }
     if let Some(path) = &args.trace {

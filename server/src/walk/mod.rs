@@ -11,6 +11,7 @@
 //! CoM height, steps, yaw, estimator error, tick and planner times), and
 //! keeps the last seconds for the plots (`plot`).
 
+pub mod elevation;
 pub mod plot;
 pub mod push;
 pub mod scenario;
@@ -94,6 +95,8 @@ pub struct Summary {
     /// was sampled into (`ground_map`): beyond it the simulated ground is
     /// the map's edge, not the terrain, and the run says nothing about it.
     pub left_ground_map: Option<f64>,
+    /// With `[elevation_map]`: the fit against the samples and the true terrain.
+    pub elevation_fit: Option<elevation::FitReport>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -692,6 +695,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         caught: hw.bridge_mut().ground_truth().fallen,
         pushes: pushes.finish(fall_at),
         left_ground_map: left_map,
+        elevation_fit: r.elevation_fit,
     };
     Ok(WalkResult { summary, trace })
 }

@@ -6,6 +6,8 @@
 //! in the simulated bridge (sampled into a heightmap unless it is flat), the
 //! ground model of the state machine and the planner, and, raised by
 //! `com_height`, the CoM height surface unless `[surface]` names another.
+//! With `[elevation_map]` the robot knows that ground only as a surface
+//! fitted to a noisy map of it (`super::elevation`).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -20,6 +22,7 @@ use pointfoot_plugins::{HeightSurface, SURFACES};
 use serde::Deserialize;
 use serde_json::Value;
 
+use super::elevation::{ElevationMap, FitReport};
 use super::push::PushSpec;
 use crate::api::{Goal, PluginSpecBody};
 
@@ -63,6 +66,11 @@ pub struct Scenario {
     /// Where a non-flat terrain is sampled for the simulated ground.
     #[serde(default)]
     pub ground_map: GroundMap,
+    /// The robot's ground model (and default CoM surface) is a surface
+    /// fitted to a noisy elevation map of `[terrain]` instead of the terrain
+    /// itself.
+    #[serde(default)]
+    pub elevation_map: Option<ElevationMap>,
     #[serde(default = "default_planner")]
     pub planner: PluginSpecBody,
     #[serde(default = "default_controller")]
@@ -222,9 +230,15 @@ pub struct Resolved {
     /// The CoM height surface as run (`[surface]`, or the raised terrain) and built.
     pub surface_spec: PluginSpecBody,
     pub surface: Arc<dyn HeightSurface>,
-    /// The terrain as run (its `z0` filled) and built.
+    /// The robot's ground model as run and built: the terrain (its `z0`
+    /// filled), or the surface fitted to its `[elevation_map]`.
     pub terrain_spec: PluginSpecBody,
     pub terrain: Arc<dyn HeightSurface>,
+    /// The true ground, `[terrain]` (the same as `terrain` without an
+    /// elevation map).
+    pub world: Arc<dyn HeightSurface>,
+    /// How the elevation map's fit compares with the true terrain.
+    pub elevation_fit: Option<FitReport>,
     /// Half the side of the heightmap the terrain became, when it did: the
     /// simulated world matches the terrain only inside it.
     pub ground_map: Option<f64>,
@@ -313,15 +327,44 @@ impl Scenario {
         {
             m.entry("z0").or_insert(0.0.into());
         }
-        let terrain = build_surface(&terrain_spec, "terrain")?;
-        let surface_spec = match &self.surface {
-            Some(s) => s.clone(),
-            None => raised(&terrain_spec, self.com_height)?,
+        let world = build_surface(&terrain_spec, "terrain")?;
+        let (terrain, terrain_spec, surface_spec, surface, elevation_fit) = match &self
+            .elevation_map
+        {
+            None => {
+                let surface_spec = match &self.surface {
+                    Some(s) => s.clone(),
+                    None => raised(&terrain_spec, self.com_height)?,
+                };
+                let surface = build_surface(&surface_spec, "surface")?;
+                (world.clone(), terrain_spec, surface_spec, surface, None)
+            }
+            Some(map) => {
+                let (ground, report) = map.fit(world.as_ref(), dir, self.seed)?;
+                let as_spec = |f: &pointfoot_plugins::surface::Fitted| -> Result<PluginSpecBody> {
+                    Ok(spec("fitted", serde_json::to_value(f).context("scenario [elevation_map]")?))
+                };
+                let (surface_spec, surface): (_, Arc<dyn HeightSurface>) = match &self.surface {
+                    Some(s) => (s.clone(), build_surface(s, "surface")?),
+                    None => {
+                        let mut raised = ground.clone();
+                        raised.z0 += self.com_height;
+                        (as_spec(&raised)?, Arc::new(raised))
+                    }
+                };
+                let terrain_spec = as_spec(&ground)?;
+                (
+                    Arc::new(ground) as Arc<dyn HeightSurface>,
+                    terrain_spec,
+                    surface_spec,
+                    surface,
+                    Some(report),
+                )
+            }
         };
-        let surface = build_surface(&surface_spec, "surface")?;
         let ground = match self.bridge_sets("terrain", "ground") {
             true => None,
-            false => Some(self.ground_map.ground(terrain.as_ref())?),
+            false => Some(self.ground_map.ground(world.as_ref())?),
         };
         let ground_map = match ground {
             Some(GroundConfig::Heightmap { .. }) => Some(self.ground_map.half_size),
@@ -331,7 +374,7 @@ impl Scenario {
         if !self.bridge_sets("initial", "base_position") {
             // The robot hangs in its harness above the ground it starts over.
             let [x, y, z] = &mut bridge.initial.base_position;
-            *z += terrain.height(*x, *y);
+            *z += world.height(*x, *y);
         }
         let gait = match &self.gait {
             None => GaitParams::default(),
@@ -363,6 +406,8 @@ impl Scenario {
             surface,
             terrain_spec,
             terrain,
+            world,
+            elevation_fit,
             ground_map,
         })
     }
@@ -533,6 +578,40 @@ mod tests {
         assert_eq!(r.bridge.sensors.joint_offsets[5], -0.01);
     }
 
+    /// With `[elevation_map]` the bridge's feet touch the true waves while the
+    /// robot's ground model is the fit to the noisy map, and its CoM surface
+    /// that fit raised by `com_height`. Oracle: the waves themselves; 5 mm of
+    /// noise on a 5 cm map leaves the fit within 1.5 mm RMS and 5 mm max
+    /// (the plugin's own table has the trade-off against λ); the samples'
+    /// residual is the noise.
+    #[test]
+    fn an_elevation_map_is_fitted_and_the_world_stays_true() {
+        let waves =
+            "[terrain]\nkind = \"waves\"\nparams = { amplitude = 0.03, kx = 3.0, ky = 3.0 }\n";
+        let map = "[elevation_map]\nhalf_size = 1.0\nnoise = 0.005\n";
+        let r = resolve(&format!("seed = 3\n{waves}{map}")).unwrap();
+        let fit = r.elevation_fit.unwrap();
+        assert_eq!(fit.samples, 41 * 41);
+        assert!(fit.truth_rms < 1.5e-3 && fit.truth_max < 5e-3, "{fit:?}");
+        assert!((fit.sample_rms - 0.005).abs() < 0.0008, "{fit:?}");
+        assert_eq!(r.terrain_spec.kind, "fitted");
+        let (x, y) = (0.3, -0.2);
+        let truth = r.world.height(x, y);
+        assert!((r.terrain.height(x, y) - truth).abs() < 5e-3);
+        assert!((r.surface.height(x, y) - r.terrain.height(x, y) - 0.85).abs() < 1e-12);
+        let world = pointfoot_bridge::terrain::Terrain::new(&r.bridge.terrain);
+        assert!(
+            (world.height(x, y).unwrap() - truth).abs() < 2e-4,
+            "the bridge has the true waves"
+        );
+        // The same map again: the noise is seeded.
+        let again = resolve(&format!("seed = 3\n{waves}{map}")).unwrap();
+        assert_eq!(again.elevation_fit.unwrap(), fit);
+        // Without noise the fit is the penalty's bias only.
+        let exact = resolve(&format!("{waves}[elevation_map]\nhalf_size = 1.0\n")).unwrap();
+        assert!(exact.elevation_fit.unwrap().truth_rms < fit.truth_rms);
+    }
+
     /// The new scenario entries refuse bad values with the field's name.
     #[test]
     fn bad_world_entries_are_refused_with_their_field() {
@@ -549,6 +628,10 @@ mod tests {
             ("com_height = -1.0\n", "com_height"),
             (small_map.as_str(), "ground_map.spacing"),
             ("foot_placement_error = 0.9\n", "foot_placement_error"),
+            ("[elevation_map]\nnoise = 0.5\n", "elevation_map.noise"),
+            ("[elevation_map]\nspacing = 0.001\n", "elevation_map.spacing"),
+            ("[elevation_map]\nknot_spacing = -1.0\n", "knot_spacing"),
+            ("[elevation_map]\nfile = \"no-such-map.txt\"\n", "elevation_map.file"),
         ] {
             let e = format!("{:#}", resolve(body).unwrap_err());
             assert!(e.contains(field), "{body}: {e}");
