@@ -5,12 +5,14 @@
 //!   JSON/TOML parameters, describe as JSON schema).
 //! - [`params`]: parameter specs, validation, schema rendering.
 //! - [`pip`]: the prismatic inverted pendulum with closed-form λ, RK4.
-//! - [`surface`]: `flat`, `plane`, `platform`, `waves`, `grid`.
+//! - [`surface`]: `flat`, `plane`, `platform`, `waves`, `grid`, `fitted`.
 //! - [`planner`]: `lipm`, `bisection`, `newton`, `qp`.
 //! - [`trig`]: sin and cos in a form that vectorizes over a batch.
 //! - [`gait`]: the step-to-step map of the CTVR walk and its linearization.
 //!
-//! This crate has no I/O and no runtime: a server hosts the plugins.
+//! This crate has no runtime and no I/O but one: the `fitted` surface reads
+//! its samples from the file its `file` parameter names. A server hosts the
+//! plugins.
 
 pub mod error;
 pub mod gait;
