@@ -61,7 +61,7 @@ impl Bridge {
 
     pub fn new(robot: Robot, cfg: &BridgeConfig) -> Result<Bridge, BridgeError> {
         let sim = Simulator::new(robot, cfg)?;
-        let na = sim.seas().len();
+        let na = sim.drives().len();
         let steps_per_period = (cfg.timing.control_period / cfg.physics.dt).round() as usize;
         let period = cfg.timing.control_period;
         let watchdog_periods = ((cfg.watchdog.timeout / period) - 1e-9).ceil().max(0.0) as u64;
@@ -106,7 +106,7 @@ impl Bridge {
 
     /// Number of actuators.
     pub fn actuators(&self) -> usize {
-        self.sim.seas().len()
+        self.sim.drives().len()
     }
 
     /// Queues a command; it takes effect at the start of the period

@@ -205,19 +205,23 @@ fn default_friction() -> f64 {
     0.8
 }
 
-/// The series elastic actuators and their embedded torque loop (BRIEF §5).
+/// The actuators and the embedded torque loop of the series elastic ones
+/// (BRIEF §5). Which joint has which drive is the robot config's.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ActuatorConfig {
     /// Apply the commanded torque at the joint directly (no motor, spring or
-    /// loop, no drive friction): torque sources. The joint stops are the
-    /// mechanism's and stay (`physics.joint_stops`).
+    /// loop, no drive friction or torque limit): torque sources. The joint
+    /// stops are the mechanism's and stay (`physics.joint_stops`), and so does
+    /// a geared joint's reflected rotor inertia, part of the multibody.
     pub ideal: bool,
-    /// Rate of the joint torque loop, Hz; the physics rate must be a multiple.
+    /// Rate of the embedded joint loop (a SEA's torque loop, a geared motor's
+    /// torque update), Hz; the physics rate must be a multiple.
     pub loop_rate: f64,
-    /// Gains for joints commanded as stance (low torque gains).
+    /// Gains for SEA joints commanded as stance (low torque gains).
     pub stance: TorqueGains,
-    /// Gains for joints commanded as swing (high torque gains).
+    /// Gains for SEA joints commanded as swing (high torque gains). A geared
+    /// joint has no torque loop and ignores the schedule.
     pub swing: TorqueGains,
     /// Link damping applied in damping mode (watchdog, e-stop), N·m·s/rad.
     pub safe_damping: f64,

@@ -2,10 +2,12 @@
 //! with no networking, so the server can embed it and tests run fast.
 //!
 //! - [`sim`]: the physics core (ABA, SE(3) integration, point contacts,
-//!   SEAs, joint stops, harness, pushes), one allocation-free step.
+//!   actuators, joint stops, harness, pushes), one allocation-free step.
 //! - [`contact`]: contact force laws behind the [`contact::ContactModel`] trait.
 //! - [`terrain`]: plane, heightmap and boxes, friction per surface.
-//! - [`sea`]: the series elastic actuator and its passive torque loop.
+//! - [`drive`]: each joint's drive, as the robot config says: [`sea`], the
+//!   series elastic actuator and its passive torque loop, or [`geared`], a
+//!   motor behind a rigid gearbox.
 //! - [`sensors`]: encoders, IMU, foot switches, seeded noise.
 //! - [`bridge`]: control periods, command latency, watchdog, e-stop,
 //!   sensor delay and drops: what a server talks to.
@@ -15,7 +17,9 @@
 pub mod bridge;
 pub mod config;
 pub mod contact;
+pub mod drive;
 pub mod error;
+pub mod geared;
 pub mod keys;
 pub mod sea;
 pub mod sensors;

@@ -25,10 +25,12 @@
 
 use crate::config::TorqueGains;
 use crate::wire::GainSchedule;
-use pointfoot_model::config::Actuator;
+use pointfoot_model::config::{Actuator, Sea as SeaSpec};
 
-/// Velocity scale of the smooth Coulomb friction, rad/s.
-const FRICTION_EPS: f64 = 0.01;
+/// Velocity scale of the smooth Coulomb friction `fc·tanh(ω/ε)`, rad/s: below
+/// it friction acts as a steep viscous term, so a joint held by less than the
+/// breakaway torque `τ` creeps at `ε·atanh(τ/fc)`.
+pub(crate) const FRICTION_EPS: f64 = 0.01;
 
 /// Loop gains resolved for one actuator.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -40,24 +42,24 @@ pub struct ResolvedGains {
 }
 
 impl ResolvedGains {
-    /// `Kp`, `Dm` and `Ki` for an actuator from the passivity-safe form.
-    pub fn resolve(g: &TorqueGains, a: &Actuator) -> ResolvedGains {
-        let (k, jm, d) = (a.sea.stiffness, a.sea.rotor_inertia, a.sea.damping);
+    /// `Kp`, `Dm` and `Ki` for a SEA from the passivity-safe form.
+    pub fn resolve(g: &TorqueGains, sea: &SeaSpec) -> ResolvedGains {
+        let (k, jm, d) = (sea.stiffness, sea.rotor_inertia, sea.damping);
         let wn = (k * (1.0 + g.kp) / jm).sqrt();
         let b = (2.0 * g.damping_ratio * jm * wn).max(d);
         ResolvedGains { kp: g.kp, motor_damping: b - d, ki: g.ki_fraction * (1.0 + g.kp) * b / jm }
     }
 
-    /// `(1+Kp) B / Jm − Ki ≥ 0` (the passivity margin) for an actuator.
-    pub fn passivity_margin(&self, a: &Actuator) -> f64 {
-        let b = a.sea.damping + self.motor_damping;
-        (1.0 + self.kp) * b / a.sea.rotor_inertia - self.ki
+    /// `(1+Kp) B / Jm − Ki ≥ 0` (the passivity margin) for a SEA.
+    pub fn passivity_margin(&self, sea: &SeaSpec) -> f64 {
+        let b = sea.damping + self.motor_damping;
+        (1.0 + self.kp) * b / sea.rotor_inertia - self.ki
     }
 
     /// `|T(jω)|` of the locked-link closed loop.
-    pub fn locked_link_gain(&self, a: &Actuator, omega: f64) -> f64 {
-        let (k, jm) = (a.sea.stiffness, a.sea.rotor_inertia);
-        let b = a.sea.damping + self.motor_damping;
+    pub fn locked_link_gain(&self, sea: &SeaSpec, omega: f64) -> f64 {
+        let (k, jm) = (sea.stiffness, sea.rotor_inertia);
+        let b = sea.damping + self.motor_damping;
         let num = nalgebra::Complex::new(self.ki * k, (1.0 + self.kp) * k * omega);
         let den = nalgebra::Complex::new(
             k * self.ki - b * omega * omega,
@@ -67,19 +69,19 @@ impl ResolvedGains {
     }
 
     /// −3 dB bandwidth of the locked-link torque loop, Hz (bisection on |T| = 1/√2 past the peak).
-    pub fn bandwidth_hz(&self, a: &Actuator) -> f64 {
+    pub fn bandwidth_hz(&self, sea: &SeaSpec) -> f64 {
         let target = std::f64::consts::FRAC_1_SQRT_2;
         let (mut lo, mut hi) = (1e-2, 1e5);
         // Walk up to the first frequency where |T| falls below the target.
         let mut w = lo;
-        while w < hi && self.locked_link_gain(a, w) >= target {
+        while w < hi && self.locked_link_gain(sea, w) >= target {
             lo = w;
             w *= 1.05;
         }
         hi = hi.min(w);
         for _ in 0..100 {
             let mid = 0.5 * (lo + hi);
-            if self.locked_link_gain(a, mid) >= target { lo = mid } else { hi = mid }
+            if self.locked_link_gain(sea, mid) >= target { lo = mid } else { hi = mid }
         }
         0.5 * (lo + hi) / std::f64::consts::TAU
     }
@@ -124,17 +126,19 @@ pub struct Sea {
 }
 
 impl Sea {
-    pub fn new(a: &Actuator, stance: &TorqueGains, swing: &TorqueGains) -> Sea {
+    /// The SEA `sea` of actuator `a` (its torque and speed limits), with the
+    /// loop gains of both schedules, at rest.
+    pub fn new(a: &Actuator, sea: &SeaSpec, stance: &TorqueGains, swing: &TorqueGains) -> Sea {
         Sea {
-            stiffness: a.sea.stiffness,
-            rotor_inertia: a.sea.rotor_inertia,
-            damping: a.sea.damping,
-            friction: a.sea.friction,
-            spring_damping: a.sea.spring_damping,
+            stiffness: sea.stiffness,
+            rotor_inertia: sea.rotor_inertia,
+            damping: sea.damping,
+            friction: sea.friction,
+            spring_damping: sea.spring_damping,
             torque_limit: a.torque_limit,
             velocity_limit: a.velocity_limit,
-            stance: ResolvedGains::resolve(stance, a),
-            swing: ResolvedGains::resolve(swing, a),
+            stance: ResolvedGains::resolve(stance, sea),
+            swing: ResolvedGains::resolve(swing, sea),
             theta: 0.0,
             omega: 0.0,
             integral: 0.0,

@@ -7,6 +7,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
 use crate::config::SensorConfig;
+use crate::drive::Drive;
 use crate::sea::quantize;
 use crate::sim::Simulator;
 use crate::wire::HardwareState;
@@ -55,7 +56,7 @@ impl Sensors {
     pub fn sample(&mut self, sim: &Simulator, out: &mut HardwareState) {
         let robot = sim.robot();
         let (q, v) = (sim.q(), sim.v());
-        for (k, sea) in sim.seas().iter().enumerate() {
+        for (k, drive) in sim.drives().iter().enumerate() {
             let (iq, iv) = (robot.q_index[k], robot.v_index[k]);
             let offset = self.cfg.joint_offsets.get(k).copied().unwrap_or(0.0);
             out.joint_position[k] = quantize(q[iq] + offset, self.cfg.link_encoder_resolution);
@@ -65,11 +66,25 @@ impl Sensors {
                 out.motor_velocity[k] = out.joint_velocity[k];
                 out.spring_torque[k] = 0.0;
                 out.motor_torque[k] = 0.0;
-            } else {
-                out.motor_position[k] = quantize(sea.theta, self.cfg.motor_encoder_resolution);
-                out.motor_velocity[k] = sea.omega + self.noise(self.cfg.velocity_noise);
-                out.spring_torque[k] = sea.spring_torque + self.noise(self.cfg.torque_noise);
-                out.motor_torque[k] = sea.motor_torque;
+                continue;
+            }
+            match drive {
+                Drive::Sea(sea) => {
+                    out.motor_position[k] = quantize(sea.theta, self.cfg.motor_encoder_resolution);
+                    out.motor_velocity[k] = sea.omega + self.noise(self.cfg.velocity_noise);
+                    out.spring_torque[k] = sea.spring_torque + self.noise(self.cfg.torque_noise);
+                    out.motor_torque[k] = sea.motor_torque;
+                }
+                // The rotor turns with the joint: its encoder reads the joint
+                // angle (joint side, no link-encoder offset); the torque
+                // sensed is the one applied to the joint.
+                Drive::Geared(geared) => {
+                    out.motor_position[k] = quantize(q[iq], self.cfg.motor_encoder_resolution);
+                    out.motor_velocity[k] = v[iv] + self.noise(self.cfg.velocity_noise);
+                    out.spring_torque[k] =
+                        geared.applied_torque + self.noise(self.cfg.torque_noise);
+                    out.motor_torque[k] = geared.motor_torque;
+                }
             }
         }
         // IMU at the base origin, base axes.

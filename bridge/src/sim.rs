@@ -1,7 +1,11 @@
 //! The physics core: the floating-base multibody of the model crate, driven
-//! by SEAs, touching the terrain at its feet, held by the harness and pushed
-//! by disturbances. One [`Simulator::step`] advances one physics step and
-//! touches no heap.
+//! by SEAs or geared motors, touching the terrain at its feet, held by the
+//! harness and pushed by disturbances. One [`Simulator::step`] advances one
+//! physics step and touches no heap.
+//!
+//! A geared joint's reflected rotor inertia is the model's armature (set by
+//! `RobotConfig::bind`), so ABA integrates it with the multibody; the
+//! actuator adds only its torque (see [`crate::geared`]).
 //!
 //! External forces enter the articulated-body algorithm as joint-space
 //! torques `Jᵀ f`, computed per point force by walking the support chain
@@ -16,8 +20,9 @@ use pointfoot_model::{Data, JointKind, Model};
 
 use crate::config::{BridgeConfig, HarnessMode, Integrator};
 use crate::contact::{ContactModel, ContactState, HuntCrossleyCoulomb};
+use crate::drive::Drive;
 use crate::error::BridgeError;
-use crate::sea::{JointTarget, Sea, quantize};
+use crate::sea::{JointTarget, quantize};
 use crate::terrain::Terrain;
 use crate::wire::FootTruth;
 use crate::wire::HarnessAction;
@@ -54,7 +59,7 @@ pub struct Simulator {
     v_stage: Vec<f64>,
     v_sum: Vec<f64>,
     a_sum: Vec<f64>,
-    seas: Vec<Sea>,
+    drives: Vec<Drive>,
     targets: Vec<JointTarget>,
     damping: bool,
     ideal: bool,
@@ -107,12 +112,7 @@ impl Simulator {
                 format!("expected {na} entries (actuator order), got {}", cfg.initial.joints.len()),
             ));
         }
-        let seas = robot
-            .config
-            .actuators
-            .iter()
-            .map(|a| Sea::new(a, &cfg.actuators.stance, &cfg.actuators.swing))
-            .collect();
+        let drives = robot.config.actuators.iter().map(|a| Drive::new(a, &cfg.actuators)).collect();
         let (nq, nv) = (robot.model.nq, robot.model.nv);
         let data = Data::new(&robot.model);
         let foot_radius = robot.config.feet.radius;
@@ -126,7 +126,7 @@ impl Simulator {
             v_stage: vec![0.0; nv],
             v_sum: vec![0.0; nv],
             a_sum: vec![0.0; nv],
-            seas,
+            drives,
             targets: vec![JointTarget::default(); na],
             damping: false,
             ideal: cfg.actuators.ideal,
@@ -179,8 +179,8 @@ impl Simulator {
         check_vector("v", v, self.robot.model.nv)?;
         self.q.copy_from_slice(q);
         self.v.copy_from_slice(v);
-        for (k, sea) in self.seas.iter_mut().enumerate() {
-            sea.reset(q[self.robot.q_index[k]], v[self.robot.v_index[k]]);
+        for (k, drive) in self.drives.iter_mut().enumerate() {
+            drive.reset(q[self.robot.q_index[k]], v[self.robot.v_index[k]]);
         }
         self.feet = [Foot::default(); 2];
         self.pushes = [None; MAX_PUSHES];
@@ -341,8 +341,9 @@ impl Simulator {
     pub fn step(&mut self) {
         let dt = self.dt;
         let model = &self.robot.model;
-        let na = self.seas.len();
-        // Embedded torque loop at its own rate, against the link encoders.
+        let na = self.drives.len();
+        // Embedded loop at its own rate, against the link encoders: a SEA's
+        // torque loop, a geared motor's new torque.
         if !self.ideal && self.steps.is_multiple_of(self.loop_every) {
             let dt_loop = dt * self.loop_every as f64;
             for k in 0..na {
@@ -350,7 +351,11 @@ impl Simulator {
                 let q_meas = quantize(self.q[iq], self.link_resolution);
                 let tau_d = self.desired_torque(k, q_meas, self.v[iv]);
                 let sched = self.targets[k].schedule;
-                self.seas[k].control(tau_d, sched, q_meas, self.deflection_resolution, dt_loop);
+                let resolution = self.deflection_resolution;
+                match &mut self.drives[k] {
+                    Drive::Sea(sea) => sea.control(tau_d, sched, q_meas, resolution, dt_loop),
+                    Drive::Geared(geared) => geared.control(tau_d),
+                }
             }
         }
         self.tau.fill(0.0);
@@ -361,7 +366,10 @@ impl Simulator {
             let joint_torque = if self.ideal {
                 self.desired_torque(k, qk, qdk)
             } else {
-                self.seas[k].step(qk, qdk, dt)
+                match &mut self.drives[k] {
+                    Drive::Sea(sea) => sea.step(qk, qdk, dt),
+                    Drive::Geared(geared) => geared.step(qdk),
+                }
             };
             let mut stop = 0.0;
             if self.joint_stops {
@@ -583,8 +591,9 @@ impl Simulator {
         self.steps
     }
 
-    pub fn seas(&self) -> &[Sea] {
-        &self.seas
+    /// The actuators' drives, in actuator order.
+    pub fn drives(&self) -> &[Drive] {
+        &self.drives
     }
 
     pub fn feet(&self) -> &[Foot; 2] {
@@ -603,7 +612,8 @@ impl Simulator {
         self.ideal
     }
 
-    /// Multibody energy: kinetic + gravity potential (SEA and contact energy excluded), J.
+    /// Multibody energy: kinetic (with the geared rotors, the armature) +
+    /// gravity potential (SEA and contact energy excluded), J.
     pub fn mechanical_energy(&mut self) -> f64 {
         let model = &self.robot.model;
         dynamics::kinetic_energy(model, &mut self.data, &self.q, &self.v)
@@ -615,11 +625,13 @@ impl Simulator {
         dynamics::kinetic_energy(&self.robot.model, &mut self.data, &self.q, &self.v)
     }
 
-    /// Energy stored in the SEAs: motor kinetic and spring potential, J.
+    /// Energy stored in the SEAs: motor kinetic and spring potential, J. (A
+    /// geared rotor's kinetic energy is the multibody's, through the armature.)
     pub fn actuator_energy(&self) -> f64 {
-        self.seas
+        self.drives
             .iter()
             .enumerate()
+            .filter_map(|(k, drive)| drive.as_sea().map(|s| (k, s)))
             .map(|(k, s)| {
                 let d = s.theta - self.q[self.robot.q_index[k]];
                 0.5 * s.rotor_inertia * s.omega * s.omega + 0.5 * s.stiffness * d * d

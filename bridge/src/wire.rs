@@ -18,7 +18,8 @@ fn version() -> u32 {
     WIRE_VERSION
 }
 
-/// Which torque-loop gains a joint uses (BRIEF §3: stance legs use low torque gains).
+/// Which torque-loop gains a SEA joint uses (BRIEF §3: stance legs use low
+/// torque gains). A geared joint has no torque loop and ignores it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum GainSchedule {
@@ -29,7 +30,8 @@ pub enum GainSchedule {
 
 /// One joint's command: `τd = tau + kp (q − q̂) + kd (qd − q̂̇)`, evaluated by
 /// the embedded loop at its own rate against the link encoder, then tracked
-/// by the SEA torque loop with the chosen gain schedule.
+/// by the SEA torque loop with the chosen gain schedule, or, on a geared
+/// joint, delivered by the motor within its torque limit.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct JointCommand {
@@ -134,12 +136,17 @@ pub struct HardwareState {
     pub joint_position: Vec<f64>,
     /// Link velocity, rad/s.
     pub joint_velocity: Vec<f64>,
-    /// Motor-side encoders (joint side), rad.
+    /// Motor-side encoders (joint side), rad. A geared motor turns with its
+    /// joint: the joint angle at the motor encoder's resolution.
     pub motor_position: Vec<f64>,
+    /// Motor velocity (joint side), rad/s; a geared joint's rate.
     pub motor_velocity: Vec<f64>,
-    /// Spring torque from the deflection, N·m.
+    /// The joint torque sensed, N·m: a SEA's spring torque from the
+    /// deflection; on a geared joint the torque applied to the joint (motor
+    /// torque less friction and damping).
     pub spring_torque: Vec<f64>,
-    /// Motor torque applied by the embedded loop, N·m.
+    /// Motor torque, N·m (joint side): a SEA's from its embedded loop; a
+    /// geared motor's, the commanded torque within the torque limit.
     pub motor_torque: Vec<f64>,
     pub imu: Imu,
     /// Foot switches `[right, left]`.

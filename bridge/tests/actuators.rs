@@ -11,7 +11,15 @@ use pointfoot_bridge::Bridge;
 use pointfoot_bridge::config::{BridgeConfig, HarnessMode};
 use pointfoot_bridge::sea::{ResolvedGains, Sea};
 use pointfoot_bridge::wire::{ActuatorMode, CommandMsg, Disturbance, GainSchedule, JointCommand};
-use pointfoot_model::config::Actuator;
+use pointfoot_model::config::{Actuator, ActuatorKind, Sea as SeaSpec};
+
+/// The SEA of one of Hume's actuators (all of them are).
+fn sea_of(a: &Actuator) -> &SeaSpec {
+    match a.kind() {
+        ActuatorKind::Sea(sea) => sea,
+        ActuatorKind::Geared(_) => panic!("{} is not a SEA", a.joint),
+    }
+}
 
 /// Rise time (10 → 90 %) and overshoot (fraction) of a step response sampled every `dt`.
 fn step_metrics(y: &[f64], target: f64, dt: f64) -> (f64, f64) {
@@ -24,7 +32,7 @@ fn step_metrics(y: &[f64], target: f64, dt: f64) -> (f64, f64) {
 /// The SEA with the link locked, stepped at the bridge's 10 kHz.
 fn simulated_step(a: &Actuator, schedule: GainSchedule, target: f64) -> Vec<f64> {
     let cfg = BridgeConfig::default();
-    let mut sea = Sea::new(a, &cfg.actuators.stance, &cfg.actuators.swing);
+    let mut sea = Sea::new(a, sea_of(a), &cfg.actuators.stance, &cfg.actuators.swing);
     sea.reset(0.0, 0.0);
     let dt = 1e-4;
     (0..3000)
@@ -38,8 +46,9 @@ fn simulated_step(a: &Actuator, schedule: GainSchedule, target: f64) -> Vec<f64>
 /// The continuous linear closed loop (no friction, no quantization, no
 /// saturation), integrated by RK4 at 1 µs: the oracle for the discrete loop.
 fn linear_step(a: &Actuator, g: &ResolvedGains, target: f64) -> Vec<f64> {
-    let (k, jm) = (a.sea.stiffness, a.sea.rotor_inertia);
-    let b = a.sea.damping + g.motor_damping;
+    let sea = sea_of(a);
+    let (k, jm) = (sea.stiffness, sea.rotor_inertia);
+    let b = sea.damping + g.motor_damping;
     // State: θ, ω, ∫e.  τm = τd + Kp e + Ki ∫e − Dm ω,  e = τd − kθ.
     let f = |x: [f64; 3]| {
         let e = target - k * x[0];
@@ -71,12 +80,12 @@ fn sea_step_response_matches_the_linear_loop_and_documented_figures() {
     for a in &robot.config.actuators {
         for &(schedule, max_rise, max_overshoot) in &documented {
             let gains = match schedule {
-                GainSchedule::Stance => ResolvedGains::resolve(&cfg.actuators.stance, a),
-                GainSchedule::Swing => ResolvedGains::resolve(&cfg.actuators.swing, a),
+                GainSchedule::Stance => ResolvedGains::resolve(&cfg.actuators.stance, sea_of(a)),
+                GainSchedule::Swing => ResolvedGains::resolve(&cfg.actuators.swing, sea_of(a)),
             };
-            assert!(gains.passivity_margin(a) >= 0.0);
+            assert!(gains.passivity_margin(sea_of(a)) >= 0.0);
             let mut frictionless = a.clone();
-            frictionless.sea.friction = 0.0;
+            frictionless.sea.as_mut().expect("a SEA").friction = 0.0;
             // A small step (4 N·m) keeps the motor out of saturation, where the loop is linear.
             let (rise_lin, os_lin) =
                 step_metrics(&linear_step(&frictionless, &gains, 4.0), 4.0, 1e-4);
@@ -101,7 +110,7 @@ fn sea_step_response_matches_the_linear_loop_and_documented_figures() {
                 rise_lin * 1e3,
                 os * 100.0,
                 os_lin * 100.0,
-                gains.bandwidth_hz(a)
+                gains.bandwidth_hz(sea_of(a))
             );
             assert!(
                 rise <= max_rise && os <= max_overshoot,
@@ -125,10 +134,11 @@ fn torque_loop_is_passive_for_every_allowed_setting() {
                         damping_ratio: zeta,
                         ki_fraction: 1.0,
                     },
-                    a,
+                    sea_of(a),
                 );
-                let (k, jm) = (a.sea.stiffness, a.sea.rotor_inertia);
-                let b = a.sea.damping + g.motor_damping;
+                let sea = sea_of(a);
+                let (k, jm) = (sea.stiffness, sea.rotor_inertia);
+                let b = sea.damping + g.motor_damping;
                 for i in 0..200 {
                     let w = 10f64.powf(-1.0 + 6.0 * f64::from(i) / 199.0);
                     // Y(jω) = jω/k + ((1+Kp) jω + Ki) / (jω (Jm jω + B))

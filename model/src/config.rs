@@ -1,8 +1,14 @@
 //! The robot config (TOML): what a URDF does not say about a point-foot biped.
 //!
 //! It names the foot frames, the actuated joints in actuator order, their
-//! limits and their series-elastic-actuator parameters. Together with the
-//! URDF it is all that a new robot needs (BRIEF §6).
+//! limits and their drives: each actuator is either a series elastic
+//! actuator (`sea = { … }`) or a rigid geared motor (`geared = { … }`).
+//! Together with the URDF it is all that a new robot needs (BRIEF §6).
+//!
+//! A geared actuator's reflected rotor inertia `N² J` is part of the
+//! multibody: [`RobotConfig::bind`] sets it as the joint's armature
+//! ([`Model::armature`]), so every dynamics routine on a [`Robot`]'s model
+//! includes it. A SEA's rotor sits behind its spring and adds no armature.
 
 use std::path::{Path, PathBuf};
 
@@ -46,7 +52,54 @@ pub struct Actuator {
     pub velocity_limit: f64,
     /// Joint torque limit, N·m.
     pub torque_limit: f64,
-    pub sea: Sea,
+    /// A series elastic actuator. Exactly one of `sea` and `geared` is given
+    /// (checked by [`RobotConfig::from_toml_str`] and [`RobotConfig::bind`]);
+    /// read them through [`Actuator::kind`].
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sea: Option<Sea>,
+    /// A motor behind a rigid gearbox.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub geared: Option<Geared>,
+}
+
+/// What drives an actuated joint: the one of [`Actuator::sea`] and
+/// [`Actuator::geared`] that is given.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ActuatorKind<'a> {
+    Sea(&'a Sea),
+    Geared(&'a Geared),
+}
+
+impl Actuator {
+    /// The drive, or why there is none: neither or both of `sea` and `geared`.
+    pub fn try_kind(&self) -> Result<ActuatorKind<'_>, &'static str> {
+        match (&self.sea, &self.geared) {
+            (Some(sea), None) => Ok(ActuatorKind::Sea(sea)),
+            (None, Some(geared)) => Ok(ActuatorKind::Geared(geared)),
+            (None, None) => Err("neither is given; an actuator is either `sea = { … }` \
+                 (series elastic) or `geared = { … }` (rigid gearbox)"),
+            (Some(_), Some(_)) => Err("both are given; an actuator is either `sea = { … }` \
+                 (series elastic) or `geared = { … }` (rigid gearbox)"),
+        }
+    }
+
+    /// The drive.
+    ///
+    /// # Panics
+    /// If neither or both of `sea` and `geared` are given, which a config read
+    /// by [`RobotConfig::from_toml_str`] or bound by [`RobotConfig::bind`] never has.
+    pub fn kind(&self) -> ActuatorKind<'_> {
+        self.try_kind().unwrap_or_else(|reason| panic!("actuator {}: {reason}", self.joint))
+    }
+
+    /// The inertia the actuator adds rigidly to its joint, kg·m²: `N² J` of
+    /// a geared motor; 0 for a SEA, whose rotor sits behind its spring.
+    pub fn armature(&self) -> f64 {
+        match self.kind() {
+            ActuatorKind::Sea(_) => 0.0,
+            ActuatorKind::Geared(g) => g.reflected_inertia(),
+        }
+    }
 }
 
 /// Series elastic actuator, all figures reflected to the joint side (BRIEF §5).
@@ -66,6 +119,31 @@ pub struct Sea {
     /// Spring damping (structural), N·m·s/rad.
     #[serde(default)]
     pub spring_damping: f64,
+}
+
+/// A motor behind a rigid gearbox of ratio `N` (no spring): the joint turns
+/// with the rotor, so the rotor's inertia reaches the joint as `N² J`, and the
+/// drive's losses act at the joint.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Geared {
+    /// Gear ratio N: motor turns per joint turn.
+    pub gear_ratio: f64,
+    /// Rotor inertia on the motor side, kg·m² (the joint sees `N² J`).
+    pub rotor_inertia: f64,
+    /// Coulomb friction of the motor and gearbox, joint side, N·m.
+    #[serde(default)]
+    pub friction: f64,
+    /// Viscous friction of the motor and gearbox, joint side, N·m·s/rad.
+    #[serde(default)]
+    pub damping: f64,
+}
+
+impl Geared {
+    /// The rotor inertia seen at the joint, `N² J`, kg·m².
+    pub fn reflected_inertia(&self) -> f64 {
+        self.gear_ratio * self.gear_ratio * self.rotor_inertia
+    }
 }
 
 /// A config checked against its model, with the indices a controller needs.
@@ -126,26 +204,12 @@ impl RobotConfig {
                     format!("[{lo}, {hi}] must be finite with lower < upper"),
                 ));
             }
-            let positive = [
-                ("velocity_limit", a.velocity_limit),
-                ("torque_limit", a.torque_limit),
-                ("sea.stiffness", a.sea.stiffness),
-                ("sea.rotor_inertia", a.sea.rotor_inertia),
-            ];
-            for (f, v) in positive {
+            for (f, v) in [("velocity_limit", a.velocity_limit), ("torque_limit", a.torque_limit)] {
                 if !(v.is_finite() && v > 0.0) {
                     return Err(err(el(f), format!("{v} must be finite and > 0")));
                 }
             }
-            for (f, v) in [
-                ("sea.damping", a.sea.damping),
-                ("sea.friction", a.sea.friction),
-                ("sea.spring_damping", a.sea.spring_damping),
-            ] {
-                if !(v.is_finite() && v >= 0.0) {
-                    return Err(err(el(f), format!("{v} must be finite and ≥ 0")));
-                }
-            }
+            check_drive(a).map_err(|(f, reason)| err(el(f), reason))?;
             if self.actuators[..k].iter().any(|b| b.joint == a.joint) {
                 return Err(err(el("joint"), "joint listed twice".into()));
             }
@@ -154,7 +218,8 @@ impl RobotConfig {
     }
 
     /// Checks the config against its model (frames and joints exist, joints are 1-DoF).
-    pub fn bind(self, model: Model, source: &str) -> Result<Robot, ModelError> {
+    /// Sets each geared joint's armature to its reflected rotor inertia.
+    pub fn bind(self, mut model: Model, source: &str) -> Result<Robot, ModelError> {
         let err = |element: String, reason: String| ModelError::Invalid {
             file: source.to_owned(),
             element,
@@ -180,6 +245,10 @@ impl RobotConfig {
             }
             v_index.push(joint.idx_v);
             q_index.push(joint.idx_q);
+            // A config built in code has not been through `validate_values`.
+            check_drive(a)
+                .map_err(|(f, reason)| err(format!("actuators[{k}] ({}).{f}", a.joint), reason))?;
+            model.set_armature(id, a.armature());
         }
         debug_assert!(model.frames.iter().any(|f| f.kind == FrameKind::Body));
         Ok(Robot { config: self, model, foot_frames, v_index, q_index })
@@ -193,6 +262,46 @@ impl Robot {
         let config = RobotConfig::from_file(path)?;
         let model = crate::urdf::model_from_urdf_file(&config.urdf)?;
         config.bind(model, &path.display().to_string())
+    }
+}
+
+/// Exactly one drive, with sane figures; on error the field (below the
+/// actuator) and the reason.
+fn check_drive(a: &Actuator) -> Result<(), (&'static str, String)> {
+    let positive = |f: &'static str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err((f, format!("{v} must be finite and > 0")))
+        }
+    };
+    let non_negative = |f: &'static str, v: f64| {
+        if v.is_finite() && v >= 0.0 {
+            Ok(())
+        } else {
+            Err((f, format!("{v} must be finite and ≥ 0")))
+        }
+    };
+    match a.try_kind().map_err(|reason| ("sea/geared", reason.to_owned()))? {
+        ActuatorKind::Sea(sea) => {
+            positive("sea.stiffness", sea.stiffness)?;
+            positive("sea.rotor_inertia", sea.rotor_inertia)?;
+            non_negative("sea.damping", sea.damping)?;
+            non_negative("sea.friction", sea.friction)?;
+            non_negative("sea.spring_damping", sea.spring_damping)
+        }
+        ActuatorKind::Geared(g) => {
+            positive("geared.gear_ratio", g.gear_ratio)?;
+            non_negative("geared.rotor_inertia", g.rotor_inertia)?;
+            non_negative("geared.friction", g.friction)?;
+            non_negative("geared.damping", g.damping)?;
+            let reflected = g.reflected_inertia();
+            if reflected.is_finite() {
+                Ok(())
+            } else {
+                Err(("geared", format!("the reflected inertia N² J = {reflected} must be finite")))
+            }
+        }
     }
 }
 
@@ -212,6 +321,22 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/robots/hume")
     }
 
+    fn hume_text() -> String {
+        std::fs::read_to_string(hume_dir().join("hume.toml")).unwrap()
+    }
+
+    /// Hume's TOML with the right knee's drive line replaced by `drive`.
+    fn with_knee_drive(drive: &str) -> String {
+        let knee_sea =
+            "sea = { stiffness = 415.0, rotor_inertia = 0.0873, damping = 1.0, friction = 0.5 }";
+        let text = hume_text();
+        assert_eq!(text.matches(knee_sea).count(), 1, "hume.toml's right knee line changed");
+        text.replacen(knee_sea, drive, 1)
+    }
+
+    const KNEE_GEARED: &str =
+        "geared = { gear_ratio = 50.0, rotor_inertia = 6.0e-5, friction = 0.8, damping = 0.1 }";
+
     #[test]
     fn hume_config_binds_to_its_urdf() {
         let robot = Robot::load(hume_dir().join("hume.toml")).unwrap();
@@ -220,6 +345,122 @@ mod tests {
         // while the actuator order is right leg first.
         assert_eq!(robot.v_index, [9, 10, 11, 6, 7, 8]);
         assert!((robot.model.total_mass() - 23.3612).abs() < 1e-9);
+        // Every Hume actuator is a SEA, read as before, and adds no armature.
+        let hip = &robot.config.actuators[1];
+        let expected = Sea {
+            stiffness: 360.0,
+            rotor_inertia: 0.0873,
+            damping: 1.0,
+            friction: 0.5,
+            spring_damping: 0.0,
+        };
+        assert_eq!(hip.kind(), ActuatorKind::Sea(&expected));
+        for a in &robot.config.actuators {
+            assert!(matches!(a.kind(), ActuatorKind::Sea(_)) && a.geared.is_none(), "{}", a.joint);
+            assert_eq!(a.armature(), 0.0);
+        }
+        assert!(robot.model.armature().iter().all(|&x| x == 0.0));
+        // Serialized and read back, the config is the same and names no `geared`.
+        let text = toml::to_string(&robot.config).unwrap();
+        assert!(!text.contains("geared"), "{text}");
+        let back = RobotConfig::from_toml_str(&text, "back.toml").unwrap();
+        assert_eq!(back, robot.config);
+    }
+
+    /// A geared knee among SEAs: parsed, and bound as the knee's armature
+    /// `N² J` on the mass matrix's diagonal (exactly: the URDF's `M` plus
+    /// `diag(armature)`, to rounding).
+    #[test]
+    fn a_geared_actuator_parses_and_binds_as_armature() {
+        let cfg = RobotConfig::from_toml_str(&with_knee_drive(KNEE_GEARED), "x.toml").unwrap();
+        let knee = cfg.actuators[2].clone();
+        let geared =
+            Geared { gear_ratio: 50.0, rotor_inertia: 6.0e-5, friction: 0.8, damping: 0.1 };
+        assert_eq!(knee.kind(), ActuatorKind::Geared(&geared));
+        assert!(knee.sea.is_none());
+        assert!((knee.armature() - 0.15).abs() <= 1e-15, "{}", knee.armature());
+        // Friction and damping default to 0.
+        let bare = with_knee_drive("geared = { gear_ratio = 9.0, rotor_inertia = 1.0e-4 }");
+        let cfg_bare = RobotConfig::from_toml_str(&bare, "x.toml").unwrap();
+        let g = cfg_bare.actuators[2].geared.as_ref().unwrap();
+        assert_eq!((g.friction, g.damping), (0.0, 0.0));
+
+        let model = crate::urdf::model_from_urdf_file(hume_dir().join("hume.urdf")).unwrap();
+        let robot = cfg.bind(model.clone(), "x.toml").unwrap();
+        let iv = robot.v_index[2];
+        for (k, &arm) in robot.model.armature().iter().enumerate() {
+            assert_eq!(arm, if k == iv { knee.armature() } else { 0.0 }, "dof {k}");
+        }
+        let q = crate::configuration::neutral(&model);
+        let mut data = crate::Data::new(&model);
+        let plain = crate::dynamics::crba(&model, &mut data, &q).clone();
+        let mut data = crate::Data::new(&robot.model);
+        let with = crate::dynamics::crba(&robot.model, &mut data, &q).clone();
+        let mut expected = plain.clone();
+        expected[(iv, iv)] += 0.15;
+        assert!((with - expected).amax() <= 1e-12 * plain.amax());
+    }
+
+    #[test]
+    fn a_drive_must_be_exactly_one_of_sea_and_geared() {
+        let err = |text: &str| RobotConfig::from_toml_str(text, "x.toml").unwrap_err().to_string();
+        let neither = err(&with_knee_drive(""));
+        assert_eq!(
+            neither,
+            "x.toml: actuators[2] (r_knee).sea/geared: neither is given; an actuator is either \
+             `sea = { … }` (series elastic) or `geared = { … }` (rigid gearbox)"
+        );
+        let both = err(&with_knee_drive(&format!(
+            "sea = {{ stiffness = 415.0, rotor_inertia = 0.0873 }}\n{KNEE_GEARED}"
+        )));
+        assert!(
+            both.starts_with("x.toml: actuators[2] (r_knee).sea/geared: both are given;"),
+            "{both}"
+        );
+        // A config built in code is checked when it is bound.
+        let mut cfg = RobotConfig::from_toml_str(&hume_text(), "x.toml").unwrap();
+        cfg.actuators[4].sea = None;
+        let model = crate::urdf::model_from_urdf_file(hume_dir().join("hume.urdf")).unwrap();
+        let e = cfg.bind(model, "code").unwrap_err().to_string();
+        assert!(e.starts_with("code: actuators[4] (l_hip).sea/geared: neither is given;"), "{e}");
+    }
+
+    #[test]
+    fn bad_geared_figures_name_the_field() {
+        let err = |drive: &str| {
+            RobotConfig::from_toml_str(&with_knee_drive(drive), "x.toml").unwrap_err().to_string()
+        };
+        let cases = [
+            (
+                "gear_ratio = -50.0, rotor_inertia = 6.0e-5",
+                "gear_ratio: -50 must be finite and > 0",
+            ),
+            ("gear_ratio = 0.0, rotor_inertia = 6.0e-5", "gear_ratio: 0 must be finite and > 0"),
+            ("gear_ratio = 50.0, rotor_inertia = -1.0", "rotor_inertia: -1 must be finite and ≥ 0"),
+            (
+                "gear_ratio = 50.0, rotor_inertia = 6.0e-5, friction = -0.8",
+                "friction: -0.8 must be finite and ≥ 0",
+            ),
+            (
+                "gear_ratio = 50.0, rotor_inertia = 6.0e-5, damping = -0.1",
+                "damping: -0.1 must be finite and ≥ 0",
+            ),
+            ("gear_ratio = 50.0, rotor_inertia = nan", "rotor_inertia: NaN must be finite and ≥ 0"),
+        ];
+        for (fields, reason) in cases {
+            let e = err(&format!("geared = {{ {fields} }}"));
+            assert_eq!(e, format!("x.toml: actuators[2] (r_knee).geared.{reason}"), "{fields}");
+        }
+        let e = err("geared = { gear_ratio = 1.0e200, rotor_inertia = 1.0e10 }");
+        assert!(
+            e.starts_with("x.toml: actuators[2] (r_knee).geared: the reflected inertia"),
+            "{e}"
+        );
+        // A missing or unknown key is the TOML reader's error, with its line.
+        let e = err("geared = { rotor_inertia = 6.0e-5 }");
+        assert!(e.contains("x.toml: line") && e.contains("gear_ratio"), "{e}");
+        let e = err("geared = { gear_ratio = 50.0, rotor_inertia = 6.0e-5, stiffness = 1.0 }");
+        assert!(e.contains("x.toml: line") && e.contains("stiffness"), "{e}");
     }
 
     #[test]

@@ -5,6 +5,11 @@
 //! its result, so none of them touches the heap after `Data::new`.
 //! Body quantities are expressed in the body (joint) frame; world-aligned
 //! quantities are computed from the world placements `o_m_i`.
+//!
+//! `M` includes the armature of each dof ([`Model::armature`], the reflected
+//! rotor inertia of a geared joint) wherever it appears: CRBA, ABA, RNEA,
+//! `M⁻¹`, the fused pass and the kinetic energy, so their identities hold
+//! with it.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 
@@ -326,6 +331,12 @@ fn rnea_after_kinematics(model: &Model, data: &mut Data, v: Option<&[f64]>, a: O
             data.f[j.parent] += fp;
         }
     }
+    if let Some(a) = a {
+        // The armature's inertia moves with its joint's rate alone.
+        for ((t, ak), arm) in data.tau.iter_mut().zip(a).zip(model.armature()) {
+            *t += arm * ak;
+        }
+    }
 }
 
 /// Composite rigid-body algorithm: the mass matrix `M(q)`, both triangles, into `data.mass_matrix`.
@@ -371,6 +382,9 @@ fn crba_after_jacobians(model: &Model, data: &mut Data) {
             }
         }
         data.ycrb[j.parent] += y;
+    }
+    for (k, arm) in model.armature().iter().enumerate() {
+        m[k + n * k] += arm;
     }
 }
 /// Articulated-body algorithm: `q̈ = M⁻¹ (τ − b − g)`, into `data.ddq`.
@@ -426,7 +440,8 @@ pub fn aba<'d>(
                     (JointKind::Revolute { .. }, Axis::Z) => ia.column(5).into_owned(),
                     _ => ia * s,
                 };
-                let d = s.dot(&u);
+                // The armature adds to the joint-space inertia D = Sᵀ Iᴬ S only.
+                let d = s.dot(&u) + model.armature()[iv];
                 let dinv = if d > 0.0 { 1.0 / d } else { 0.0 };
                 let ub = tau[iv] - s.dot(&pa);
                 data.u[i] = u;
@@ -754,12 +769,14 @@ pub fn com_velocity(data: &mut Data, v: &[f64]) -> Vector3<f64> {
     cv
 }
 
-/// Kinetic energy `½ vᵀ M v` from the body twists of a velocity pass.
+/// Kinetic energy `½ vᵀ M v` from the body twists of a velocity pass (and the armature).
 pub fn kinetic_energy(model: &Model, data: &mut Data, q: &[f64], v: &[f64]) -> f64 {
     forward_kinematics_velocity(model, data, q, v);
-    (1..model.njoints())
+    let bodies: f64 = (1..model.njoints())
         .map(|i| 0.5 * data.v[i].dot_force(&model.inertias[i].mul_motion(&data.v[i])))
-        .sum()
+        .sum();
+    let armature: f64 = model.armature().iter().zip(v).map(|(a, vk)| 0.5 * a * vk * vk).sum();
+    bodies + armature
 }
 
 /// Potential energy `−m gᵀ c` of gravity.
@@ -803,9 +820,14 @@ mod tests {
 
     fn models() -> Vec<Model> {
         let hume = include_str!("../../deploy/robots/hume/hume.urdf");
+        let mut geared = model_from_urdf_str(TREE, "tree.urdf").unwrap();
+        for i in 2..geared.njoints() {
+            geared.set_armature(i, 0.01 * i as f64);
+        }
         vec![
             model_from_urdf_str(hume, "hume.urdf").unwrap(),
             model_from_urdf_str(TREE, "tree.urdf").unwrap(),
+            geared,
         ]
     }
 

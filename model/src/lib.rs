@@ -1,7 +1,7 @@
 //! Robot description and rigid-body dynamics for floating-base robots.
 //!
 //! - [`urdf`]: URDF → [`Model`] under a free-flyer base, Pinocchio's joint order.
-//! - [`config`]: the robot config (feet, actuated joints, limits, SEA parameters).
+//! - [`config`]: the robot config (feet, actuated joints, limits, drives: SEA or geared).
 //! - [`dynamics`]: kinematics, Jacobians, RNEA, CRBA, ABA, M⁻¹, CoM, all
 //!   allocation-free on a preallocated [`Data`].
 //! - [`configuration`]: integrate/difference on SE(3) × Rⁿ.

@@ -112,6 +112,10 @@ pub struct Model {
     pub supports: Vec<Vec<usize>>,
     /// For each dof, the dof it hangs from (`usize::MAX` at the root): the sparsity of the mass matrix.
     pub dof_parent: Vec<usize>,
+    /// Per dof, an inertia added to the mass matrix's diagonal (Pinocchio's
+    /// `armature`): the reflected rotor inertia `N² J` of a rigid gearbox. Zero
+    /// unless set with [`Model::set_armature`]; always zero on the free flyer.
+    armature: Vec<f64>,
 }
 
 pub const GRAVITY: f64 = 9.81;
@@ -137,6 +141,34 @@ impl Model {
     /// Names of the movable joints in `q`/`v` order (free flyer first).
     pub fn joint_names(&self) -> impl Iterator<Item = &str> {
         self.joints.iter().skip(1).map(|j| j.name.as_str())
+    }
+
+    /// The armature of every dof (length `nv`), kg·m² (kg for a prismatic joint).
+    pub fn armature(&self) -> &[f64] {
+        &self.armature
+    }
+
+    /// Sets the armature of the 1-DoF joint `joint`: an inertia that moves
+    /// with the joint's rate alone, added to `M[v, v]` by CRBA, to `D` of
+    /// ABA, to RNEA as `armature · q̈` and to the kinetic energy as
+    /// `½ armature q̇²`. This is the usual model of a geared motor's rotor; it
+    /// leaves out the rotor's gyroscopic coupling with the rest of the robot.
+    ///
+    /// # Panics
+    /// If `joint` is the universe or the free flyer, or `armature` is not finite and ≥ 0.
+    pub fn set_armature(&mut self, joint: usize, armature: f64) {
+        let j = &self.joints[joint];
+        assert!(
+            joint > 0 && j.nv() == 1,
+            "armature on joint {joint} (\"{}\"): only 1-DoF joints take an armature",
+            j.name
+        );
+        assert!(
+            armature.is_finite() && armature >= 0.0,
+            "armature {armature} on \"{}\" must be finite and ≥ 0",
+            j.name
+        );
+        self.armature[j.idx_v] = armature;
     }
 
     /// Attach an extra frame to the body of `parent_joint`.
@@ -189,6 +221,7 @@ impl Model {
             gravity: Vector3::new(0.0, 0.0, -GRAVITY),
             supports,
             dof_parent,
+            armature: vec![0.0; nv],
         }
     }
 }

@@ -1,6 +1,7 @@
 //! Identities every correct rigid-body implementation satisfies, on random
 //! states of Hume and of a generated tree with prismatic, continuous and fixed
-//! joints, unaligned axes and full inertia tensors.
+//! joints, unaligned axes and full inertia tensors, with and without an
+//! armature on its joints.
 //!
 //! Tolerances: algebraic identities hold to 1e-9 relative (they are exact up
 //! to rounding); checks against central finite differences with step 1e-6
@@ -53,8 +54,20 @@ fn shifted(model: &Model, q: &[f64], v: &[f64], t: f64) -> Vec<f64> {
     out
 }
 
-fn models() -> [Model; 2] {
-    [hume(), tree()]
+/// The tree with an armature on every 1-DoF joint (a geared motor's
+/// reflected rotor inertia), of the order of the bodies' own inertias, so
+/// every identity below also holds with it.
+fn tree_with_armature() -> Model {
+    let mut model = tree();
+    model.name.push_str("+armature");
+    for i in 2..model.njoints() {
+        model.set_armature(i, 0.004 * i as f64);
+    }
+    model
+}
+
+fn models() -> [Model; 3] {
+    [hume(), tree(), tree_with_armature()]
 }
 
 proptest! {
