@@ -77,7 +77,10 @@ impl ControlStack {
         terrain: Arc<dyn HeightSurface>,
     ) -> Result<Self, ControlError> {
         controller.configure(&robot)?;
-        let params = JointImpedanceParams::default();
+        let params = JointImpedanceParams {
+            frequency: gait.startup_frequency,
+            ..JointImpedanceParams::default()
+        };
         let mut startup = JointImpedance::new(params.clone())?;
         startup.configure(&robot)?;
         // Stand over the first stance foot while held: the weight shift.

@@ -5,6 +5,7 @@
 pub mod api;
 pub mod app;
 pub mod config;
+pub mod generate;
 pub mod hardware;
 pub mod http;
 pub mod planning;

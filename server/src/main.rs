@@ -31,6 +31,8 @@ enum Command {
     Simulate(cli::simulate::SimulateArgs),
     /// The simulated SEA hardware as a Zenoh node (lockstep or real time).
     Bridge(cli::bridge::BridgeArgs),
+    /// Robot descriptions: `generate` point-foot bipeds as URDF + TOML with a walking scenario.
+    Robot(cli::robot::RobotArgs),
 }
 
 /// Logs go to stderr (stdout carries the tools' JSON); `RUST_LOG` overrides the filter.
@@ -53,6 +55,7 @@ fn main() -> std::process::ExitCode {
         Command::Walk(args) => cli::walk::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bridge(args) => cli::bridge::run(args),
+        Command::Robot(args) => cli::robot::run(args),
     };
     match result {
         Ok(()) => std::process::ExitCode::SUCCESS,

@@ -97,6 +97,10 @@ pub struct GaitParams {
     pub start_offset: f64,
     /// Start-up: dual support after the harness lets go, before the first step, s.
     pub release: f64,
+    /// Start-up: natural frequency of the joint-impedance posture hold
+    /// that carries the robot onto its feet, Hz (its stiffness is the leg's
+    /// joint inertia times ω², so a small robot needs a higher one).
+    pub startup_frequency: f64,
     /// Fall: torso tilt beyond this, rad.
     pub max_tilt: f64,
     /// Fall: CoM height above the stance foot below this share of the surface's.
@@ -147,6 +151,7 @@ impl Default for GaitParams {
             height_rise: 1.0,
             start_offset: 0.07,
             release: 0.1,
+            startup_frequency: 3.0,
             max_tilt: 0.5,
             min_height_ratio: 0.7,
             max_lean: 0.6,
@@ -252,6 +257,12 @@ impl PluginParams for GaitParams {
         .range(0.0, 0.5),
         ParamSpec::new("release", ParamKind::Number, "start-up: dual support as the harness lets go, before the first step (s)")
             .range(0.0, 10.0),
+        ParamSpec::new(
+            "startup_frequency",
+            ParamKind::Number,
+            "start-up: natural frequency of the joint-impedance posture hold (Hz)",
+        )
+        .positive_range(0.0, 100.0),
         ParamSpec::new("max_tilt", ParamKind::Number, "fall: torso tilt (rad)")
             .positive_range(0.0, 1.5),
         ParamSpec::new("min_height_ratio", ParamKind::Number, "fall: CoM height share")

@@ -4,6 +4,7 @@ pub mod bridge;
 pub mod dynamics;
 pub mod pipwalk;
 pub mod plan;
+pub mod robot;
 pub mod serve;
 pub mod simulate;
 pub mod walk;
