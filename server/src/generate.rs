@@ -287,6 +287,12 @@ impl BipedSpec {
         ] {
             let _ = writeln!(s, "{k} = {val}");
         }
+        // The goal bias's saturation is a length too.
+        let _ = write!(
+            s,
+            "\n[planner]\nkind = \"newton\"\nparams = {{ goal_saturation = {} }}\n",
+            pair(0.0891 * l, 0.0223 * l)
+        );
         let k3 = rate * rate * rate;
         let _ = write!(
             s,
@@ -360,4 +366,112 @@ fn f(v: f64) -> String {
     let s = format!("{v:.6e}");
     let parsed: f64 = s.parse().unwrap_or(v);
     format!("{parsed}")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use pointfoot_model::config::Robot;
+
+    /// Writes `spec` into a fresh directory and loads it as the server would.
+    fn load(spec: &BipedSpec) -> (Robot, std::path::PathBuf) {
+        let dir = std::env::temp_dir().join(format!(
+            "pointfoot-generate-{}-{}",
+            std::process::id(),
+            spec.name
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join(format!("{}.urdf", spec.name)), spec.urdf()).unwrap();
+        std::fs::write(dir.join(format!("{}.toml", spec.name)), spec.robot_toml()).unwrap();
+        let robot = Robot::load(dir.join(format!("{}.toml", spec.name))).unwrap();
+        (robot, dir)
+    }
+
+    /// The description is what the spec says: total mass (to the 6 digits
+    /// written), leg length from the hip axis to the foot, hip width, and a
+    /// geared robot's armature N²J.
+    #[test]
+    fn a_generated_biped_has_the_figures_it_was_asked_for() {
+        let spec = BipedSpec {
+            name: "check".into(),
+            mass: 7.5,
+            leg_length: 0.42,
+            hip_width: 0.15,
+            actuator: ActuatorSpec::Geared { gear_ratio: 25.0 },
+            ..BipedSpec::default()
+        };
+        spec.validate().unwrap();
+        let (robot, _) = load(&spec);
+        assert!((robot.model.total_mass() - 7.5).abs() < 1e-4, "{}", robot.model.total_mass());
+        let model = &robot.model;
+        let mut data = pointfoot_model::Data::new(model);
+        let q = pointfoot_model::configuration::neutral(model);
+        pointfoot_model::dynamics::forward_kinematics(model, &mut data, &q);
+        let feet = robot
+            .foot_frames
+            .map(|f| pointfoot_model::dynamics::frame_placement(model, &data, f).translation);
+        let drop = 0.0394 * 0.42;
+        for foot in feet {
+            assert!((foot.z + drop + 0.42).abs() < 1e-6, "{foot:?}");
+        }
+        assert!(((feet[1].y - feet[0].y) - 0.15).abs() < 1e-6);
+        let knee = &robot.config.actuators[2];
+        let expected = 0.00464 * 7.5 * 0.42 * 0.42;
+        assert!((knee.armature() - expected).abs() < 1e-6 * expected, "{}", knee.armature());
+    }
+
+    /// At Hume's size and mass the derived figures are Hume's (to the
+    /// rounding of the dimensionless numbers, 0.5 %).
+    #[test]
+    fn at_humes_size_the_derived_figures_are_humes() {
+        let s: toml::Table = toml::from_str(&BipedSpec::default().scenario(10, 1)).unwrap();
+        let gait = s["gait"].as_table().unwrap();
+        let num = |v: &toml::Value| v.as_float().or(v.as_integer().map(|i| i as f64)).unwrap();
+        for (key, hume) in [
+            ("lift", 0.15),
+            ("land", 0.18),
+            ("lift_height", 0.05),
+            ("handover", 0.5),
+            ("startup_frequency", 3.0),
+            ("width_target", 0.3),
+        ] {
+            let v = num(&gait[key]);
+            assert!((v / hume - 1.0).abs() < 5e-3, "{key}: {v} against {hume}");
+        }
+        let t = gait["t_reversal"].as_array().unwrap();
+        assert!((num(&t[0]) / 0.24 - 1.0).abs() < 5e-3);
+        assert!((num(&s["com_height"]) / 0.85 - 1.0).abs() < 5e-3);
+        let ct = num(&s["bridge"]["sensors"]["contact_threshold"]);
+        assert!((ct / 20.0 - 1.0).abs() < 5e-3, "{ct}");
+    }
+
+    #[test]
+    fn bad_specs_name_their_field() {
+        for (spec, field) in [
+            (BipedSpec { mass: -1.0, ..BipedSpec::default() }, "mass"),
+            (BipedSpec { leg_length: f64::NAN, ..BipedSpec::default() }, "leg_length"),
+            (BipedSpec { torso_share: 0.7, ..BipedSpec::default() }, "torso_share"),
+            (
+                BipedSpec {
+                    actuator: ActuatorSpec::Geared { gear_ratio: 0.0 },
+                    ..BipedSpec::default()
+                },
+                "actuator.gear_ratio",
+            ),
+        ] {
+            let e = spec.validate().unwrap_err();
+            assert_eq!(e.field, field, "{e}");
+        }
+    }
+
+    /// Random bipeds stay inside the ranges the issue names and validate.
+    #[test]
+    fn random_bipeds_span_the_ranges() {
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(3);
+        for k in 0..200 {
+            let s = BipedSpec::random(&format!("r{k}"), &mut rng, k % 2 == 0);
+            s.validate().unwrap();
+            assert!((1.0..=60.0).contains(&s.mass) && (0.2..=1.0).contains(&s.leg_length));
+        }
+    }
 }

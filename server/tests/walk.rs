@@ -257,3 +257,44 @@ fn leaving_the_ground_map_is_reported() {
     let start = r.trace.path.first().map_or(0.0, |p| p[0]);
     assert!(t > 4.0 && start < 0.6, "left at {t} s");
 }
+
+/// Generated bipeds (`pointfoot robot generate`), each written as URDF +
+/// robot TOML with its walking scenario, walk 200 steps in place on flat
+/// ground with the same code: masses 1-60 kg, legs 0.2-1.0 m, SEAs and
+/// geared drives. (The documented family and its falls: docs/walking.md,
+/// "Generated robots".)
+#[test]
+fn generated_bipeds_walk_200_steps() {
+    use pointfoot_server::generate::{ActuatorSpec, BipedSpec};
+    let dir = std::env::temp_dir().join(format!("pointfoot-generated-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let geared = ActuatorSpec::Geared { gear_ratio: 30.0 };
+    for (mass, leg, actuator) in [
+        (1.0, 0.2, geared),
+        (5.0, 0.5, geared),
+        (20.0, 1.0, geared),
+        (60.0, 0.5, geared),
+        (1.0, 0.2, ActuatorSpec::Sea),
+        (5.0, 0.5, ActuatorSpec::Sea),
+        (20.0, 0.5, ActuatorSpec::Sea),
+        (60.0, 0.2, ActuatorSpec::Sea),
+    ] {
+        let kind = if actuator == ActuatorSpec::Sea { "sea" } else { "geared" };
+        let name = format!("m{mass}-l{leg}-{kind}");
+        let spec = BipedSpec {
+            name: name.clone(),
+            mass,
+            leg_length: leg,
+            hip_width: 0.311 * leg,
+            actuator,
+            ..BipedSpec::default()
+        };
+        std::fs::write(dir.join(format!("{name}.urdf")), spec.urdf()).unwrap();
+        std::fs::write(dir.join(format!("{name}.toml")), spec.robot_toml()).unwrap();
+        let sc: Scenario = toml::from_str(&spec.scenario(200, 1)).unwrap();
+        let s = walk::run(&sc.resolve(&dir).unwrap()).unwrap().summary;
+        assert!(!s.fell, "{name} fell at step {} ({:?})", s.steps, s.fall_reason);
+        assert_eq!((s.steps, s.actuators), (200, kind), "{name}");
+        assert!(s.com_height_error_rms < 0.01 * leg, "{name}: {}", s.com_height_error_rms);
+    }
+}

@@ -102,13 +102,14 @@ fn bare_robot(urdf: &PathBuf) -> anyhow::Result<Robot> {
             position_limits: [f64::NEG_INFINITY, f64::INFINITY],
             velocity_limit: f64::INFINITY,
             torque_limit: f64::INFINITY,
-            sea: Sea {
+            sea: Some(Sea {
                 stiffness: 1.0,
                 rotor_inertia: 1.0,
                 damping: 0.0,
                 friction: 0.0,
                 spring_damping: 0.0,
-            },
+            }),
+            geared: None,
         })
         .collect();
     let config = RobotConfig {

@@ -48,7 +48,7 @@ pub const PLAN_DELAY: f64 = 0.02;
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub seed: u64,
-    /// `sea` or `ideal` (torque sources).
+    /// `sea`, `geared`, `mixed` (the robot's drives) or `ideal` (torque sources).
     pub actuators: &'static str,
     pub steps: u64,
     pub fell: bool,
@@ -653,7 +653,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
     let fall_at = fall.as_ref().map(|f| f.0);
     let summary = Summary {
         seed: s.seed,
-        actuators: if r.bridge.actuators.ideal { "ideal" } else { "sea" },
+        actuators: actuator_label(r),
         steps,
         fell: fall.is_some(),
         fall_time: fall.as_ref().map(|f| f.0),
@@ -698,6 +698,19 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         elevation_fit: r.elevation_fit,
     };
     Ok(WalkResult { summary, trace })
+}
+
+/// `ideal` (torque sources), else the robot's drives: `sea`, `geared` or `mixed`.
+fn actuator_label(r: &Resolved) -> &'static str {
+    if r.bridge.actuators.ideal {
+        return "ideal";
+    }
+    let geared = r.robot.config.actuators.iter().filter(|a| a.geared.is_some()).count();
+    match geared {
+        0 => "sea",
+        n if n == r.robot.config.actuators.len() => "geared",
+        _ => "mixed",
+    }
 }
 
 #[cfg(test)]
