@@ -103,23 +103,13 @@ impl ElevationMap {
     }
 
     fn sample(&self, world: &dyn HeightSurface, seed: u64) -> Result<Vec<[f64; 3]>> {
-        if !(self.half_size.is_finite() && self.half_size > 0.0) {
-            bail!("scenario field `elevation_map.half_size`: {} must be > 0 m", self.half_size);
-        }
-        let n = (2.0 * self.half_size / self.spacing).round() + 1.0;
-        if !(self.spacing.is_finite() && self.spacing > 0.0 && n <= 1001.0) {
-            bail!(
-                "scenario field `elevation_map.spacing`: {} m must be > 0 and give at most 1001 samples a side ({n} here)",
-                self.spacing
-            );
-        }
+        let n = super::scenario::square_nodes("elevation_map", self.half_size, self.spacing, 1001)?;
         if !(self.noise.is_finite() && (0.0..=0.1).contains(&self.noise)) {
             bail!("scenario field `elevation_map.noise`: {} must be in [0, 0.1] m", self.noise);
         }
         if !self.center.iter().all(|c| c.is_finite()) {
             bail!("scenario field `elevation_map.center`: {:?} must be finite", self.center);
         }
-        let n = n as usize;
         let mut rng = ChaCha8Rng::seed_from_u64(seed ^ NOISE_STREAM);
         let [cx, cy] = self.center;
         let mut out = Vec::with_capacity(n * n);

@@ -134,20 +134,25 @@ impl GroundMap {
         if let Some(height) = terrain.flat_height() {
             return Ok(GroundConfig::Plane { height, slope: [0.0, 0.0] });
         }
-        if !(self.half_size.is_finite() && self.half_size > 0.0) {
-            bail!("scenario field `ground_map.half_size`: {} must be > 0 m", self.half_size);
-        }
-        let nodes = (2.0 * self.half_size / self.spacing).round() + 1.0;
-        if !(self.spacing.is_finite() && self.spacing > 0.0 && nodes <= 4001.0) {
-            bail!(
-                "scenario field `ground_map.spacing`: {} m must be > 0 and give at most 4001 nodes a side ({nodes} here)",
-                self.spacing
-            );
-        }
-        let n = nodes as usize;
+        let n = square_nodes("ground_map", self.half_size, self.spacing, 4001)?;
         let origin = [-self.half_size, -self.half_size];
         Ok(GroundConfig::sampled(origin, self.spacing, n, n, |x, y| terrain.height(x, y)))
     }
+}
+
+/// Nodes a side of a square grid of `spacing` over ±`half_size`, at most
+/// `max`; errors name `<table>.half_size` or `<table>.spacing`.
+pub(super) fn square_nodes(table: &str, half_size: f64, spacing: f64, max: usize) -> Result<usize> {
+    if !(half_size.is_finite() && half_size > 0.0) {
+        bail!("scenario field `{table}.half_size`: {half_size} must be > 0 m");
+    }
+    let nodes = (2.0 * half_size / spacing).round() + 1.0;
+    if !(spacing.is_finite() && spacing > 0.0 && nodes <= max as f64) {
+        bail!(
+            "scenario field `{table}.spacing`: {spacing} m must be > 0 and give at most {max} nodes a side ({nodes} here)"
+        );
+    }
+    Ok(nodes as usize)
 }
 
 /// A goal as on the API, with the robot time at which it is set.
