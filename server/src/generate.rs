@@ -283,6 +283,11 @@ impl BipedSpec {
             ("start_offset", f(0.2505 * w)),
             ("release", f(0.331 * t)),
             ("max_lean", f(0.669 * l)),
+            // A fixed outward bias gives a SEA robot its walk width; the
+            // steering towards `width_target` is for stiff drives, which walk
+            // too wide without it (docs/walking.md). On SEA robots it made the
+            // first steps fail at some sizes (the family of "Generated robots").
+            ("width_gain", f(if self.actuator == ActuatorSpec::Sea { 0.0 } else { 0.03 })),
             ("startup_frequency", f(0.9075 * hz)),
         ] {
             let _ = writeln!(s, "{k} = {val}");

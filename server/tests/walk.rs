@@ -277,7 +277,7 @@ fn generated_bipeds_walk_200_steps() {
         (1.0, 0.2, ActuatorSpec::Sea),
         (5.0, 0.5, ActuatorSpec::Sea),
         (20.0, 0.5, ActuatorSpec::Sea),
-        (60.0, 0.2, ActuatorSpec::Sea),
+        (60.0, 1.0, ActuatorSpec::Sea),
     ] {
         let kind = if actuator == ActuatorSpec::Sea { "sea" } else { "geared" };
         let name = format!("m{mass}-l{leg}-{kind}");
