@@ -13,6 +13,7 @@ use std::collections::BTreeSet;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 use common::Walk;
+use pointfoot_control::walking::GaitParams;
 
 thread_local! {
     static COUNTING: Cell<bool> = const { Cell::new(false) };
@@ -64,10 +65,10 @@ fn counting<T>(f: impl FnOnce() -> T) -> T {
     out
 }
 
-#[test]
-fn walking_ticks_allocate_nothing_in_any_phase() {
+/// Walks `STEPS` steps counting the loop's allocations; returns the walk and
+/// the phases it went through.
+fn walk_counting(mut walk: Walk) -> (Walk, BTreeSet<String>, u64) {
     const STEPS: u64 = 30;
-    let mut walk = Walk::new();
     let mut phases = BTreeSet::new();
     let mut ticks = 0u64;
     for _ in 0..60_000 {
@@ -81,6 +82,12 @@ fn walking_ticks_allocate_nothing_in_any_phase() {
         ticks += 1;
     }
     assert!(walk.stack.machine().steps() >= STEPS, "walked {} steps", walk.stack.machine().steps());
+    (walk, phases, ticks)
+}
+
+#[test]
+fn walking_ticks_allocate_nothing_in_any_phase() {
+    let (_, phases, ticks) = walk_counting(Walk::new());
     for phase in ["DualSupport", "SupportToLift", "Lift", "Land", "LandToSupport"] {
         assert!(phases.contains(phase), "never in {phase}: {phases:?}");
     }
@@ -89,6 +96,18 @@ fn walking_ticks_allocate_nothing_in_any_phase() {
         0,
         "allocations or frees in {ticks} ticks of the loop's part ({phases:?})"
     );
+
+    // Retiming (`step_time_scale`) runs its LIPM candidates in the loop: with
+    // the lateral reach cut to 0.35 m and no threshold, plans are retimed.
+    let gait = GaitParams {
+        step_time_scale: [0.7, 1.3],
+        retime_threshold: 0.0,
+        step_y: [0.1, 0.35],
+        ..GaitParams::default()
+    };
+    let (walk, _, ticks) = walk_counting(Walk::with_gait(gait));
+    assert!(walk.stack.machine().retimed_plans() > 0, "no plan was retimed");
+    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations in {ticks} retimed ticks");
 
     // The instrument sees what it should.
     counting(|| drop(std::hint::black_box(Vec::<f64>::with_capacity(4))));

@@ -43,19 +43,19 @@ impl Walk {
     /// The default bridge (SEAs, contacts, sensor noise), WBOSC, the default
     /// gait, a flat CoM surface at 0.85 m, the Newton planner holding the start.
     pub fn new() -> Self {
+        Self::with_gait(GaitParams::default())
+    }
+
+    /// [`Walk::new`] with other gait parameters.
+    pub fn with_gait(gait: GaitParams) -> Self {
         let robot = hume();
         let bridge = Bridge::new(robot.clone(), &BridgeConfig::default()).unwrap();
         let surface: Arc<dyn HeightSurface> = Arc::new(Flat { z0: 0.85 });
         let terrain: Arc<dyn HeightSurface> = Arc::new(Flat { z0: 0.0 });
         let controller = Box::new(WboscController::new(WboscParams::default()));
-        let stack = ControlStack::new(
-            robot.clone(),
-            controller,
-            GaitParams::default(),
-            surface.clone(),
-            terrain.clone(),
-        )
-        .unwrap();
+        let stack =
+            ControlStack::new(robot.clone(), controller, gait, surface.clone(), terrain.clone())
+                .unwrap();
         let n = robot.config.actuators.len();
         Walk {
             stack,
