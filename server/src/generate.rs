@@ -216,20 +216,21 @@ impl BipedSpec {
                 ("hip", [-1.745329, 1.745329], el, 0.00464),
                 ("knee", [-0.349066, 3.490659], el, 0.00464),
             ] {
+                // Both drives reflect the same inertia to the joint (a SEA's
+                // rotor behind its spring, a gearbox's as N²J) and lose the
+                // same damping and friction.
+                let losses =
+                    format!("damping = {}, friction = {}", f(0.0161 * ml2 * rate), f(0.00243 * tq));
                 let drive = match self.actuator {
                     ActuatorSpec::Sea => format!(
-                        "sea = {{ stiffness = {}, rotor_inertia = {}, damping = {}, friction = {} }}",
+                        "sea = {{ stiffness = {}, rotor_inertia = {}, {losses} }}",
                         f(1.95 * tq),
                         f(inertia * ml2),
-                        f(0.0161 * ml2 * rate),
-                        f(0.00243 * tq)
                     ),
                     ActuatorSpec::Geared { gear_ratio } => format!(
-                        "geared = {{ gear_ratio = {}, rotor_inertia = {}, damping = {}, friction = {} }}",
+                        "geared = {{ gear_ratio = {}, rotor_inertia = {}, {losses} }}",
                         f(gear_ratio),
                         f(inertia * ml2 / (gear_ratio * gear_ratio)),
-                        f(0.0161 * ml2 * rate),
-                        f(0.00243 * tq)
                     ),
                 };
                 let _ = write!(
