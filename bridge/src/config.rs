@@ -7,6 +7,19 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::BridgeError;
+use pointfoot_model::config::Robot;
+
+/// Merges `over` into `base`: tables recursively, anything else replaced.
+pub fn merge(base: &mut toml::Table, over: &toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            _ => {
+                base.insert(k.clone(), v.clone());
+            }
+        }
+    }
+}
 
 /// Everything the simulated hardware needs besides the robot description.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -500,13 +513,75 @@ impl TorqueGains {
 }
 
 impl BridgeConfig {
+    /// The defaults for `robot`: what depends on the robot's size (the
+    /// harness, the first pose, the foot's contact stiffness and switch
+    /// threshold, the joint stops and damping, the torque sensor's noise)
+    /// scaled from its model, as Hume's rig in Hume's units (lengths in leg
+    /// lengths L, forces in Mg, times in √(L/g)), then the robot config's
+    /// own `[simulation]` table over them.
+    pub fn for_robot(robot: &Robot) -> Result<BridgeConfig, BridgeError> {
+        let d = robot.dimensions()?;
+        let (l, m) = (d.leg_length, d.mass);
+        let (mg, tq, rate, v) = (d.force(), d.torque(), 1.0 / d.time(), d.velocity());
+        let ml2 = m * l * l;
+        let mut cfg = BridgeConfig::default();
+        let h = &mut cfg.harness;
+        h.anchor = [0.0, 0.0, 1.114 * l];
+        h.rope_height = 0.669 * l;
+        h.held_stiffness = 78.3 * mg / l;
+        h.held_damping = 12.94 * m * rate;
+        h.held_rotational_stiffness = 9.72 * tq;
+        h.held_rotational_damping = 1.607 * ml2 * rate;
+        h.rope_stiffness = 19.57 * mg / l;
+        h.rope_damping = 5.18 * m * rate;
+        h.lower_speed = 0.0337 * v;
+        cfg.initial.base_position = [0.0, 0.0, 1.114 * l];
+        cfg.initial.joints = robot.posture_joints();
+        cfg.sensors.contact_threshold = 0.0872 * mg;
+        cfg.sensors.torque_noise = 2.43e-4 * tq;
+        cfg.actuators.safe_damping = 0.1286 * ml2 * rate;
+        cfg.physics.stop_stiffness = 9.72 * tq;
+        cfg.physics.stop_damping = 0.3215 * ml2 * rate;
+        // Hunt-Crossley: the same penetration under the robot's weight, in L.
+        cfg.contact.stiffness = 18535.0 * mg / l.powf(1.5);
+        cfg.contact.tangential_stiffness = 391.0 * mg / l;
+        cfg.contact.tangential_damping = 3.88 * m * rate;
+        let name = format!("robot {} [simulation]", robot.config.name);
+        cfg.merged(&robot.config.simulation, &name)
+    }
+
+    /// This config with the keys of `over` replaced (tables merged
+    /// recursively), validated; `what` names `over` in errors.
+    pub fn merged(&self, over: &toml::Table, what: &str) -> Result<BridgeConfig, BridgeError> {
+        let parse = |e: &dyn std::fmt::Display| BridgeError::Parse {
+            file: what.to_owned(),
+            reason: e.to_string(),
+        };
+        let mut base = toml::Table::try_from(self).map_err(|e| parse(&e))?;
+        merge(&mut base, over);
+        let cfg: BridgeConfig = toml::Value::Table(base).try_into().map_err(|e| parse(&e))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
     /// Parses a TOML file; the robot path is made relative to the file.
     pub fn from_file(path: impl AsRef<Path>) -> Result<BridgeConfig, BridgeError> {
+        Self::from_file_over(path, &BridgeConfig::default())
+    }
+
+    /// Parses a TOML file over `base` (a robot's defaults, from
+    /// [`BridgeConfig::for_robot`]); the robot path is made relative to the file.
+    pub fn from_file_over(
+        path: impl AsRef<Path>,
+        base: &BridgeConfig,
+    ) -> Result<BridgeConfig, BridgeError> {
         let path = path.as_ref();
         let file = path.display().to_string();
         let text = std::fs::read_to_string(path)
             .map_err(|e| BridgeError::Parse { file: file.clone(), reason: e.to_string() })?;
-        let mut cfg = Self::from_toml_str(&text, &file)?;
+        let table: toml::Table = toml::from_str(&text)
+            .map_err(|e| BridgeError::Parse { file: file.clone(), reason: e.to_string() })?;
+        let mut cfg = base.merged(&table, &file)?;
         if let Some(dir) = path.parent() {
             if cfg.robot.is_relative() {
                 cfg.robot = dir.join(&cfg.robot);
@@ -517,6 +592,12 @@ impl BridgeConfig {
             }
         }
         Ok(cfg)
+    }
+
+    /// The robot config the file names (`robot`), before the rest is read:
+    /// its defaults are the base the file goes over.
+    pub fn robot_path(path: impl AsRef<Path>) -> Result<PathBuf, BridgeError> {
+        Ok(Self::from_file(path)?.robot)
     }
 
     pub fn from_toml_str(text: &str, file: &str) -> Result<BridgeConfig, BridgeError> {

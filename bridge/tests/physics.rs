@@ -171,6 +171,8 @@ fn puck() -> pointfoot_model::config::Robot {
         urdf: "puck.urdf".into(),
         feet: Feet { right: "foot_r".into(), left: "foot_l".into(), radius: 0.0 },
         actuators: vec![],
+        walking: Default::default(),
+        simulation: Default::default(),
     };
     cfg.bind(model, "puck").unwrap()
 }

@@ -9,6 +9,7 @@
 //! - [`reference`]: what the walking state machine asks of a whole-body controller.
 //! - [`tasks`]: PD + integral task feedback in natural units.
 //! - [`walking`]: the walking state machine (start-up, phases, planning requests, falls).
+//! - [`tuning`]: a robot's walking figures, its own or scaled from its model.
 //! - [`stack`]: estimator + state machine + controllers: one control tick.
 //! - [`wbosc`]: Whole-Body Operational Space Control under point contacts (BRIEF §4)
 //!   and the `wbosc` controller plugin.
@@ -25,6 +26,7 @@ pub mod reference;
 pub mod registry;
 pub mod stack;
 pub mod tasks;
+pub mod tuning;
 pub mod walking;
 pub mod wbosc;
 

@@ -15,10 +15,11 @@ use pointfoot_model::config::Robot;
 use pointfoot_plugins::HeightSurface;
 
 use crate::controller::{ControlError, JointCommand, WholeBodyController};
-use crate::damping::{Damping, DampingParams};
+use crate::damping::Damping;
 use crate::estimator::{Estimate, Estimator, Measurement};
 use crate::joint_impedance::{JointImpedance, JointImpedanceParams};
 use crate::reference::{Drive, Reference};
+use crate::tuning::Tuning;
 use crate::walking::posture::start_posture;
 use crate::walking::{GaitParams, ModeCommand, Phase, StateMachine, check_command};
 use pointfoot_plugins::Side;
@@ -77,8 +78,16 @@ impl ControlStack {
         terrain: Arc<dyn HeightSurface>,
     ) -> Result<Self, ControlError> {
         controller.configure(&robot)?;
+        // The posture and the safe damping are the robot's (its `[walking]`
+        // table, or scaled from its model).
+        let tuning = Tuning::for_robot(&robot)
+            .map_err(|e| ControlError::Param { field: "robot".into(), reason: e.to_string() })?;
+        let [abduction, hip, knee] = robot.posture();
         let params = JointImpedanceParams {
             frequency: gait.startup_frequency,
+            abduction,
+            hip,
+            knee,
             ..JointImpedanceParams::default()
         };
         let mut startup = JointImpedance::new(params.clone())?;
@@ -88,7 +97,7 @@ impl ControlStack {
         if let Some(posture) = start_posture(&robot, nominal, Side::Right, gait.start_offset) {
             startup.set_posture(&posture)?;
         }
-        let mut damping = Damping::new(DampingParams::default());
+        let mut damping = Damping::new(tuning.damping);
         damping.configure(&robot)?;
         let n = robot.config.actuators.len();
         let radius = robot.config.feet.radius;

@@ -27,7 +27,60 @@ pub struct RobotConfig {
     pub feet: Feet,
     /// Actuated joints in actuator order (Hume: right abduction, hip, knee, then left).
     pub actuators: Vec<Actuator>,
+    /// How this robot walks, where its figures are its own; what is not
+    /// given is scaled from the model's [`crate::Dimensions`] by the
+    /// controller (`pointfoot_control::tuning`).
+    #[serde(default, skip_serializing_if = "Walking::is_empty")]
+    pub walking: Walking,
+    /// The simulated bridge's figures for this robot (the tables and keys of
+    /// a bridge config: its harness, contact, foot switch...); what is not
+    /// given is scaled from the model by the bridge.
+    #[serde(default, skip_serializing_if = "toml::Table::is_empty")]
+    pub simulation: toml::Table,
 }
+
+/// `[walking]`: a robot's own walking figures. Every key is optional.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Walking {
+    /// Nominal CoM height above the ground, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub com_height: Option<f64>,
+    /// Standing posture of each leg, [abduction, hip, knee], rad: the
+    /// start-up controller's posture and the simulated robot's first pose.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub posture: Option<[f64; 3]>,
+    /// Robot time from power-on (hanging in the harness) until walking may
+    /// start, s: the harness has lowered the robot onto its feet.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start_time: Option<f64>,
+    /// The safe controller's joint damping, N·m·s/rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping: Option<f64>,
+    /// Gait parameters (the keys of `/api/v1/params`).
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub gait: toml::Table,
+    /// Parameters of the balancing controller (`wbosc`).
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub controller: toml::Table,
+    /// Parameters common to the footstep planners (e.g. `goal_saturation`).
+    #[serde(skip_serializing_if = "toml::Table::is_empty")]
+    pub planner: toml::Table,
+}
+
+impl Walking {
+    pub fn is_empty(&self) -> bool {
+        *self == Walking::default()
+    }
+}
+
+/// A leg's standing posture [abduction, hip, knee], rad, where the robot
+/// config gives none: the knee bent 55° and the hip −25°, which
+/// puts the foot under the hip with the torso upright for a thigh and shank
+/// of about equal length (joint signs as Hume's: hip and knee about +y, the
+/// knee bending positive).
+pub const DEFAULT_POSTURE: [f64; 3] =
+    [0.0, -25.0 * (std::f64::consts::PI / 180.0), 55.0 * (std::f64::consts::PI / 180.0)];
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -189,6 +242,26 @@ impl RobotConfig {
         if self.actuators.is_empty() {
             return Err(err("actuators".into(), "at least one actuator is needed".into()));
         }
+        let w = &self.walking;
+        for (f, v) in [
+            ("walking.com_height", w.com_height),
+            ("walking.start_time", w.start_time),
+            ("walking.damping", w.damping),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && v > 0.0)
+            {
+                return Err(err(f.into(), format!("{v} must be finite and > 0")));
+            }
+        }
+        if let Some(p) = w.posture
+            && !p.iter().all(|a| a.is_finite() && a.abs() <= 4.0)
+        {
+            return Err(err(
+                "walking.posture".into(),
+                format!("{p:?} must be angles within ±4 rad"),
+            ));
+        }
         if !(self.feet.radius.is_finite() && self.feet.radius >= 0.0) {
             return Err(err(
                 "feet.radius".into(),
@@ -252,6 +325,20 @@ impl RobotConfig {
         }
         debug_assert!(model.frames.iter().any(|f| f.kind == FrameKind::Body));
         Ok(Robot { config: self, model, foot_frames, v_index, q_index })
+    }
+}
+
+impl Robot {
+    /// Each leg's standing posture: `[walking] posture`, or [`DEFAULT_POSTURE`].
+    pub fn posture(&self) -> [f64; 3] {
+        self.config.walking.posture.unwrap_or(DEFAULT_POSTURE)
+    }
+
+    /// The standing posture in actuator order, for a robot of three
+    /// actuators per leg (abduction, hip, knee, right leg first).
+    pub fn posture_joints(&self) -> Vec<f64> {
+        let p = self.posture();
+        (0..self.config.actuators.len()).map(|k| p[k % 3]).collect()
     }
 }
 
@@ -478,10 +565,22 @@ mod tests {
             ),
             "{e}"
         );
-        let e = RobotConfig::from_toml_str(&format!("{text}\nbogus = 1\n"), "x.toml")
+        let e = RobotConfig::from_toml_str(&format!("bogus = 1\n{text}"), "x.toml")
             .unwrap_err()
             .to_string();
         assert!(e.contains("x.toml: line") && e.contains("bogus"), "{e}");
+        let e = RobotConfig::from_toml_str(
+            &text.replace("com_height = 0.85", "com_height = -1"),
+            "x.toml",
+        )
+        .unwrap_err()
+        .to_string();
+        assert_eq!(e, "x.toml: walking.com_height: -1 must be finite and > 0");
+        let e =
+            RobotConfig::from_toml_str(&text.replace("[walking]", "[walking]\nlift = 1"), "x.toml")
+                .unwrap_err()
+                .to_string();
+        assert!(e.contains("x.toml: line") && e.contains("lift"), "{e}");
         let model = crate::urdf::model_from_urdf_file(hume_dir().join("hume.urdf")).unwrap();
         let cfg =
             RobotConfig::from_toml_str(&text.replacen("\"r_foot\"", "\"nowhere\"", 1), "x.toml")

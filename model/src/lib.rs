@@ -12,6 +12,7 @@
 
 pub mod config;
 pub mod configuration;
+pub mod dimensions;
 pub mod dynamics;
 pub mod error;
 pub mod model;
@@ -19,6 +20,7 @@ pub mod spatial;
 pub mod urdf;
 
 pub use config::RobotConfig;
+pub use dimensions::Dimensions;
 pub use dynamics::Data;
 pub use error::{ModelError, StateError};
 pub use model::{Frame, FrameKind, Joint, JointKind, Model};

@@ -52,6 +52,22 @@ impl PluginSpecBody {
         }
         Value::Object(out)
     }
+
+    /// This spec with the robot's figures (`defaults`, from its
+    /// [`Tuning`](pointfoot_control::tuning::Tuning)) filled in where the
+    /// plugin takes them and the spec does not set them.
+    pub fn with_robot_defaults<T: ?Sized>(
+        &self,
+        registry: &Registry<T>,
+        defaults: &serde_json::Map<String, Value>,
+    ) -> PluginSpecBody {
+        let Ok(entry) = registry.entry(&self.kind) else {
+            return self.clone();
+        };
+        let params =
+            pointfoot_control::tuning::Tuning::fill(defaults, &(entry.schema)(), &self.params);
+        PluginSpecBody { kind: self.kind.clone(), params }
+    }
 }
 
 /// One available plugin of a slot.

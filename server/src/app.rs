@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 use pointfoot_bridge::wire::Disturbance;
 use pointfoot_control::CONTROLLERS;
 use pointfoot_control::stack::check_stack_command;
+use pointfoot_control::tuning::Tuning;
 use pointfoot_control::walking::{Event, GaitParams, ModeCommand, PlanTicket};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::registry::{PluginSpec, Registry};
@@ -205,6 +206,9 @@ pub struct RobotSummary {
 
 pub struct App {
     pub robot: Robot,
+    /// The robot's walking figures: what omitted gait and plugin
+    /// parameters take.
+    pub tuning: Tuning,
     control: Mutex<LoopHandle>,
     slots: Mutex<Slots>,
     /// The goal and the robot time it was set at (goals move in robot time,
@@ -280,6 +284,10 @@ impl App {
         token: Option<String>,
         zenoh: Option<zenoh::Session>,
     ) -> Result<App, ApiError> {
+        let tuning = Tuning::for_robot(&robot)
+            .map_err(|e| ApiError::new(422, "refused", e.to_string(), Some("robot".into())))?;
+        let surface = surface.with_robot_defaults(&SURFACES, &tuning.surface());
+        let planner = planner.with_robot_defaults(&PLANNERS, &tuning.planner);
         let s = SURFACES.build(&PluginSpec::with_params(&surface.kind, surface.params.clone()))?;
         let (planner, p) = build_planner(zenoh.as_ref(), &planner)?;
         let surface = PluginSpecBody { params: surface.with_defaults(&SURFACES), ..surface };
@@ -294,7 +302,8 @@ impl App {
                 controller,
             }),
             goal: Mutex::new(None),
-            gait: Mutex::new(GaitParams::default()),
+            gait: Mutex::new(tuning.gait),
+            tuning,
             bridge,
             estop_engaged: AtomicBool::new(false),
             link,
@@ -535,6 +544,12 @@ impl App {
     /// blocking-safe context.
     pub fn swap(&self, slot: &str, spec: PluginSpecBody) -> Result<SwapResult, ApiError> {
         let slot = Self::slot_name(slot)?;
+        // Omitted parameters take the robot's figures where it has them.
+        let spec = match slot {
+            "surface" => spec.with_robot_defaults(&SURFACES, &self.tuning.surface()),
+            "planner" => spec.with_robot_defaults(&PLANNERS, &self.tuning.planner),
+            _ => spec.with_robot_defaults(&CONTROLLERS, &self.tuning.controller),
+        };
         let ps = PluginSpec::with_params(&spec.kind, spec.params.clone());
         let refused = |e: ApiError| {
             self.counters.swaps_refused.fetch_add(1, Ordering::Relaxed);
@@ -650,10 +665,15 @@ impl App {
         *lock(&self.gait)
     }
 
+    /// The gait parameters' JSON schema, with the robot's figures as defaults.
+    pub fn gait_schema(&self) -> Value {
+        self.tuning.gait.schema_with_defaults()
+    }
+
     /// Validates and applies gait parameters (a whole set; omitted members
-    /// take their defaults): durations from the next phase, the rest at once.
+    /// take the robot's figures): durations from the next phase, the rest at once.
     pub fn set_gait(&self, params: &Value) -> Result<GaitParams, ApiError> {
-        let gait = GaitParams::from_json(params).map_err(ApiError::from_params)?;
+        let gait = self.tuning.gait.merged(params).map_err(ApiError::from_params)?;
         lock(&self.control)
             .request(Update::Gait(gait), Duration::from_secs(2))
             .map_err(swap_error)?;

@@ -11,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::api::PluginSpecBody;
 use crate::rt::{LoopConfig, Timing};
+use pointfoot_control::tuning::Tuning;
 use pointfoot_control::walking::GaitParams;
 
 const HUME_URDF: &str = include_str!("../../deploy/robots/hume/hume.urdf");
@@ -25,8 +26,9 @@ pub struct ServeConfig {
     pub plugins: PluginsSection,
     pub bridge: BridgeSection,
     pub zenoh: ZenohSection,
-    /// The walking state machine's parameters (the `/api/v1/params` body).
-    pub gait: GaitParams,
+    /// Overrides of the walking state machine's parameters (the keys of the
+    /// `/api/v1/params` body) over the robot's own ([`Tuning`]).
+    pub gait: toml::Table,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -120,7 +122,8 @@ impl Default for PluginsSection {
     fn default() -> Self {
         let spec = |kind: &str, params| PluginSpecBody { kind: kind.into(), params };
         PluginsSection {
-            surface: spec("flat", serde_json::json!({"z0": 0.85})),
+            // z0: the robot's CoM height (its `[walking] com_height`).
+            surface: spec("flat", serde_json::json!({})),
             planner: spec("newton", serde_json::json!({})),
             controller: spec("wbosc", serde_json::json!({})),
         }
@@ -244,20 +247,25 @@ impl ServeConfig {
         if !(rate.is_finite() && (0.0..=1000.0).contains(&rate)) {
             return err("zenoh.status_rate", format!("{rate} Hz is outside [0, 1000]"));
         }
-        let gait = serde_json::to_value(self.gait).unwrap_or_default();
-        if let Err(e) = GaitParams::from_json(&gait) {
+        if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
+            return err("http.bind", format!("`{}` is not an address:port", self.http.bind));
+        }
+        Ok(())
+    }
+
+    /// The gait the server starts with: `[gait]` over the robot's figures;
+    /// the error names the key.
+    pub fn gait(&self, tuning: &Tuning, file: &str) -> Result<GaitParams, ConfigError> {
+        let over = serde_json::to_value(&self.gait).unwrap_or_default();
+        tuning.gait.merged(&over).map_err(|e| {
             let (key, reason) = match e {
                 pointfoot_plugins::PluginError::InvalidParam { field, reason, .. } => {
                     (format!("gait.{field}"), reason)
                 }
                 other => ("gait".into(), other.to_string()),
             };
-            return err(&key, reason);
-        }
-        if self.http.bind.parse::<std::net::SocketAddr>().is_err() {
-            return err("http.bind", format!("`{}` is not an address:port", self.http.bind));
-        }
-        Ok(())
+            ConfigError { file: file.into(), key, reason }
+        })
     }
 
     pub fn loop_config(&self) -> LoopConfig {

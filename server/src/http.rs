@@ -232,8 +232,8 @@ async fn get_params(State(app): State<Arc<App>>) -> Json<Value> {
 }
 
 #[utoipa::path(get, path = "/api/v1/params/schema", responses((status = 200, description = "JSON schema of the gait parameters, with their defaults", body = Object)))]
-async fn get_params_schema() -> Json<Value> {
-    Json(pointfoot_control::walking::GaitParams::schema())
+async fn get_params_schema(State(app): State<Arc<App>>) -> Json<Value> {
+    Json(app.gait_schema())
 }
 
 #[utoipa::path(put, path = "/api/v1/params", request_body(content = Object, description = "a whole set; omitted members take their defaults"), responses((status = 200, description = "the gait parameters now", body = Object), (status = 422, body = ErrorBody)))]

@@ -143,7 +143,7 @@ pub fn dispatch(
             Ok(Answer::Json(Value::Null))
         }
         ("params", Method::Get) => json(app.gait()),
-        ("params/schema", Method::Get) => json(pointfoot_control::walking::GaitParams::schema()),
+        ("params/schema", Method::Get) => json(app.gait_schema()),
         ("params", Method::Put) => json(app.set_gait(&parse_json::<Value>(body()?)?)?),
         ("plan", Method::Post | Method::Put) => json(app.plan(parse_json::<PlanBody>(body()?)?)?),
         ("mode", Method::Get) => json(app.mode()),

@@ -160,6 +160,7 @@ impl Default for GaitParams {
 }
 
 pub const NAME: &str = "gait";
+const SUMMARY: &str = "walking state machine: phases, swing, planning, start-up, falls";
 
 impl PluginParams for GaitParams {
     const SPECS: &'static [ParamSpec] = &[
@@ -299,12 +300,29 @@ impl GaitParams {
         parse_params(NAME, value)
     }
 
+    /// These parameters with the members `over` gives replaced (`null` or
+    /// `{}`: unchanged), validated.
+    pub fn merged(&self, over: &Value) -> Result<GaitParams, PluginError> {
+        let mut base = match serde_json::to_value(self) {
+            Ok(Value::Object(m)) => m,
+            _ => serde_json::Map::new(),
+        };
+        base.extend(pointfoot_plugins::params::as_object(NAME, over)?);
+        parse_params(NAME, &Value::Object(base))
+    }
+
+    /// The JSON schema, with these parameters as the defaults (a robot's).
+    pub fn schema_with_defaults(&self) -> Value {
+        pointfoot_plugins::params::schema_of(
+            NAME,
+            SUMMARY,
+            &[(Self::SPECS, serde_json::to_value(self).unwrap_or(Value::Null))],
+        )
+    }
+
     /// The JSON schema, with the defaults.
     pub fn schema() -> Value {
-        schema_for::<GaitParams>(
-            NAME,
-            "walking state machine: phases, swing, planning, start-up, falls",
-        )
+        schema_for::<GaitParams>(NAME, SUMMARY)
     }
 
     /// Time from a touchdown to the next: one step.

@@ -28,8 +28,8 @@ fn role(k: usize) -> usize {
 /// The nominal per-leg posture `[abduction, hip, knee]` adjusted so that,
 /// with the torso upright, both feet are under the CoM in x and the `stance`
 /// foot is `lateral_offset` outside it in y. Newton on forward kinematics
-/// with finite-difference slopes; `None` if it does not converge to 0.1 mm
-/// within the joint limits.
+/// with a finite-difference Jacobian; `None` if it does not converge to
+/// 0.1 mm within the joint limits.
 pub fn start_posture(
     robot: &Robot,
     nominal: [f64; 3],
@@ -43,7 +43,7 @@ pub fn start_posture(
     let model = &robot.model;
     let mut data = Data::new(model);
     let mut q = pointfoot_model::configuration::neutral(model);
-    let mut posture: Vec<f64> = (0..n).map(|k| nominal[role(k)]).collect();
+    let start: Vec<f64> = (0..n).map(|k| nominal[role(k)]).collect();
     // Where the stance foot goes relative to the CoM: outwards, on its own side.
     let side_offset = [0.0, stance.lateral_sign() * lateral_offset];
     let stance = foot_index(stance);
@@ -63,25 +63,64 @@ pub fn start_posture(
             com[axis] + offset - feet[leg][axis]
         })
     };
-    for _ in 0..20 {
-        let r = residual(&posture, &mut q, &mut data);
-        if r.iter().all(|e| e.abs() < 1e-4) {
-            let within = posture.iter().zip(&robot.config.actuators).all(|(p, a)| {
-                let [lo, hi] = a.position_limits;
-                (lo..=hi).contains(p)
-            });
-            return within.then_some(posture);
-        }
-        // Each unknown mostly moves its own residual: a diagonal Newton step.
-        for (i, &(k, _, _)) in unknowns.iter().enumerate() {
-            let h = 1e-6;
-            let mut p = posture.clone();
-            p[k] += h;
-            let slope = (residual(&p, &mut q, &mut data)[i] - r[i]) / h;
-            if slope.abs() < 1e-9 {
-                return None;
+    let within = |posture: &[f64]| {
+        posture.iter().zip(&robot.config.actuators).all(|(p, a)| {
+            let [lo, hi] = a.position_limits;
+            (lo..=hi).contains(p)
+        })
+    };
+    let h = 1e-6;
+    let norm = |r: &[f64; 3]| r.iter().map(|e| e * e).sum::<f64>();
+    // First a Newton step per unknown on its own residual (each mostly moves
+    // its own); where that fails, Newton on the 3 × 3 finite-difference
+    // Jacobian. The residuals are coupled, since each hip moves the CoM with
+    // its leg's mass as well as its own foot: on legs heavy against the body
+    // the per-unknown steps diverge (the full step, halved until the
+    // residual drops, does not).
+    for coupled in [false, true] {
+        let mut posture = start.clone();
+        for _ in 0..20 {
+            let r = residual(&posture, &mut q, &mut data);
+            if r.iter().all(|e| e.abs() < 1e-4) {
+                if within(&posture) {
+                    return Some(posture);
+                }
+                break;
             }
-            posture[k] -= r[i] / slope;
+            if !coupled {
+                for (i, &(k, _, _)) in unknowns.iter().enumerate() {
+                    let mut p = posture.clone();
+                    p[k] += h;
+                    let slope = (residual(&p, &mut q, &mut data)[i] - r[i]) / h;
+                    if slope.abs() < 1e-9 {
+                        break;
+                    }
+                    posture[k] -= r[i] / slope;
+                }
+                continue;
+            }
+            let mut jac = nalgebra::Matrix3::zeros();
+            for (j, &(k, _, _)) in unknowns.iter().enumerate() {
+                let mut p = posture.clone();
+                p[k] += h;
+                let rp = residual(&p, &mut q, &mut data);
+                for i in 0..3 {
+                    jac[(i, j)] = (rp[i] - r[i]) / h;
+                }
+            }
+            let Some(step) = jac.lu().solve(&nalgebra::Vector3::from(r)) else { break };
+            let mut scale = 1.0;
+            loop {
+                let mut p = posture.clone();
+                for (j, &(k, _, _)) in unknowns.iter().enumerate() {
+                    p[k] -= scale * step[j];
+                }
+                if norm(&residual(&p, &mut q, &mut data)) < norm(&r) || scale < 1e-3 {
+                    posture = p;
+                    break;
+                }
+                scale *= 0.5;
+            }
         }
     }
     None

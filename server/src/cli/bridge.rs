@@ -7,6 +7,7 @@ use clap::{Args, ValueEnum};
 use pointfoot_bridge::Bridge;
 use pointfoot_bridge::config::{BridgeConfig, TimingMode};
 use pointfoot_bridge_node::{BridgeNode, namespace};
+use pointfoot_model::config::Robot;
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
 enum ModeArg {
@@ -31,12 +32,19 @@ pub struct BridgeArgs {
 }
 
 pub fn run(args: BridgeArgs) -> anyhow::Result<()> {
+    // The robot's simulation figures (its `[simulation]`, or scaled from
+    // its model), under the file's.
     let mut cfg = match &args.config {
-        Some(p) => BridgeConfig::from_file(p)?,
-        None => BridgeConfig {
-            robot: PathBuf::from("deploy/robots/hume/hume.toml"),
-            ..Default::default()
-        },
+        Some(p) => {
+            let path = BridgeConfig::robot_path(p)?;
+            let robot = Robot::load(&path).with_context(|| format!("robot {}", path.display()))?;
+            BridgeConfig::from_file_over(p, &BridgeConfig::for_robot(&robot)?)?
+        }
+        None => {
+            let path = PathBuf::from("deploy/robots/hume/hume.toml");
+            let robot = Robot::load(&path).with_context(|| format!("robot {}", path.display()))?;
+            BridgeConfig { robot: path, ..BridgeConfig::for_robot(&robot)? }
+        }
     };
     if let Some(m) = args.mode {
         cfg.timing.mode = match m {

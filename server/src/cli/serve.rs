@@ -8,10 +8,11 @@ use std::sync::Arc;
 use anyhow::Context;
 use clap::Args;
 use pointfoot_bridge::{Bridge, BridgeConfig};
+use pointfoot_control::tuning::Tuning;
 use pointfoot_control::{CONTROLLERS, ControlStack};
-use pointfoot_plugins::SURFACES;
 use pointfoot_plugins::registry::PluginSpec;
 use pointfoot_plugins::surface::Flat;
+use pointfoot_plugins::{PLANNERS, SURFACES};
 use pointfoot_server::app::{App, BridgeSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
 use pointfoot_server::hardware::{EmbeddedBridge, EmbeddedMonitor};
@@ -77,6 +78,13 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     cfg.validate("command line")?;
     let robot = cfg.load_robot()?;
+    let tuning = Tuning::for_robot(&robot)?;
+    let gait = cfg.gait(&tuning, "server config")?;
+    // Omitted plugin parameters take the robot's figures (its CoM height, gains).
+    cfg.plugins.surface = cfg.plugins.surface.with_robot_defaults(&SURFACES, &tuning.surface());
+    cfg.plugins.planner = cfg.plugins.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
+    cfg.plugins.controller =
+        cfg.plugins.controller.with_robot_defaults(&CONTROLLERS, &tuning.controller);
     let namespace = if cfg.robot.namespace.is_empty() {
         robot.config.name.clone()
     } else {
@@ -96,10 +104,12 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         Arc<dyn LinkMonitor>,
     ) = match cfg.bridge.mode {
         BridgeMode::Embedded => {
+            // The robot's simulation figures, under the bridge config's.
+            let base = BridgeConfig::for_robot(&robot)?;
             let bridge_cfg = if cfg.bridge.config.as_os_str().is_empty() {
-                BridgeConfig::default()
+                base
             } else {
-                BridgeConfig::from_file(&cfg.bridge.config)?
+                BridgeConfig::from_file_over(&cfg.bridge.config, &base)?
             };
             let bridge = Bridge::new(robot.clone(), &bridge_cfg)?;
             let (hw, estop) = EmbeddedBridge::new(bridge, &robot, cfg.bridge.timing);
@@ -123,7 +133,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let stack = ControlStack::new(
         robot.clone(),
         controller,
-        cfg.gait,
+        gait,
         Arc::from(SURFACES.build(&PluginSpec::with_params(
             &cfg.plugins.surface.kind,
             cfg.plugins.surface.params.clone(),
@@ -148,7 +158,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut app = app;
     app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
     app.set_lockstep(lockstep);
-    app.set_gait_initial(cfg.gait);
+    app.set_gait_initial(gait);
     let app = Arc::new(app);
     app.start_service().context("starting the planning service")?;
     let runtime =

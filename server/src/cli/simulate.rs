@@ -117,6 +117,8 @@ fn bare_robot(urdf: &PathBuf) -> anyhow::Result<Robot> {
         urdf: urdf.clone(),
         feet: Feet { right: root.clone(), left: root, radius: 0.0 },
         actuators,
+        walking: Default::default(),
+        simulation: Default::default(),
     };
     Ok(config.bind(model, &urdf.display().to_string())?)
 }

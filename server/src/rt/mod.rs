@@ -29,6 +29,7 @@ use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use pointfoot_control::tuning::Tuning;
 use pointfoot_control::walking::{Event, FallReason, GaitParams, ModeCommand, Phase, PlanTicket};
 use pointfoot_control::{ControlStack, JointCommand, Measurement, WholeBodyController};
 use pointfoot_model::config::Robot;
@@ -368,19 +369,20 @@ impl Drop for LoopHandle {
 }
 
 /// Starts the loop on a new thread with `controller` (configured here) in
-/// the slot, the default gait, a flat CoM surface at 0.85 m over flat ground
-/// at z = 0 (the server's defaults).
+/// the slot, the robot's gait, a flat CoM surface at its CoM height over
+/// flat ground at z = 0 (the server's defaults).
 pub fn spawn(
     robot: Robot,
     hardware: Box<dyn Hardware>,
     controller: Box<dyn WholeBodyController>,
     config: LoopConfig,
 ) -> Result<LoopHandle, SwapError> {
+    let tuning = Tuning::for_robot(&robot).map_err(|e| SwapError::Refused(e.to_string()))?;
     let stack = ControlStack::new(
         robot,
         controller,
-        GaitParams::default(),
-        Arc::new(Flat { z0: 0.85 }),
+        tuning.gait,
+        Arc::new(Flat { z0: tuning.com_height }),
         Arc::new(Flat { z0: 0.0 }),
     )
     .map_err(|e| SwapError::Refused(e.to_string()))?;

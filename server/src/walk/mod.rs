@@ -388,7 +388,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         tick += 1;
         let link = hw.exchange(&cmd, &mut m).context("the embedded bridge refused a command")?;
         let t = m.time;
-        if !started && t >= s.start_time {
+        if !started && t >= r.start_time {
             stack.command(ModeCommand::Start).map_err(|e| anyhow::anyhow!("mode start: {e}"))?;
             started = true;
             start_time = t;
@@ -571,7 +571,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         let done = steps >= max_steps
             || (started && t - start_time >= duration)
             || end_after.is_some_and(|e| t >= e)
-            || (!started && t > s.start_time + 1.0);
+            || (!started && t > r.start_time + 1.0);
         if done {
             break;
         }

@@ -15,10 +15,12 @@ use std::sync::Arc;
 use anyhow::{Context, Result, bail};
 use pointfoot_bridge::BridgeConfig;
 use pointfoot_bridge::config::{GroundConfig, PatchConfig};
+use pointfoot_control::CONTROLLERS;
+use pointfoot_control::tuning::Tuning;
 use pointfoot_control::walking::GaitParams;
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::registry::PluginSpec;
-use pointfoot_plugins::{HeightSurface, SURFACES};
+use pointfoot_plugins::{HeightSurface, PLANNERS, SURFACES};
 use serde::Deserialize;
 use serde_json::Value;
 
@@ -44,9 +46,10 @@ pub struct Scenario {
     #[serde(default)]
     pub seed: u64,
     /// Robot time at which `mode start` is sent, s (the start-up controller
-    /// has raised the legs to their posture by then).
-    #[serde(default = "default_start_time")]
-    pub start_time: f64,
+    /// has raised the legs to their posture by then). Default: the robot's
+    /// (`[walking] start_time`, or scaled from its model).
+    #[serde(default)]
+    pub start_time: Option<f64>,
     /// Overrides of the bridge config (the keys of `deploy/bridge.toml`).
     #[serde(default)]
     pub bridge: Option<toml::Table>,
@@ -61,8 +64,9 @@ pub struct Scenario {
     #[serde(default = "default_terrain")]
     pub terrain: PluginSpecBody,
     /// CoM height above the terrain, m, for the default `[surface]`.
-    #[serde(default = "default_com_height")]
-    pub com_height: f64,
+    /// Default: the robot's (`[walking] com_height`, or scaled from its model).
+    #[serde(default)]
+    pub com_height: Option<f64>,
     /// Where a non-flat terrain is sampled for the simulated ground.
     #[serde(default)]
     pub ground_map: GroundMap,
@@ -205,14 +209,8 @@ impl GoalSection {
     }
 }
 
-fn default_start_time() -> f64 {
-    2.0
-}
 fn spec(kind: &str, params: Value) -> PluginSpecBody {
     PluginSpecBody { kind: kind.into(), params }
-}
-fn default_com_height() -> f64 {
-    0.85
 }
 fn default_terrain() -> PluginSpecBody {
     spec("flat", serde_json::json!({"z0": 0.0}))
@@ -231,6 +229,9 @@ pub struct Resolved {
     pub robot: Robot,
     pub bridge: BridgeConfig,
     pub gait: GaitParams,
+    /// `start_time` and `com_height` as run (the scenario's or the robot's).
+    pub start_time: f64,
+    pub com_height: f64,
     pub goal: Option<(Goal, f64)>,
     /// The CoM height surface as run (`[surface]`, or the raised terrain) and built.
     pub surface_spec: PluginSpecBody,
@@ -285,7 +286,7 @@ impl Scenario {
     }
 
     /// Validates it and builds every config; `dir` is where relative paths start.
-    pub fn resolve(self, dir: &Path) -> Result<Resolved> {
+    pub fn resolve(mut self, dir: &Path) -> Result<Resolved> {
         if self.steps.is_none() && self.duration.is_none() {
             bail!("scenario: give `steps` or `duration` (or both: the run ends at the first)");
         }
@@ -294,10 +295,19 @@ impl Scenario {
         {
             bail!("scenario field `duration`: {d} must be a positive number of seconds");
         }
-        if !(self.start_time.is_finite() && self.start_time >= 0.0) {
-            bail!("scenario field `start_time`: {} must be ≥ 0 s", self.start_time);
-        }
         let robot = self.load_robot(dir)?;
+        let tuning = Tuning::for_robot(&robot)?;
+        let start_time = self.start_time.unwrap_or(tuning.start_time);
+        if !(start_time.is_finite() && start_time >= 0.0) {
+            bail!("scenario field `start_time`: {start_time} must be ≥ 0 s");
+        }
+        let com_height = self.com_height.unwrap_or(tuning.com_height);
+        // Omitted plugin parameters take the robot's figures.
+        self.planner = self.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
+        self.controller = self.controller.with_robot_defaults(&CONTROLLERS, &tuning.controller);
+        if let Some(s) = &self.surface {
+            self.surface = Some(s.with_robot_defaults(&SURFACES, &tuning.surface()));
+        }
         for (k, p) in self.pushes.iter().enumerate() {
             p.validate(k, &robot)?;
         }
@@ -319,8 +329,8 @@ impl Scenario {
                 b.joints.len()
             );
         }
-        if !(self.com_height.is_finite() && self.com_height > 0.0) {
-            bail!("scenario field `com_height`: {} must be > 0 m", self.com_height);
+        if !(com_height.is_finite() && com_height > 0.0) {
+            bail!("scenario field `com_height`: {com_height} must be > 0 m");
         }
         let mut terrain_spec = self.terrain.clone();
         if terrain_spec.params.is_null() {
@@ -339,7 +349,7 @@ impl Scenario {
             None => {
                 let surface_spec = match &self.surface {
                     Some(s) => s.clone(),
-                    None => raised(&terrain_spec, self.com_height)?,
+                    None => raised(&terrain_spec, com_height)?,
                 };
                 let surface = build_surface(&surface_spec, "surface")?;
                 (world.clone(), terrain_spec, surface_spec, surface, None)
@@ -353,7 +363,7 @@ impl Scenario {
                     Some(s) => (s.clone(), build_surface(s, "surface")?),
                     None => {
                         let mut raised = ground.clone();
-                        raised.z0 += self.com_height;
+                        raised.z0 += com_height;
                         (as_spec(&raised)?, Arc::new(raised))
                     }
                 };
@@ -375,17 +385,17 @@ impl Scenario {
             Some(GroundConfig::Heightmap { .. }) => Some(self.ground_map.half_size),
             _ => None,
         };
-        let mut bridge = self.bridge_config(ground)?;
+        let mut bridge = self.bridge_config(&robot, ground)?;
         if !self.bridge_sets("initial", "base_position") {
             // The robot hangs in its harness above the ground it starts over.
             let [x, y, z] = &mut bridge.initial.base_position;
             *z += world.height(*x, *y);
         }
         let gait = match &self.gait {
-            None => GaitParams::default(),
+            None => tuning.gait,
             Some(t) => {
                 let v = serde_json::to_value(t).context("scenario [gait]")?;
-                GaitParams::from_json(&v).map_err(|e| anyhow::anyhow!("scenario [gait]: {e}"))?
+                tuning.gait.merged(&v).map_err(|e| anyhow::anyhow!("scenario [gait]: {e}"))?
             }
         };
         let goal = match &self.goal {
@@ -406,6 +416,8 @@ impl Scenario {
             robot,
             bridge,
             gait,
+            start_time,
+            com_height,
             goal,
             surface_spec,
             surface,
@@ -460,14 +472,12 @@ impl Scenario {
     /// The bridge's defaults with the scenario's `[bridge]` table merged in
     /// (tables recursively), the terrain's ground (unless the table gives
     /// one), the seed applied, lockstep timing.
-    fn bridge_config(&self, ground: Option<GroundConfig>) -> Result<BridgeConfig> {
-        let mut base = toml::Table::try_from(BridgeConfig::default()).context("bridge defaults")?;
-        if let Some(over) = &self.bridge {
-            merge(&mut base, over);
-        }
-        let mut cfg: BridgeConfig = toml::Value::Table(base)
-            .try_into()
-            .map_err(|e: toml::de::Error| anyhow::anyhow!("scenario [bridge]: {e}"))?;
+    fn bridge_config(&self, robot: &Robot, ground: Option<GroundConfig>) -> Result<BridgeConfig> {
+        let base = BridgeConfig::for_robot(robot)?;
+        let mut cfg = match &self.bridge {
+            Some(over) => base.merged(over, "scenario [bridge]")?,
+            None => base,
+        };
         if let Some(g) = ground {
             cfg.terrain.ground = g;
         }
@@ -480,18 +490,6 @@ impl Scenario {
         cfg.timing.mode = pointfoot_bridge::config::TimingMode::Lockstep;
         cfg.validate().map_err(|e| anyhow::anyhow!("scenario [bridge]: {e}"))?;
         Ok(cfg)
-    }
-}
-
-/// Merges `over` into `base`: tables recursively, anything else replaced.
-fn merge(base: &mut toml::Table, over: &toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            _ => {
-                base.insert(k.clone(), v.clone());
-            }
-        }
     }
 }
 
