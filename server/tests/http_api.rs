@@ -42,6 +42,73 @@ async fn call(
     Reply { status, body: serde_json::from_str(&text).unwrap_or(Value::Null), text }
 }
 
+/// A robot with no figures of its own (a generated one: its TOML has no
+/// `[walking]`) is served with figures scaled from its model: the gait,
+/// its schema's defaults, a planner's goal saturation and a surface's
+/// height, where a request leaves them out. Oracle: the dimensionless table
+/// (`pointfoot_control::tuning`) times the robot's leg length and √(L/g).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_robot_without_figures_is_served_with_its_scaled_ones() {
+    use pointfoot_server::generate::{ActuatorSpec, BipedSpec};
+    let spec = BipedSpec {
+        name: "served".into(),
+        mass: 5.0,
+        leg_length: 0.5,
+        hip_width: 0.16,
+        actuator: ActuatorSpec::Geared { gear_ratio: 30.0 },
+        ..BipedSpec::default()
+    };
+    let dir = std::env::temp_dir().join(format!("pointfoot-served-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(dir.join("served.urdf"), spec.urdf()).unwrap();
+    std::fs::write(dir.join("served.toml"), spec.robot_toml()).unwrap();
+    let robot = pointfoot_model::config::Robot::load(dir.join("served.toml")).unwrap();
+    let l = robot.dimensions().unwrap().leg_length;
+    let t = (l / 9.81f64).sqrt();
+    let (app, _) = common::app_for(robot, None);
+    let close =
+        |what: &str, a: f64, b: f64| assert!((a - b).abs() < 1e-9, "{what}: {a} against {b}");
+    let r = call(&app, "GET", "/api/v1/params", None, None).await;
+    close("lift_height", r.body["lift_height"].as_f64().unwrap(), 0.0557 * l);
+    close("lift", r.body["lift"].as_f64().unwrap(), 0.496 * t);
+    let r = call(&app, "GET", "/api/v1/params/schema", None, None).await;
+    close(
+        "schema default",
+        r.body["properties"]["lift_height"]["default"].as_f64().unwrap(),
+        0.0557 * l,
+    );
+    // A partial gait: the rest stays the robot's.
+    let r = call(&app, "PUT", "/api/v1/params", Some(r#"{"lift": 0.2}"#), None).await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    close("lift", r.body["lift"].as_f64().unwrap(), 0.2);
+    close("lift_height", r.body["lift_height"].as_f64().unwrap(), 0.0557 * l);
+    let r = call(&app, "PUT", "/api/v1/plugins/planner", Some(r#"{"kind": "qp"}"#), None).await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    let sat = &r.body["active"]["params"]["goal_saturation"];
+    close("goal_saturation", sat[0].as_f64().unwrap(), 0.0891 * l);
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/plugins/surface",
+        Some(r#"{"kind": "plane", "params": {"slope_x": 0.1}}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    close("z0", r.body["active"]["params"]["z0"].as_f64().unwrap(), 0.947 * l);
+    // Given parameters win.
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/plugins/surface",
+        Some(r#"{"kind": "flat", "params": {"z0": 0.3}}"#),
+        None,
+    )
+    .await;
+    close("z0", r.body["active"]["params"]["z0"].as_f64().unwrap(), 0.3);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn status_plugins_and_swaps() {
     let (app, _) = app(None);

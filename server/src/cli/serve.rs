@@ -36,6 +36,10 @@ pub struct ServeArgs {
     /// Zenoh key namespace of the robot, overriding `robot.namespace` (default: the robot's name).
     #[arg(long, value_name = "NAME")]
     robot: Option<String>,
+    /// Robot config (TOML, naming its URDF), overriding `robot.config`
+    /// (default: Hume, built in).
+    #[arg(long, value_name = "FILE")]
+    robot_config: Option<PathBuf>,
     /// A Zenoh JSON5 config for the server's session, overriding `zenoh.config`.
     #[arg(long, value_name = "FILE")]
     zenoh_config: Option<PathBuf>,
@@ -69,6 +73,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     if let Some(ns) = args.robot {
         cfg.robot.namespace = ns;
+    }
+    if let Some(r) = args.robot_config {
+        cfg.robot.config = r;
     }
     if let Some(z) = args.zenoh_config {
         cfg.zenoh.config = z;

@@ -62,7 +62,11 @@ impl LinkMonitor for AlwaysAlive {
 }
 
 pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingSink>) {
-    let robot = hume();
+    app_for(hume(), token)
+}
+
+/// An app serving `robot` (held legs, a posture controller in the slot).
+pub fn app_for(robot: Robot, token: Option<&str>) -> (Arc<App>, Arc<RecordingSink>) {
     let (hw, _, _) = HeldLegs::new(robot.clone());
     let ctrl = JointImpedance::new(JointImpedanceParams::default()).unwrap();
     let handle =
