@@ -88,6 +88,7 @@ impl ControlStack {
             abduction,
             hip,
             knee,
+            rise_time: tuning.rise_time,
             ..JointImpedanceParams::default()
         };
         let mut startup = JointImpedance::new(params.clone())?;
@@ -97,15 +98,19 @@ impl ControlStack {
         if let Some(posture) = start_posture(&robot, nominal, Side::Right, gait.start_offset) {
             startup.set_posture(&posture)?;
         }
-        let mut damping = Damping::new(tuning.damping);
+        let mut damping = Damping::new(tuning.damping.clone());
         damping.configure(&robot)?;
         let n = robot.config.actuators.len();
         let radius = robot.config.feet.radius;
         let mut estimator = Estimator::new(robot);
         estimator.set_ground(Some(terrain.clone()));
+        let mut machine = StateMachine::new(gait, surface, terrain, radius);
+        if let Some(s) = tuning.goal_saturation() {
+            machine.set_fallback_goal_saturation(s);
+        }
         Ok(ControlStack {
             estimator,
-            machine: StateMachine::new(gait, surface, terrain, radius),
+            machine,
             startup,
             damping,
             controller,

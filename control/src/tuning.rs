@@ -49,6 +49,8 @@ pub struct Tuning {
     pub planner: Map<String, Value>,
     /// The safe controller's joint damping.
     pub damping: DampingParams,
+    /// The start-up controller's rise to the posture while held, s.
+    pub rise_time: f64,
 }
 
 /// A figure in the robot's units.
@@ -157,6 +159,7 @@ impl Tuning {
             controller,
             planner,
             damping: DampingParams { kd: 0.0803 * u.damping },
+            rise_time: 6.61 * u.t,
         }
     }
 
@@ -181,6 +184,9 @@ impl Tuning {
         if let Some(kd) = own.damping {
             tuning.damping.kd = kd;
         }
+        if let Some(r) = own.rise_time {
+            tuning.rise_time = r;
+        }
         tuning.gait = tuning.gait.merged(&to_json(&own.gait)).map_err(|e| err("gait", e))?;
         overlay(&mut tuning.controller, &own.controller);
         let checked: WboscParams =
@@ -192,6 +198,12 @@ impl Tuning {
         };
         overlay(&mut tuning.planner, &own.planner);
         Ok(tuning)
+    }
+
+    /// The planners' goal-bias saturation, m (for the state machine's own
+    /// LIPM fallback).
+    pub fn goal_saturation(&self) -> Option<[f64; 2]> {
+        serde_json::from_value(self.planner.get("goal_saturation")?.clone()).ok()
     }
 
     /// What a CoM height surface takes from the robot: `z0`, its height.
@@ -256,6 +268,7 @@ mod tests {
         close("com_height", scaled.com_height, own.com_height);
         close("start_time", scaled.start_time, own.start_time);
         close("damping", scaled.damping.kd, own.damping.kd);
+        close("rise_time", scaled.rise_time, own.rise_time);
         let (s, o) =
             (serde_json::to_value(scaled.gait).unwrap(), serde_json::to_value(own.gait).unwrap());
         // Hume steers its width; a SEA robot scaled from it does not.

@@ -57,6 +57,9 @@ pub struct Walking {
     /// The safe controller's joint damping, N·m·s/rad.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub damping: Option<f64>,
+    /// The start-up controller's rise to the posture while held, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rise_time: Option<f64>,
     /// Gait parameters (the keys of `/api/v1/params`).
     #[serde(skip_serializing_if = "toml::Table::is_empty")]
     pub gait: toml::Table,
@@ -247,6 +250,7 @@ impl RobotConfig {
             ("walking.com_height", w.com_height),
             ("walking.start_time", w.start_time),
             ("walking.damping", w.damping),
+            ("walking.rise_time", w.rise_time),
         ] {
             if let Some(v) = v
                 && !(v.is_finite() && v > 0.0)

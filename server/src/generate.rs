@@ -256,6 +256,23 @@ impl BipedSpec {
         )
     }
 
+    /// Writes `<name>.urdf`, `<name>.toml` and `<name>.walk.toml` (a
+    /// scenario of `steps` steps, seed 1) into `dir`; returns the robot
+    /// TOML's path.
+    pub fn write(&self, dir: &std::path::Path, steps: u64) -> std::io::Result<std::path::PathBuf> {
+        for (ext, text) in [
+            ("urdf", self.urdf()),
+            ("toml", self.robot_toml()),
+            ("walk.toml", self.scenario(steps, 1)),
+        ] {
+            let path = dir.join(format!("{}.{ext}", self.name));
+            std::fs::write(&path, text).map_err(|e| {
+                std::io::Error::new(e.kind(), format!("writing {}: {e}", path.display()))
+            })?;
+        }
+        Ok(dir.join(format!("{}.toml", self.name)))
+    }
+
     /// A random biped: mass 1–60 kg, legs 0.2–1.0 m, hip width 0.2–0.45 L,
     /// the mass shares and link CoMs varied around Hume's; SEAs or geared
     /// drives by `geared`.
@@ -308,9 +325,7 @@ mod tests {
             spec.name
         ));
         std::fs::create_dir_all(&dir).unwrap();
-        std::fs::write(dir.join(format!("{}.urdf", spec.name)), spec.urdf()).unwrap();
-        std::fs::write(dir.join(format!("{}.toml", spec.name)), spec.robot_toml()).unwrap();
-        let robot = Robot::load(dir.join(format!("{}.toml", spec.name))).unwrap();
+        let robot = Robot::load(spec.write(&dir, 10).unwrap()).unwrap();
         (robot, dir)
     }
 
@@ -407,8 +422,7 @@ mod tests {
     #[test]
     fn every_random_biped_finds_its_start_posture() {
         use pointfoot_control::tuning::Tuning;
-        use pointfoot_control::walking::posture::start_posture;
-        use pointfoot_model::dynamics as d;
+        use pointfoot_control::walking::posture::{com_and_feet, start_posture};
         use pointfoot_plugins::Side;
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
         for k in 0..20 {
@@ -417,15 +431,7 @@ mod tests {
             let offset = Tuning::for_robot(&robot).unwrap().gait.start_offset;
             let p = start_posture(&robot, robot.posture(), Side::Right, offset)
                 .unwrap_or_else(|| panic!("{spec:?}: no start posture"));
-            let model = &robot.model;
-            let mut data = pointfoot_model::Data::new(model);
-            let mut q = pointfoot_model::configuration::neutral(model);
-            for (k, &iq) in robot.q_index.iter().enumerate() {
-                q[iq] = p[k];
-            }
-            d::forward_kinematics(model, &mut data, &q);
-            let com = d::center_of_mass(model, &mut data);
-            let feet = robot.foot_frames.map(|f| d::frame_placement(model, &data, f).translation);
+            let (com, feet) = com_and_feet(&robot, &p);
             assert!((com.x - feet[0].x).abs() < 1e-4 && (com.x - feet[1].x).abs() < 1e-4);
             assert!((com.y - offset - feet[0].y).abs() < 1e-4, "{} {}", com.y, feet[0].y);
         }

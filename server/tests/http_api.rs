@@ -60,9 +60,7 @@ async fn a_robot_without_figures_is_served_with_its_scaled_ones() {
     };
     let dir = std::env::temp_dir().join(format!("pointfoot-served-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    std::fs::write(dir.join("served.urdf"), spec.urdf()).unwrap();
-    std::fs::write(dir.join("served.toml"), spec.robot_toml()).unwrap();
-    let robot = pointfoot_model::config::Robot::load(dir.join("served.toml")).unwrap();
+    let robot = pointfoot_model::config::Robot::load(spec.write(&dir, 10).unwrap()).unwrap();
     let l = robot.dimensions().unwrap().leg_length;
     let t = (l / 9.81f64).sqrt();
     let (app, _) = common::app_for(robot, None);

@@ -289,8 +289,7 @@ fn generated_bipeds_walk_200_steps() {
             actuator,
             ..BipedSpec::default()
         };
-        std::fs::write(dir.join(format!("{name}.urdf")), spec.urdf()).unwrap();
-        std::fs::write(dir.join(format!("{name}.toml")), spec.robot_toml()).unwrap();
+        spec.write(&dir, 200).unwrap();
         let sc: Scenario = toml::from_str(&spec.scenario(200, 1)).unwrap();
         let s = walk::run(&sc.resolve(&dir).unwrap()).unwrap().summary;
         assert!(!s.fell, "{name} fell at step {} ({:?})", s.steps, s.fall_reason);

@@ -23,7 +23,7 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector3};
 use pointfoot_plugins::pip::{self, PipState};
-use pointfoot_plugins::planner::{lipm_fallback, lipm_propagate};
+use pointfoot_plugins::planner::{CommonParams, lipm_fallback, lipm_propagate};
 use pointfoot_plugins::{FootstepPlan, HeightSurface, PlanRequest, Side};
 use serde::{Deserialize, Serialize};
 
@@ -244,6 +244,9 @@ struct Outstanding {
 #[derive(Debug)]
 pub struct StateMachine {
     params: GaitParams,
+    /// The goal bias's saturation of the LIPM fallback plans (the robot's;
+    /// the active planner has its own).
+    fallback_goal_saturation: [f64; 2],
     surface: Arc<dyn HeightSurface>,
     terrain: Arc<dyn HeightSurface>,
     foot_radius: f64,
@@ -366,6 +369,7 @@ impl StateMachine {
         foot_radius: f64,
     ) -> Self {
         StateMachine {
+            fallback_goal_saturation: CommonParams::default().goal_saturation,
             params,
             surface,
             terrain,
@@ -409,6 +413,19 @@ impl StateMachine {
     }
 
     /// New gait parameters, from the next phase change on (durations) or at once (the rest).
+    /// The goal bias's saturation of the fallback plans, m (the robot's
+    /// figure; see `crate::tuning`).
+    pub fn set_fallback_goal_saturation(&mut self, saturation: [f64; 2]) {
+        self.fallback_goal_saturation = saturation;
+    }
+
+    fn fallback_planner(&self) -> CommonParams {
+        CommonParams {
+            goal_saturation: self.fallback_goal_saturation,
+            ..self.params.fallback_planner()
+        }
+    }
+
     pub fn set_params(&mut self, params: GaitParams) {
         if params.width_bias != self.params.width_bias {
             self.width_bias = params.width_bias;
@@ -820,7 +837,7 @@ impl StateMachine {
                 }
             }
         };
-        let common = self.params.fallback_planner();
+        let common = self.fallback_planner();
         let plan = lipm_fallback(&request, self.surface.as_ref(), &common);
         let plan = match plan {
             Ok(p) if p.footstep.iter().all(|x| x.is_finite()) => p,
@@ -940,7 +957,7 @@ impl StateMachine {
         if (lo == 1.0 && hi == 1.0) || remaining <= 0.0 {
             return 1.0;
         }
-        let common = p.fallback_planner();
+        let common = self.fallback_planner();
         let after = p.switch_after_touchdown();
         let miss = |scale: f64| {
             let r = PlanRequest { time_to_switch: scale * remaining + after, ..*request };

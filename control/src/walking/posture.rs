@@ -13,6 +13,7 @@
 //! both feet under the CoM fore and aft (the hips), so nothing tips about the
 //! line between the feet in dual support.
 
+use nalgebra::Vector3;
 use pointfoot_model::config::Robot;
 use pointfoot_model::{Data, dynamics as d};
 use pointfoot_plugins::Side;
@@ -23,6 +24,31 @@ use crate::reference::foot_index;
 /// abduction, hip, knee per leg, right leg first.
 fn role(k: usize) -> usize {
     k % 3
+}
+
+/// CoM and feet `[right, left]` with the joints at `posture` (actuator
+/// order) and the base at the origin, upright; `q` and `data` are scratch.
+fn place(
+    robot: &Robot,
+    posture: &[f64],
+    q: &mut [f64],
+    data: &mut Data,
+) -> (Vector3<f64>, [Vector3<f64>; 2]) {
+    let model = &robot.model;
+    for (k, &iq) in robot.q_index.iter().enumerate() {
+        q[iq] = posture[k];
+    }
+    d::forward_kinematics(model, data, q);
+    let com = d::center_of_mass(model, data);
+    (com, robot.foot_frames.map(|f| d::frame_placement(model, data, f).translation))
+}
+
+/// CoM and feet `[right, left]` of the robot standing upright at the
+/// origin with its joints at `posture` (actuator order).
+pub fn com_and_feet(robot: &Robot, posture: &[f64]) -> (Vector3<f64>, [Vector3<f64>; 2]) {
+    let mut data = Data::new(&robot.model);
+    let mut q = pointfoot_model::configuration::neutral(&robot.model);
+    place(robot, posture, &mut q, &mut data)
 }
 
 /// The nominal per-leg posture `[abduction, hip, knee]` adjusted so that,
@@ -51,12 +77,7 @@ pub fn start_posture(
     // stance abduction moves its foot in y.
     let unknowns: [(usize, usize, usize); 3] = [(1, 0, 0), (4, 1, 0), (3 * stance, stance, 1)];
     let residual = |posture: &[f64], q: &mut Vec<f64>, data: &mut Data| -> [f64; 3] {
-        for (k, &iq) in robot.q_index.iter().enumerate() {
-            q[iq] = posture[k];
-        }
-        d::forward_kinematics(model, data, q);
-        let com = d::center_of_mass(model, data);
-        let feet = robot.foot_frames.map(|f| d::frame_placement(model, data, f).translation);
+        let (com, feet) = place(robot, posture, q, data);
         std::array::from_fn(|i| {
             let (_, leg, axis) = unknowns[i];
             let offset = if axis == 1 { side_offset[1] } else { 0.0 };
@@ -137,27 +158,14 @@ mod tests {
                 .unwrap();
         let nominal = [0.0, (-25f64).to_radians(), 55f64.to_radians()];
         let p = start_posture(&robot, nominal, Side::Right, 0.0).unwrap();
-        let model = &robot.model;
-        let mut data = Data::new(model);
-        let mut q = pointfoot_model::configuration::neutral(model);
-        for (k, &iq) in robot.q_index.iter().enumerate() {
-            q[iq] = p[k];
-        }
-        d::forward_kinematics(model, &mut data, &q);
-        let com = d::center_of_mass(model, &mut data);
-        let feet = robot.foot_frames.map(|f| d::frame_placement(model, &data, f).translation);
+        let (com, feet) = com_and_feet(&robot, &p);
         assert!((com.x - feet[0].x).abs() < 1e-3 && (com.x - feet[1].x).abs() < 1e-3);
         assert!((com.y - feet[0].y).abs() < 1e-3);
         // The left leg keeps its nominal abduction and knee; the right knee too.
         assert_eq!([p[2], p[3], p[5]], [nominal[2], nominal[0], nominal[2]]);
         assert!(p[0] > 0.1, "the right foot moved in under the body: {}", p[0]);
         let p = start_posture(&robot, nominal, Side::Left, 0.07).unwrap();
-        for (k, &iq) in robot.q_index.iter().enumerate() {
-            q[iq] = p[k];
-        }
-        d::forward_kinematics(model, &mut data, &q);
-        let com = d::center_of_mass(model, &mut data);
-        let left = d::frame_placement(model, &data, robot.foot_frames[1]).translation;
+        let (com, [_, left]) = com_and_feet(&robot, &p);
         assert!((left.y - com.y - 0.07).abs() < 1e-3, "{} {}", left.y, com.y);
     }
 }

@@ -112,14 +112,7 @@ pub fn run(args: RobotArgs) -> Result<()> {
         if spec.name.is_empty() || spec.name.contains(['/', '\\']) {
             bail!("biped spec field `name`: {:?} must be a file name", spec.name);
         }
-        for (ext, text) in [
-            ("urdf", spec.urdf()),
-            ("toml", spec.robot_toml()),
-            ("walk.toml", spec.scenario(a.steps, 1)),
-        ] {
-            let path = a.out.join(format!("{}.{ext}", spec.name));
-            std::fs::write(&path, text).with_context(|| format!("writing {}", path.display()))?;
-        }
+        spec.write(&a.out, a.steps)?;
         println!(
             "{}",
             serde_json::json!({
