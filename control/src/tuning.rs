@@ -12,7 +12,7 @@
 //! has no other units). `pointfoot robot generate` builds such bipeds, and
 //! the test suite walks them.
 
-use pointfoot_model::config::{ActuatorKind, Robot};
+use pointfoot_model::config::Robot;
 use pointfoot_model::{Dimensions, ModelError};
 use pointfoot_plugins::PluginError;
 use pointfoot_plugins::params::parse_params;
@@ -79,9 +79,8 @@ impl Units {
     }
 }
 
-/// The gait of a biped of dimensions `d`; `stiff` drives (not all SEAs)
-/// have their walk width steered (see [`GaitParams::width_target`]).
-pub fn scaled_gait(d: &Dimensions, stiff: bool) -> GaitParams {
+/// The gait of a biped of dimensions `d`.
+pub fn scaled_gait(d: &Dimensions) -> GaitParams {
     let u = Units::of(d);
     let (l, w, t, v) = (u.l, u.w, u.t, u.v);
     GaitParams {
@@ -103,10 +102,7 @@ pub fn scaled_gait(d: &Dimensions, stiff: bool) -> GaitParams {
         touchdown_speed: 0.0169 * v,
         width_bias: 0.0334 * l,
         width_target: 1.074 * w,
-        // A SEA robot's fixed bias gives its width; steering it made the
-        // first steps of some SEA sizes fail (docs/walking.md, "Generated
-        // robots"); stiff drives walk too wide without it.
-        width_gain: if stiff { 0.03 } else { 0.0 },
+        width_gain: 0.03,
         step_x: [-0.446 * l, 0.446 * l],
         step_y: [0.358 * w, 0.669 * l],
         handover: 1.653 * t,
@@ -141,7 +137,7 @@ pub fn scaled_controller(d: &Dimensions) -> WboscParams {
 
 impl Tuning {
     /// The figures of a biped of dimensions `d` with no figures of its own.
-    pub fn scaled(d: &Dimensions, stiff: bool) -> Tuning {
+    pub fn scaled(d: &Dimensions) -> Tuning {
         let u = Units::of(d);
         let controller = match serde_json::to_value(scaled_controller(d)) {
             Ok(Value::Object(m)) => m,
@@ -155,7 +151,7 @@ impl Tuning {
             dimensions: *d,
             com_height: 0.947 * u.l,
             start_time: 6.61 * u.t,
-            gait: scaled_gait(d, stiff),
+            gait: scaled_gait(d),
             controller,
             planner,
             damping: DampingParams { kd: 0.0803 * u.damping },
@@ -165,13 +161,7 @@ impl Tuning {
 
     /// The robot's figures: its `[walking]` table over the scaled ones.
     pub fn for_robot(robot: &Robot) -> Result<Tuning, TuningError> {
-        let d = robot.dimensions()?;
-        let stiff = robot
-            .config
-            .actuators
-            .iter()
-            .any(|a| !matches!(a.try_kind(), Ok(ActuatorKind::Sea(_))));
-        let mut tuning = Tuning::scaled(&d, stiff);
+        let mut tuning = Tuning::scaled(&robot.dimensions()?);
         let own = &robot.config.walking;
         let name = &robot.config.name;
         let err = |table, source| TuningError::Params { robot: name.clone(), table, source };
@@ -261,7 +251,7 @@ mod tests {
     fn at_humes_size_the_scaled_figures_are_humes() {
         let robot = hume();
         let own = Tuning::for_robot(&robot).unwrap();
-        let scaled = Tuning::scaled(&robot.dimensions().unwrap(), false);
+        let scaled = Tuning::scaled(&robot.dimensions().unwrap());
         let close = |what: &str, a: f64, b: f64| {
             assert!((a - b).abs() <= 5e-3 * b.abs().max(1e-9), "{what}: scaled {a}, Hume's {b}");
         };
@@ -271,8 +261,7 @@ mod tests {
         close("rise_time", scaled.rise_time, own.rise_time);
         let (s, o) =
             (serde_json::to_value(scaled.gait).unwrap(), serde_json::to_value(own.gait).unwrap());
-        // Hume steers its width; a SEA robot scaled from it does not.
-        for (k, v) in o.as_object().unwrap().iter().filter(|(k, _)| *k != "width_gain") {
+        for (k, v) in o.as_object().unwrap() {
             let a = &s[k];
             match (a.as_array(), v.as_array()) {
                 (Some(a), Some(b)) => {
@@ -304,7 +293,7 @@ mod tests {
             hip_width: 2.0 * d.hip_width,
             mass: 8.0 * d.mass,
         };
-        let (a, b) = (Tuning::scaled(&d, false), Tuning::scaled(&big, false));
+        let (a, b) = (Tuning::scaled(&d), Tuning::scaled(&big));
         assert!((b.gait.lift_height / a.gait.lift_height - 2.0).abs() < 1e-12);
         assert!((b.gait.step_time() / a.gait.step_time() - 2f64.sqrt()).abs() < 1e-12);
         assert!((b.com_height / a.com_height - 2.0).abs() < 1e-12);

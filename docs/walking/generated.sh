@@ -5,6 +5,7 @@
 # given. One line per walk: name, seed, steps walked, fall.
 #   docs/walking/generated.sh family "1 2 3"
 #   docs/walking/generated.sh random "1" 20 1      # 20 robots, generator seed 1
+# EXTRA (TOML) is appended to every scenario, e.g. EXTRA=$'[gait]\nwidth_gain = 0.03'.
 set -euo pipefail
 bin=${POINTFOOT:-./target/release/pointfoot}
 what=${1:-family}; seeds=${2:-1}; n=${3:-20}; gen_seed=${4:-1}
@@ -18,6 +19,9 @@ if [[ $what == family ]]; then
   done; done; done
 else
   "$bin" robot generate --out "$out" --random "$n" --seed "$gen_seed" >/dev/null
+fi
+if [[ -n ${EXTRA:-} ]]; then
+  for scenario in "$out"/*.walk.toml; do printf '\n%s\n' "$EXTRA" >> "$scenario"; done
 fi
 walked=0; total=0
 for scenario in "$out"/*.walk.toml; do
