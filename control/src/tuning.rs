@@ -44,6 +44,9 @@ pub struct Tuning {
     pub gait: GaitParams,
     /// Parameters of the balancing controller (`wbosc`), all given.
     pub controller: Map<String, Value>,
+    /// What the posture controller (`joint_impedance`) takes from the
+    /// robot: its posture and rise time.
+    pub posture_controller: Map<String, Value>,
     /// Parameters every footstep planner takes (`goal_saturation`): merged
     /// under a planner's own where its schema has them.
     pub planner: Map<String, Value>,
@@ -153,6 +156,7 @@ impl Tuning {
             start_time: 6.61 * u.t,
             gait: scaled_gait(d),
             controller,
+            posture_controller: Map::new(),
             planner,
             damping: DampingParams { kd: 0.0803 * u.damping },
             rise_time: 6.61 * u.t,
@@ -187,6 +191,13 @@ impl Tuning {
             _ => tuning.controller,
         };
         overlay(&mut tuning.planner, &own.planner);
+        let [abduction, hip, knee] = robot.posture();
+        tuning.posture_controller = match json!({
+            "abduction": abduction, "hip": hip, "knee": knee, "rise_time": tuning.rise_time,
+        }) {
+            Value::Object(m) => m,
+            _ => Map::new(),
+        };
         Ok(tuning)
     }
 
@@ -203,9 +214,18 @@ impl Tuning {
         m
     }
 
+    /// What a controller-slot plugin takes from the robot: the balancing
+    /// controller's gains and the posture controller's posture (each
+    /// plugin takes the keys its schema has).
+    pub fn controllers(&self) -> Map<String, Value> {
+        let mut m = self.controller.clone();
+        m.extend(self.posture_controller.clone());
+        m
+    }
+
     /// `params` of a plugin with the robot's figures filled in where the
     /// plugin takes them and `params` does not set them: `planner` for a
-    /// planner, `controller` for the balancing controller (`wbosc`).
+    /// planner, `controllers()` for the controller slot.
     /// `schema` is the plugin's JSON schema (its `properties` name what it takes).
     pub fn fill(defaults: &Map<String, Value>, schema: &Value, params: &Value) -> Value {
         let mut out = match params {

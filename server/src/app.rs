@@ -548,7 +548,7 @@ impl App {
         let spec = match slot {
             "surface" => spec.with_robot_defaults(&SURFACES, &self.tuning.surface()),
             "planner" => spec.with_robot_defaults(&PLANNERS, &self.tuning.planner),
-            _ => spec.with_robot_defaults(&CONTROLLERS, &self.tuning.controller),
+            _ => spec.with_robot_defaults(&CONTROLLERS, &self.tuning.controllers()),
         };
         let ps = PluginSpec::with_params(&spec.kind, spec.params.clone());
         let refused = |e: ApiError| {

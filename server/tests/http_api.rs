@@ -94,6 +94,17 @@ async fn a_robot_without_figures_is_served_with_its_scaled_ones() {
     .await;
     assert_eq!(r.status, 200, "{}", r.text);
     close("z0", r.body["active"]["params"]["z0"].as_f64().unwrap(), 0.947 * l);
+    // The posture controller rises to the robot's posture at its pace.
+    let r = call(
+        &app,
+        "PUT",
+        "/api/v1/plugins/controller",
+        Some(r#"{"kind": "joint_impedance"}"#),
+        None,
+    )
+    .await;
+    assert_eq!(r.status, 200, "{}", r.text);
+    close("rise_time", r.body["active"]["params"]["rise_time"].as_f64().unwrap(), 6.61 * t);
     // Given parameters win.
     let r = call(
         &app,

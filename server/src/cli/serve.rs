@@ -91,7 +91,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     cfg.plugins.surface = cfg.plugins.surface.with_robot_defaults(&SURFACES, &tuning.surface());
     cfg.plugins.planner = cfg.plugins.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
     cfg.plugins.controller =
-        cfg.plugins.controller.with_robot_defaults(&CONTROLLERS, &tuning.controller);
+        cfg.plugins.controller.with_robot_defaults(&CONTROLLERS, &tuning.controllers());
     let namespace = if cfg.robot.namespace.is_empty() {
         robot.config.name.clone()
     } else {

@@ -304,7 +304,7 @@ impl Scenario {
         let com_height = self.com_height.unwrap_or(tuning.com_height);
         // Omitted plugin parameters take the robot's figures.
         self.planner = self.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
-        self.controller = self.controller.with_robot_defaults(&CONTROLLERS, &tuning.controller);
+        self.controller = self.controller.with_robot_defaults(&CONTROLLERS, &tuning.controllers());
         if let Some(s) = &self.surface {
             self.surface = Some(s.with_robot_defaults(&SURFACES, &tuning.surface()));
         }
