@@ -2,7 +2,7 @@
 //! and fall detection, with their documented defaults (BRIEF §2.6, §3).
 
 use pointfoot_plugins::PluginError;
-use pointfoot_plugins::params::{ParamKind, ParamSpec, PluginParams, parse_params, schema_for};
+use pointfoot_plugins::params::{ParamKind, ParamSpec, PluginParams, parse_params};
 use pointfoot_plugins::planner::{CommonParams, StepLimits};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -295,11 +295,6 @@ impl PluginParams for GaitParams {
 }
 
 impl GaitParams {
-    /// Validated parameters from JSON (`null` or `{}`: the defaults).
-    pub fn from_json(value: &Value) -> Result<GaitParams, PluginError> {
-        parse_params(NAME, value)
-    }
-
     /// These parameters with the members `over` gives replaced (`null` or
     /// `{}`: unchanged), validated.
     pub fn merged(&self, over: &Value) -> Result<GaitParams, PluginError> {
@@ -318,11 +313,6 @@ impl GaitParams {
             SUMMARY,
             &[(Self::SPECS, serde_json::to_value(self).unwrap_or(Value::Null))],
         )
-    }
-
-    /// The JSON schema, with the defaults.
-    pub fn schema() -> Value {
-        schema_for::<GaitParams>(NAME, SUMMARY)
     }
 
     /// Time from a touchdown to the next: one step.
