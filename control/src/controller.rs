@@ -76,6 +76,12 @@ pub trait WholeBodyController: Send + std::fmt::Debug {
         false
     }
 
+    /// Ticks on which it fell back to a simpler law (a QP that failed to
+    /// solve), since configure.
+    fn fallbacks(&self) -> u64 {
+        0
+    }
+
     /// When replaced or stopped.
     fn deactivate(&mut self) {}
 }

@@ -13,6 +13,8 @@
 //! - [`stack`]: estimator + state machine + controllers: one control tick.
 //! - [`wbosc`]: Whole-Body Operational Space Control under point contacts (BRIEF §4)
 //!   and the `wbosc` controller plugin.
+//! - [`wbic`]: the `wbic` controller plugin, WBOSC's tasks with a contact-force
+//!   QP (friction pyramid, torque limits) on Clarabel.
 //!
 //! Everything here is synchronous and allocation-free per tick; the server
 //! owns the thread and the timing.
@@ -28,6 +30,7 @@ pub mod stack;
 pub mod tasks;
 pub mod tuning;
 pub mod walking;
+pub mod wbic;
 pub mod wbosc;
 
 pub use controller::{ControlError, GainSchedule, JointCommand, WholeBodyController};

@@ -7,7 +7,7 @@ use pointfoot_plugins::registry::{PluginEntry, Registry};
 use serde_json::Value;
 
 use crate::controller::{ControlError, WholeBodyController};
-use crate::{damping, joint_impedance, wbosc};
+use crate::{damping, joint_impedance, wbic, wbosc};
 
 pub static CONTROLLERS: Registry<dyn WholeBodyController> = Registry::new("controller", &ENTRIES);
 
@@ -24,7 +24,7 @@ fn param_error(plugin: &'static str, e: ControlError) -> PluginError {
     }
 }
 
-static ENTRIES: [PluginEntry<dyn WholeBodyController>; 3] = [
+static ENTRIES: [PluginEntry<dyn WholeBodyController>; 4] = [
     PluginEntry {
         name: wbosc::controller::NAME,
         summary: wbosc::controller::SUMMARY,
@@ -34,6 +34,15 @@ static ENTRIES: [PluginEntry<dyn WholeBodyController>; 3] = [
         build: |v: &Value| {
             let p = parse_params(wbosc::controller::NAME, v)?;
             Ok(Box::new(wbosc::WboscController::new(p)) as Box<dyn WholeBodyController>)
+        },
+    },
+    PluginEntry {
+        name: wbic::NAME,
+        summary: wbic::SUMMARY,
+        schema: wbic::schema,
+        build: |v: &Value| {
+            let (tasks, qp) = wbic::parse(v)?;
+            Ok(Box::new(wbic::Wbic::new(tasks, qp)) as Box<dyn WholeBodyController>)
         },
     },
     PluginEntry {
@@ -87,9 +96,9 @@ mod tests {
         let e = CONTROLLERS.build(&PluginSpec::new("pid")).unwrap_err();
         assert_eq!(
             e.to_string(),
-            "unknown controller kind `pid` (known: wbosc, joint_impedance, damping)"
+            "unknown controller kind `pid` (known: wbosc, wbic, joint_impedance, damping)"
         );
         let d = CONTROLLERS.describe();
-        assert_eq!(d[1].params["properties"]["frequency"]["default"], 3.0);
+        assert_eq!(d[2].params["properties"]["frequency"]["default"], 3.0);
     }
 }

@@ -16,7 +16,7 @@
 //! the zero-acceleration pass for every `J̇ v`), `M⁻¹` from it, then one or
 //! two projections; nothing allocates after `configure`.
 
-use nalgebra::{DVector, Matrix3, Matrix6xX, Rotation3, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6xX, Rotation3, Vector3, Vector6};
 use pointfoot_model::config::Robot;
 use pointfoot_model::spatial::log_so3;
 use pointfoot_model::{Data, dynamics as d};
@@ -200,6 +200,9 @@ struct Bound {
     /// The foot the foot task drove last tick (its integral restarts with a new one).
     foot_side: Option<usize>,
     last_time: Option<f64>,
+    /// The last solve's torques, before the limits.
+    torque: Vector6<f64>,
+    dual_reactions: [Vector3<f64>; 2],
 }
 
 impl WboscController {
@@ -211,6 +214,45 @@ impl WboscController {
     pub fn output(&self) -> &WboscOutput {
         &self.output
     }
+
+    /// The model terms and the solution of the last [`WboscController::solve`],
+    /// for a controller that builds on it (the contact-force QP).
+    pub fn terms(&self) -> Option<WboscTerms<'_>> {
+        let b = self.bound.as_deref()?;
+        let single = b.foot_side.is_some();
+        Some(WboscTerms {
+            mass_matrix: &b.data.mass_matrix,
+            nle: &b.data.nle,
+            feet: [&b.jac[0], &b.jac[1]],
+            vdot: if single { &b.single.predicted_vdot } else { &b.dual.predicted_vdot },
+            torque: &b.torque,
+            reactions: self.output.reactions,
+            dual_reactions: b.dual_reactions,
+        })
+    }
+}
+
+/// What a [`WboscController::solve`] leaves for a controller built on it:
+/// the dynamics `A v̇ + h − Σ Jᵢᵀ fᵢ = Uᵀ τ` at this tick and one solution
+/// of it, `(vdot, reactions, torque)`, that realizes every task.
+#[derive(Debug, Clone, Copy)]
+pub struct WboscTerms<'a> {
+    /// `A(q)`, nv × nv.
+    pub mass_matrix: &'a DMatrix<f64>,
+    /// `h = b + g`.
+    pub nle: &'a DVector<f64>,
+    /// World Jacobians (6 × nv, linear rows first) of the `[right, left]` foot.
+    pub feet: [&'a Matrix6xX<f64>; 2],
+    /// The accelerations the torques produce (the tasks', and the natural
+    /// dynamics in every direction no task drives).
+    pub vdot: &'a DVector<f64>,
+    /// The torques, actuator order, before the torque limits.
+    pub torque: &'a Vector6<f64>,
+    /// The ground reaction on the `[right, left]` foot, N (the free foot's
+    /// is its blended share in single support, zero when it is in the air).
+    pub reactions: [Vector3<f64>; 2],
+    /// Dual support's reactions of the same tick (zero when not computed).
+    pub dual_reactions: [Vector3<f64>; 2],
 }
 
 /// The internal force (selector `w`, see [`internal_force_selector`]) at
@@ -303,6 +345,8 @@ impl WholeBodyController for WboscController {
             foot: [Feedback::new(gains(p.foot_frequency, p.foot_damping_ratio, p.foot_ki)); 3],
             foot_side: None,
             last_time: None,
+            torque: Vector6::zeros(),
+            dual_reactions: [Vector3::zeros(); 2],
             robot: robot.clone(),
         }));
         Ok(())
@@ -324,6 +368,24 @@ impl WholeBodyController for WboscController {
         reference: &Reference,
         command: &mut JointCommand,
     ) -> Result<(), ControlError> {
+        self.solve(estimate, reference)?;
+        let b = self.bound.as_deref().ok_or(ControlError::NotConfigured)?;
+        for (k, a) in b.robot.config.actuators.iter().enumerate() {
+            let tau = b.torque[k];
+            if !tau.is_finite() {
+                return Err(ControlError::NonFinite { actuator: k });
+            }
+            command.torque[k] = tau.clamp(-a.torque_limit, a.torque_limit);
+        }
+        command.schedule = reference.schedule;
+        Ok(())
+    }
+}
+
+impl WboscController {
+    /// The torques of this tick before the torque limits (kept with the
+    /// model terms, see [`WboscController::terms`]).
+    pub fn solve(&mut self, estimate: &Estimate, reference: &Reference) -> Result<(), ControlError> {
         let b = self.bound.as_deref_mut().ok_or(ControlError::NotConfigured)?;
         let out = &mut self.output;
         let dt = b.last_time.map_or(0.0, |t| (estimate.time - t).clamp(0.0, 0.01));
@@ -452,14 +514,8 @@ impl WholeBodyController for WboscController {
                 torque
             }
         };
-        for (k, a) in b.robot.config.actuators.iter().enumerate() {
-            let tau = torque[k];
-            if !tau.is_finite() {
-                return Err(ControlError::NonFinite { actuator: k });
-            }
-            command.torque[k] = tau.clamp(-a.torque_limit, a.torque_limit);
-        }
-        command.schedule = reference.schedule;
+        b.torque = torque;
+        b.dual_reactions = dual_reaction;
         Ok(())
     }
 }
