@@ -7,8 +7,9 @@
 //!   the accelerations that realize every task. Tolerance 1e-6 relative:
 //!   the interior point stops at 1e-8 of its scaled residuals.
 //! - With friction and torque limits that bind, every commanded reaction is
-//!   inside the pyramid, every torque inside its limit and the floating
-//!   base's dynamics hold, to 1e-6 of the weight.
+//!   inside the pyramid, every torque inside its limit, the floating base's
+//!   dynamics hold, and the model's contacts, driven by the torques, push
+//!   back with exactly the commanded reactions, to 1e-6 of the weight.
 
 use nalgebra::{DMatrix, DVector, Matrix6xX, Vector3};
 use pointfoot_control::controller::{JointCommand, WholeBodyController};
@@ -78,8 +79,15 @@ const SUPPORTS: [(Support, f64); 4] = [
     (Support::Single { stance: Side::Right }, 0.6),
 ];
 
-/// Constrained forward dynamics: the stance feet held, the free foot pushed by `f_free`.
-fn kkt(robot: &Robot, e: &Estimate, support: Support, f_free: Vector3<f64>, tau: &[f64]) -> DVector<f64> {
+/// Constrained forward dynamics: the stance feet held, the free foot pushed
+/// by `f_free`. Returns `v̇` and the stance feet's reactions, stacked.
+fn kkt(
+    robot: &Robot,
+    e: &Estimate,
+    support: Support,
+    f_free: Vector3<f64>,
+    tau: &[f64],
+) -> (DVector<f64>, DVector<f64>) {
     let model = &robot.model;
     let nv = model.nv;
     let (q, v) = (e.q.as_slice(), e.v.as_slice());
@@ -122,7 +130,8 @@ fn kkt(robot: &Robot, e: &Estimate, support: Support, f_free: Vector3<f64>, tau:
             rhs[nv + 3 * n + r] = -bias[r];
         }
     }
-    k.lu().solve(&rhs).unwrap().rows(0, nv).into_owned()
+    let sol = k.lu().solve(&rhs).unwrap();
+    (sol.rows(0, nv).into_owned(), -sol.rows(nv, nc).into_owned())
 }
 
 fn loose(robot: &Robot) -> Robot {
@@ -168,7 +177,7 @@ fn with_no_active_inequality_the_torques_are_wboscs_and_realize_the_tasks() {
                 Support::Dual => Vector3::zeros(),
                 Support::Single { stance } => qp.reactions[1 - foot_index(stance)],
             };
-            let vdot = kkt(&robot, &e, support, free, &c1.torque);
+            let (vdot, _) = kkt(&robot, &e, support, free, &c1.torque);
             let terms = wbosc.terms().unwrap();
             let want = terms.vdot;
             let err = (&vdot - want).amax() / want.amax().max(1.0);
@@ -222,7 +231,7 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                         qp.torque[k]
                     );
                 }
-                // Floating-base rows: S_f (A (v̇ + [δ; 0]) + h − Jcᵀ F) = 0.
+                // Floating-base rows: S_f (A (v̇ + δ) + h − Jcᵀ F) = 0; the actuated rows are τ.
                 let terms_vdot = {
                     let mut w = WboscController::new(WboscParams::default());
                     w.configure(&robot).unwrap();
@@ -234,7 +243,7 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 let a = d::crba(model, &mut data, e.q.as_slice()).clone();
                 let h = d::nonlinear_effects(model, &mut data, e.q.as_slice(), e.v.as_slice()).clone();
                 let mut vdot = terms_vdot;
-                for k in 0..6 {
+                for k in 0..model.nv {
                     vdot[k] += qp.relaxation[k];
                 }
                 let mut rows = &a * &vdot + &h;
@@ -250,6 +259,23 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 assert!(base < 1e-6 * weight, "seed {seed} {support:?}: base residual {base}");
                 for (k, &iv) in robot.v_index.iter().enumerate() {
                     assert!((rows[iv] - qp.torque[k]).abs() < 1e-6 * weight);
+                }
+                // The model's contacts, given these torques, push back with
+                // the QP's reactions: the relaxation never moved a stance foot.
+                let stance: Vec<usize> = match support {
+                    Support::Dual => vec![0, 1],
+                    Support::Single { stance } => vec![foot_index(stance)],
+                };
+                let free = match support {
+                    Support::Dual => Vector3::zeros(),
+                    Support::Single { stance } => qp.reactions[1 - foot_index(stance)],
+                };
+                let (_, lambda) = kkt(&robot, &e, support, free, qp.torque.as_slice());
+                for (n, &s) in stance.iter().enumerate() {
+                    for k in 0..3 {
+                        let d = (lambda[3 * n + k] - qp.reactions[s][k]).abs();
+                        assert!(d < 1e-6 * weight, "seed {seed} {support:?}: reaction off by {d} N");
+                    }
                 }
             }
         }

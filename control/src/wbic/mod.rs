@@ -12,12 +12,17 @@
 //!    dynamics, so `v̇_cmd` is one the floating base can have. A purely
 //!    kinematic fill (minimum norm) is not, with one point contact, and the
 //!    relaxation would be non-zero on every tick.
-//! 2. The QP of [`qp`] finds the reactions and a floating-base acceleration
-//!    relaxation `δ` under the floating-base rows of the dynamics, normal
-//!    force bounds, an inscribed friction pyramid and the torque limits,
-//!    pulled towards `F*`. The foot that lifts or lands has its normal force
-//!    bounded by its blended share (the WBIC way of blending phases).
-//! 3. `τ = S_a (A (v̇_cmd + [δ; 0]) + h − Jcᵀ F)`.
+//! 2. The QP of [`qp`] finds the reactions and a relaxation `δ = N z` of
+//!    the accelerations in the stance contacts' null space, under the
+//!    floating-base rows of the dynamics, normal force bounds, an inscribed
+//!    friction pyramid and the torque limits. Its cost is the weighted task
+//!    errors the relaxation makes (CoM height first, then the swing foot,
+//!    then the torso's orientation) and the reactions' distance from `F*`.
+//!    WBIC relaxes the floating base's rows only; on a point foot that
+//!    changes nothing physical (see [`qp`]). The foot that lifts or lands has
+//!    its normal force bounded by its blended share (the WBIC way of
+//!    blending phases).
+//! 3. `τ = S_a (A (v̇_cmd + δ) + h − Jcᵀ F)`.
 //!
 //! With no inequality active the answer is `δ = 0`, `F = F*`: exactly
 //! WBOSC's torques (`tests/wbic.rs`), so a swap between the two is bumpless.
@@ -25,9 +30,9 @@
 
 pub mod qp;
 
-use nalgebra::Vector3;
+use nalgebra::{DMatrix, Matrix6, Matrix6xX, Vector3};
 use pointfoot_model::config::Robot;
-use pointfoot_plugins::PluginError;
+use pointfoot_plugins::{PluginError, Side};
 use pointfoot_plugins::params::{
     ParamKind, ParamSpec, PluginParams, as_object, parse_subset, reject_unknown, schema_of,
 };
@@ -37,7 +42,7 @@ use serde_json::Value;
 use crate::controller::{ControlError, JointCommand, WholeBodyController};
 use crate::estimator::Estimate;
 use crate::reference::{Reference, Support, foot_index};
-use crate::wbosc::{WboscController, WboscParams};
+use crate::wbosc::{Task, WboscController, WboscParams, inv_psd_block};
 use qp::{ContactQp, QpInput, QpOutput, QpShape};
 
 pub const NAME: &str = "wbic";
@@ -54,10 +59,14 @@ pub struct QpParams {
     pub pyramid_faces: u64,
     /// Least normal force on a stance foot, as a share of the robot's weight.
     pub min_normal_force: f64,
-    /// Cost of the floating-base relaxation: linear (per g) and angular
-    /// (per g/m); and of moving a reaction away from WBOSC's (per mg).
-    pub linear_relaxation_weight: f64,
-    pub angular_relaxation_weight: f64,
+    /// Cost of a task error the relaxation makes, per (g)² of task
+    /// acceleration: CoM height, torso orientation, free foot.
+    pub height_weight: f64,
+    pub orientation_weight: f64,
+    pub foot_weight: f64,
+    /// Cost of the relaxation itself (a ridge: directions no task sees).
+    pub relaxation_weight: f64,
+    /// Cost of moving a reaction away from WBOSC's, per (mg)².
     pub force_weight: f64,
 }
 
@@ -67,8 +76,10 @@ impl Default for QpParams {
             friction: 0.5,
             pyramid_faces: 4,
             min_normal_force: 0.02,
-            linear_relaxation_weight: 1e3,
-            angular_relaxation_weight: 1e3,
+            height_weight: 1e4,
+            orientation_weight: 1e2,
+            foot_weight: 1e3,
+            relaxation_weight: 1.0,
             force_weight: 1.0,
         }
     }
@@ -91,17 +102,29 @@ impl PluginParams for QpParams {
         )
         .range(0.0, 0.5),
         ParamSpec::new(
-            "linear_relaxation_weight",
+            "height_weight",
             ParamKind::Number,
-            "QP cost of relaxing the floating base's linear acceleration (per g)",
+            "QP cost of a CoM height acceleration error (per g^2)",
         )
-        .positive_range(0.0, 1e6),
+        .range(0.0, 1e8),
         ParamSpec::new(
-            "angular_relaxation_weight",
+            "orientation_weight",
             ParamKind::Number,
-            "QP cost of relaxing the floating base's angular acceleration (per g/m)",
+            "QP cost of a torso angular acceleration error (per (g/m)^2)",
         )
-        .positive_range(0.0, 1e6),
+        .range(0.0, 1e8),
+        ParamSpec::new(
+            "foot_weight",
+            ParamKind::Number,
+            "QP cost of a free-foot acceleration error (per g^2)",
+        )
+        .range(0.0, 1e8),
+        ParamSpec::new(
+            "relaxation_weight",
+            ParamKind::Number,
+            "QP cost of the relaxation itself, in every direction (per g^2)",
+        )
+        .positive_range(0.0, 1e8),
         ParamSpec::new(
             "force_weight",
             ParamKind::Number,
@@ -172,6 +195,68 @@ struct Bound {
     weight: f64,
     torque_limit: Vec<f64>,
     actuated: Vec<usize>,
+    /// The stance contacts' null space and the relaxation's cost, nv × nv.
+    null_space: DMatrix<f64>,
+    cost: DMatrix<f64>,
+}
+
+/// `N = I − Jcᵀ (Jc Jcᵀ)⁻¹ Jc` for the linear rows of the stance feet's
+/// Jacobians, into `n` (no allocation).
+fn contact_null_space(stance: &[Option<&Matrix6xX<f64>>; 2], n: &mut DMatrix<f64>) {
+    let nv = n.nrows();
+    let mut rows: [Option<(&Matrix6xX<f64>, usize)>; 6] = [None; 6];
+    let mut m = 0;
+    for j in stance.iter().flatten() {
+        for r in 0..3 {
+            rows[m] = Some((j, r));
+            m += 1;
+        }
+    }
+    let row = |i: usize, c: usize| rows[i].map_or(0.0, |(j, r)| j[(r, c)]);
+    let mut jjt = Matrix6::zeros();
+    for a in 0..m {
+        for b in 0..=a {
+            let s: f64 = (0..nv).map(|c| row(a, c) * row(b, c)).sum();
+            jjt[(a, b)] = s;
+            jjt[(b, a)] = s;
+        }
+    }
+    let inv = inv_psd_block(&jjt, m);
+    // N = I − Jᵀ (inv J): first W = inv J (m × nv).
+    let mut w = [[0.0f64; qp::NV]; 6];
+    for a in 0..m {
+        for c in 0..nv {
+            w[a][c] = (0..m).map(|b| inv[(a, b)] * row(b, c)).sum();
+        }
+    }
+    for i in 0..nv {
+        for c in 0..nv {
+            let s: f64 = (0..m).map(|a| row(a, i) * w[a][c]).sum();
+            n[(i, c)] = if i == c { 1.0 } else { 0.0 } - s;
+        }
+    }
+}
+
+/// `H = Σ w_k (J_k N)ᵀ (J_k N) + ridge I` over the task rows (no allocation).
+fn relaxation_cost(tasks: &[Task], weights: &[f64], ridge: f64, n: &DMatrix<f64>, h: &mut DMatrix<f64>) {
+    let nv = n.nrows();
+    h.fill(0.0);
+    for i in 0..nv {
+        h[(i, i)] = ridge;
+    }
+    for (t, &w) in tasks.iter().zip(weights) {
+        for r in 0..t.rows {
+            let mut jn = [0.0f64; qp::NV];
+            for (c, v) in jn.iter_mut().enumerate().take(nv) {
+                *v = (0..nv).map(|k| t.jacobian[(r, k)] * n[(k, c)]).sum();
+            }
+            for a in 0..nv {
+                for b in 0..nv {
+                    h[(a, b)] += w * jn[a] * jn[b];
+                }
+            }
+        }
+    }
 }
 
 impl Wbic {
@@ -239,6 +324,8 @@ impl WholeBodyController for Wbic {
             weight: mass * gravity,
             torque_limit: robot.config.actuators.iter().map(|a| a.torque_limit).collect(),
             actuated: robot.v_index.clone(),
+            null_space: DMatrix::zeros(robot.model.nv, robot.model.nv),
+            cost: DMatrix::zeros(robot.model.nv, robot.model.nv),
         });
         self.counters = QpCounters::default();
         Ok(())
@@ -279,10 +366,20 @@ impl WholeBodyController for Wbic {
                 (lo, hi)
             }
         };
+        let stance = match reference.support {
+            Support::Dual => [Some(terms.feet[0]), Some(terms.feet[1])],
+            Support::Single { stance: Side::Right } => [Some(terms.feet[0]), None],
+            Support::Single { stance: Side::Left } => [None, Some(terms.feet[1])],
+        };
+        contact_null_space(&stance, &mut b.null_space);
+        let weights = [p.height_weight, p.orientation_weight, p.foot_weight];
+        relaxation_cost(terms.tasks, &weights, p.relaxation_weight, &b.null_space, &mut b.cost);
         let input = QpInput {
             mass_matrix: terms.mass_matrix,
             nle: terms.nle,
             vdot: terms.vdot,
+            null_space: &b.null_space,
+            cost: &b.cost,
             feet: terms.feet,
             actuated: &b.actuated,
             torque_limit: &b.torque_limit,
@@ -290,7 +387,7 @@ impl WholeBodyController for Wbic {
             normal_min,
             normal_max,
             friction: p.friction,
-            weights: [p.linear_relaxation_weight, p.angular_relaxation_weight, p.force_weight],
+            force_weight: p.force_weight,
         };
         self.counters.solves += 1;
         let solved = b.qp.solve(&input);

@@ -1,15 +1,21 @@
 //! The contact-force QP of the `wbic` controller, on Clarabel.
 //!
-//! Unknowns, scaled to order one: the floating-base acceleration relaxation
-//! `δ` (6, in units of g) and the ground reactions `F = [F_right; F_left]`
-//! (6, in units of the robot's weight `mg`). With `v̇ = v̇_cmd + [δ; 0]`:
+//! Unknowns, scaled to order one: the acceleration relaxation `z` (nv, in
+//! units of g) and the ground reactions `F = [F_right; F_left]` (6, in units
+//! of the robot's weight `mg`). The accelerations are `v̇ = v̇_cmd + N z`,
+//! with `N` the null space of the stance contacts: a relaxation never moves
+//! a stance foot, so the reactions the QP returns are the ones the model's
+//! contacts produce with its torques (a relaxation of the floating base
+//! alone cannot change a point foot's reaction: with one stance foot, the
+//! six floating-base rows and the three contact rows fix all nine unknowns).
 //!
 //! - equality: the floating-base rows of `A v̇ + h − Jcᵀ F = Sᵀ τ`, that is
-//!   `A_bb δ − Jc,bᵀ F = −S_f (A v̇_cmd + h)`;
+//!   `(A N)_b z − Jc,bᵀ F = −S_f (A v̇_cmd + h)`;
 //! - per foot: `f_min ≤ F_z ≤ f_max` and an inscribed friction pyramid of 4
 //!   or 8 faces, `c_k F_x + s_k F_y ≤ μ cos(π/faces) F_z`;
 //! - per actuator: `|τ| ≤ τ_max`, `τ = S_a (A v̇ + h − Jcᵀ F)`;
-//! - cost `½ Σ w δ² + ½ w_F ‖F − F_ref‖²`.
+//! - cost `½ zᵀ H z + ½ w_F ‖F − F_ref‖²`, `H` the weighted task errors
+//!   the relaxation makes (`Σ w_k (J_k N)ᵀ (J_k N)`) plus a small ridge.
 //!
 //! The sparsity is fixed when the solver is built: a foot that is in the air
 //! keeps its columns, bounded to zero force (`f_min = f_max = 0`, so the
@@ -20,11 +26,14 @@ use clarabel::solver::{
     DefaultSettings, DefaultSolver, IPSolver, NonnegativeConeT, SolverStatus, SupportedConeT,
     ZeroConeT,
 };
-use nalgebra::{DMatrix, DVector, Vector3, Vector6};
+use nalgebra::{DMatrix, DVector, SVector, Vector3, Vector6};
 
-/// Variables: δ (6), then 3 per foot.
-pub const VARIABLES: usize = 12;
+/// Velocities of a biped with three joints per leg and a floating base.
+pub const NV: usize = 12;
+/// Variables: z (nv), then 3 per foot.
+pub const VARIABLES: usize = NV + 6;
 const EQUALITIES: usize = 6;
+const F0: usize = NV;
 
 /// What is fixed for the life of the solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -43,6 +52,10 @@ pub struct QpInput<'a> {
     /// `S_a (A v̇_cmd + h)` is formed from these.
     pub nle: &'a DVector<f64>,
     pub vdot: &'a DVector<f64>,
+    /// `N`, nv × nv: the directions a relaxation may take.
+    pub null_space: &'a DMatrix<f64>,
+    /// `H`, nv × nv, symmetric positive definite: the relaxation's cost (scaled, z in g).
+    pub cost: &'a DMatrix<f64>,
     /// World Jacobians of the `[right, left]` foot (linear rows 0..3 used).
     pub feet: [&'a nalgebra::Matrix6xX<f64>; 2],
     /// `v` index of each actuator.
@@ -55,15 +68,15 @@ pub struct QpInput<'a> {
     pub normal_max: [f64; 2],
     /// Friction coefficient the pyramid is built for.
     pub friction: f64,
-    /// Cost weights on δ (linear, angular: in g and g per metre) and on F (in mg).
-    pub weights: [f64; 3],
+    /// Cost weight on F (in mg).
+    pub force_weight: f64,
 }
 
 /// The solution of one tick.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct QpOutput {
-    /// Relaxation of the floating-base acceleration (linear, angular).
-    pub relaxation: Vector6<f64>,
+    /// The relaxation `N z` of the accelerations.
+    pub relaxation: SVector<f64, NV>,
     /// Ground reactions, N.
     pub reactions: [Vector3<f64>; 2],
     /// Torques, actuator order.
@@ -91,8 +104,9 @@ pub struct ContactQp {
     p: Vec<f64>,
     q: Vec<f64>,
     b: Vec<f64>,
-    /// `S (A v̇_cmd + h)`, full length.
+    /// `A v̇_cmd + h`, and `A N`.
     bias: DVector<f64>,
+    an: DMatrix<f64>,
 }
 
 impl std::fmt::Debug for ContactQp {
@@ -119,16 +133,19 @@ impl ContactQp {
         let rows = Self::rows(shape.faces, actuators);
         let fr = Self::foot_rows(shape.faces);
         let torque_row0 = EQUALITIES + 2 * fr;
-        // Which entries exist: every δ column in the equality and torque
+        if nv != NV {
+            return Err(format!("{nv} velocities: the QP is sized for {NV}"));
+        }
+        // Which entries exist: every z column in the equality and torque
         // rows, every force column in those and its own foot's rows.
         let mut pattern = Vec::new();
         for col in 0..VARIABLES {
             for row in 0..rows {
                 let foot_row = row >= EQUALITIES && row < torque_row0;
-                let used = if col < 6 {
+                let used = if col < F0 {
                     !foot_row
                 } else {
-                    let foot = (col - 6) / 3;
+                    let foot = (col - F0) / 3;
                     !foot_row || (row - EQUALITIES) / fr == foot
                 };
                 if used {
@@ -147,14 +164,16 @@ impl ContactQp {
         // Non-zero values for the first build, so no structure is mistaken for zeros.
         let nz = vec![1.0; pattern.len()];
         let a_csc = CscMatrix::new(rows, VARIABLES, colptr, rowval, nz.clone());
-        let p = vec![1.0; VARIABLES];
-        let p_csc = CscMatrix::new(
-            VARIABLES,
-            VARIABLES,
-            (0..=VARIABLES).collect(),
-            (0..VARIABLES).collect(),
-            p.clone(),
-        );
+        // P: the upper triangle of the dense z block, the diagonal for F.
+        let mut p_col = vec![0usize; VARIABLES + 1];
+        let mut p_row = Vec::new();
+        for c in 0..VARIABLES {
+            let rows = if c < F0 { 0..c + 1 } else { c..c + 1 };
+            p_row.extend(rows);
+            p_col[c + 1] = p_row.len();
+        }
+        let p = vec![1.0; p_row.len()];
+        let p_csc = CscMatrix::new(VARIABLES, VARIABLES, p_col, p_row, p.clone());
         let q = vec![0.0; VARIABLES];
         let b = vec![1.0; rows];
         let cones: [SupportedConeT<f64>; 2] =
@@ -184,6 +203,7 @@ impl ContactQp {
             q,
             b,
             bias: DVector::zeros(nv),
+            an: DMatrix::zeros(nv, nv),
         })
     }
 
@@ -198,19 +218,33 @@ impl ContactQp {
         let fr = Self::foot_rows(faces);
         let torque_row0 = EQUALITIES + 2 * fr;
         let am = input.mass_matrix;
-        // bias = A v̇_cmd + h.
-        self.bias.copy_from(input.nle);
-        self.bias.gemv(1.0, am, input.vdot, 1.0);
+        let n = input.null_space;
+        // bias = A v̇_cmd + h; AN = A N (by hand: a dynamic product packs through the heap).
+        for i in 0..NV {
+            let mut s = input.nle[i];
+            for k in 0..NV {
+                s += am[(i, k)] * input.vdot[k];
+            }
+            self.bias[i] = s;
+            for j in 0..NV {
+                let mut s = 0.0;
+                for k in 0..NV {
+                    s += am[(i, k)] * n[(k, j)];
+                }
+                self.an[(i, j)] = s;
+            }
+        }
+        let an = &self.an;
 
         self.a.fill(0.0);
-        // Equalities, divided by mg: (A_bb g / mg) x_δ − Jc,bᵀ x_F = −bias_b / mg.
+        // Equalities, divided by mg: (A N)_b (g / mg) x_z − Jc,bᵀ x_F = −bias_b / mg.
         for r in 0..EQUALITIES {
-            for c in 0..6 {
-                self.a[(r, c)] = am[(r, c)] * g / mg;
+            for c in 0..NV {
+                self.a[(r, c)] = an[(r, c)] * g / mg;
             }
             for foot in 0..2 {
                 for k in 0..3 {
-                    self.a[(r, 6 + 3 * foot + k)] = -input.feet[foot][(k, r)];
+                    self.a[(r, F0 + 3 * foot + k)] = -input.feet[foot][(k, r)];
                 }
             }
             self.b[r] = -self.bias[r] / mg;
@@ -219,7 +253,7 @@ impl ContactQp {
         let slope = input.friction * (std::f64::consts::PI / faces as f64).cos();
         for foot in 0..2 {
             let row = EQUALITIES + fr * foot;
-            let col = 6 + 3 * foot;
+            let col = F0 + 3 * foot;
             self.a[(row, col + 2)] = -1.0;
             self.b[row] = -input.normal_min[foot] / mg;
             self.a[(row + 1, col + 2)] = 1.0;
@@ -233,20 +267,20 @@ impl ContactQp {
                 self.b[r] = 0.0;
             }
         }
-        // Torques, divided by the limit: τ = τ0 + g A_ab x_δ − mg Jc,aᵀ x_F.
+        // Torques, divided by the limit: τ = τ0 + g (A N)_a x_z − mg Jc,aᵀ x_F.
         for (j, &iv) in input.actuated.iter().enumerate() {
             let limit = input.torque_limit[j];
             let (up, down) = (torque_row0 + 2 * j, torque_row0 + 2 * j + 1);
-            for c in 0..6 {
-                let v = am[(iv, c)] * g / limit;
+            for c in 0..NV {
+                let v = an[(iv, c)] * g / limit;
                 self.a[(up, c)] = v;
                 self.a[(down, c)] = -v;
             }
             for foot in 0..2 {
                 for k in 0..3 {
                     let v = -input.feet[foot][(k, iv)] * mg / limit;
-                    self.a[(up, 6 + 3 * foot + k)] = v;
-                    self.a[(down, 6 + 3 * foot + k)] = -v;
+                    self.a[(up, F0 + 3 * foot + k)] = v;
+                    self.a[(down, F0 + 3 * foot + k)] = -v;
                 }
             }
             let tau0 = self.bias[iv];
@@ -256,18 +290,21 @@ impl ContactQp {
         for (k, &(r, c)) in self.pattern.iter().enumerate() {
             self.nz[k] = self.a[(r, c)];
         }
-        // Cost: δ in g (linear) and g per metre (angular), F in mg.
-        let [w_lin, w_ang, w_f] = input.weights;
-        for k in 0..3 {
-            self.p[k] = w_lin;
-            self.p[3 + k] = w_ang;
-            self.q[k] = 0.0;
-            self.q[3 + k] = 0.0;
+        // Cost: H on z (in g), w_F on F (in mg); P's entries in CSC order.
+        let mut k = 0;
+        for c in 0..F0 {
+            for r in 0..=c {
+                self.p[k] = 0.5 * (input.cost[(r, c)] + input.cost[(c, r)]);
+                k += 1;
+            }
+            self.q[c] = 0.0;
         }
+        let w_f = input.force_weight;
         for foot in 0..2 {
-            for k in 0..3 {
-                self.p[6 + 3 * foot + k] = w_f;
-                self.q[6 + 3 * foot + k] = -w_f * input.reference[foot][k] / mg;
+            for j in 0..3 {
+                self.p[k] = w_f;
+                k += 1;
+                self.q[F0 + 3 * foot + j] = -w_f * input.reference[foot][j] / mg;
             }
         }
         let s = &mut self.solver;
@@ -285,19 +322,18 @@ impl ContactQp {
             return Err(QpError::NotSolved(status));
         }
         let mut out = QpOutput { iterations: s.solution.iterations, ..QpOutput::default() };
-        for k in 0..3 {
-            out.relaxation[k] = x[k] * g;
-            out.relaxation[3 + k] = x[3 + k] * g;
+        for i in 0..NV {
+            out.relaxation[i] = (0..NV).map(|c| n[(i, c)] * x[c]).sum::<f64>() * g;
         }
         for foot in 0..2 {
-            out.reactions[foot] =
-                Vector3::new(x[6 + 3 * foot], x[7 + 3 * foot], x[8 + 3 * foot]) * mg;
+            let c = F0 + 3 * foot;
+            out.reactions[foot] = Vector3::new(x[c], x[c + 1], x[c + 2]) * mg;
         }
-        // τ = S_a (A (v̇_cmd + [δ; 0]) + h − Jcᵀ F).
+        // τ = S_a (A (v̇_cmd + N z) + h − Jcᵀ F).
         for (j, &iv) in input.actuated.iter().enumerate() {
             let mut tau = self.bias[iv];
-            for c in 0..6 {
-                tau += am[(iv, c)] * out.relaxation[c];
+            for c in 0..NV {
+                tau += an[(iv, c)] * x[c] * g;
             }
             for foot in 0..2 {
                 for k in 0..3 {

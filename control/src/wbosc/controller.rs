@@ -226,6 +226,7 @@ impl WboscController {
             feet: [&b.jac[0], &b.jac[1]],
             vdot: if single { &b.single.predicted_vdot } else { &b.dual.predicted_vdot },
             torque: &b.torque,
+            tasks: if single { &b.single_tasks } else { &b.dual_tasks },
             reactions: self.output.reactions,
             dual_reactions: b.dual_reactions,
         })
@@ -248,6 +249,9 @@ pub struct WboscTerms<'a> {
     pub vdot: &'a DVector<f64>,
     /// The torques, actuator order, before the torque limits.
     pub torque: &'a Vector6<f64>,
+    /// The task set solved: dual support [CoM z, orientation], single
+    /// support [CoM z, roll and pitch, free foot].
+    pub tasks: &'a [Task],
     /// The ground reaction on the `[right, left]` foot, N (the free foot's
     /// is its blended share in single support, zero when it is in the air).
     pub reactions: [Vector3<f64>; 2],
