@@ -76,6 +76,12 @@ pub trait WholeBodyController: Send + std::fmt::Debug {
         false
     }
 
+    /// The ground reactions on the `[right, left]` foot its last command
+    /// asks for (world, N), if it plans them.
+    fn commanded_reactions(&self) -> Option<[nalgebra::Vector3<f64>; 2]> {
+        None
+    }
+
     /// Ticks on which it fell back to a simpler law (a QP that failed to
     /// solve), since configure.
     fn fallbacks(&self) -> u64 {

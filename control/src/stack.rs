@@ -43,6 +43,8 @@ pub struct ControlStack {
     scratch: JointCommand,
     running: Running,
     reference: Reference,
+    /// Fallback ticks of the controllers swapped out.
+    retired_fallbacks: u64,
 }
 
 /// Whether `command` is allowed with a slot controller that can (or cannot)
@@ -117,6 +119,7 @@ impl ControlStack {
             scratch: JointCommand::zeros(n),
             running: Running::default(),
             reference: Reference::default(),
+            retired_fallbacks: 0,
         })
     }
 
@@ -153,6 +156,12 @@ impl ControlStack {
     /// Replaces the slot's controller (configured by the caller) at this tick
     /// boundary, activated from the current estimate if it runs now. A
     /// posture controller is refused while the robot balances on its own.
+    /// Ticks on which a slot controller fell back to a simpler law (a QP
+    /// that did not solve), over every controller the slot has held.
+    pub fn controller_fallbacks(&self) -> u64 {
+        self.retired_fallbacks + self.controller.fallbacks()
+    }
+
     pub fn swap_controller(
         &mut self,
         mut controller: Box<dyn WholeBodyController>,
@@ -169,6 +178,7 @@ impl ControlStack {
             controller.activate(self.estimator.estimate());
         }
         let mut old = std::mem::replace(&mut self.controller, controller);
+        self.retired_fallbacks += old.fallbacks();
         old.deactivate();
         Ok(old)
     }

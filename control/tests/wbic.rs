@@ -214,13 +214,26 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 let tol = 1e-6 * weight;
                 for f in 0..2 {
                     let w = &out.wbosc_reactions[f];
-                    if !in_pyramid(w, 0.15, faces as usize, out.normal_min[f], out.normal_max[f], 0.0)
-                    {
+                    if !in_pyramid(
+                        w,
+                        0.15,
+                        faces as usize,
+                        out.normal_min[f],
+                        out.normal_max[f],
+                        0.0,
+                    ) {
                         active += 1;
                     }
                     let got = &qp.reactions[f];
                     assert!(
-                        in_pyramid(got, 0.15, faces as usize, out.normal_min[f], out.normal_max[f], tol),
+                        in_pyramid(
+                            got,
+                            0.15,
+                            faces as usize,
+                            out.normal_min[f],
+                            out.normal_max[f],
+                            tol
+                        ),
                         "seed {seed} {support:?} foot {f}: {got} outside"
                     );
                 }
@@ -241,7 +254,8 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 let model = &robot.model;
                 let mut data = Data::new(model);
                 let a = d::crba(model, &mut data, e.q.as_slice()).clone();
-                let h = d::nonlinear_effects(model, &mut data, e.q.as_slice(), e.v.as_slice()).clone();
+                let h =
+                    d::nonlinear_effects(model, &mut data, e.q.as_slice(), e.v.as_slice()).clone();
                 let mut vdot = terms_vdot;
                 for k in 0..model.nv {
                     vdot[k] += qp.relaxation[k];
@@ -252,7 +266,8 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 for f in 0..2 {
                     d::frame_jacobian(model, &data, robot.foot_frames[f], &mut jac);
                     for col in 0..model.nv {
-                        rows[col] -= (0..3).map(|k| jac[(k, col)] * qp.reactions[f][k]).sum::<f64>();
+                        rows[col] -=
+                            (0..3).map(|k| jac[(k, col)] * qp.reactions[f][k]).sum::<f64>();
                     }
                 }
                 let base = rows.rows(0, 6).amax();
@@ -274,11 +289,17 @@ fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold()
                 for (n, &s) in stance.iter().enumerate() {
                     for k in 0..3 {
                         let d = (lambda[3 * n + k] - qp.reactions[s][k]).abs();
-                        assert!(d < 1e-6 * weight, "seed {seed} {support:?}: reaction off by {d} N");
+                        assert!(
+                            d < 1e-6 * weight,
+                            "seed {seed} {support:?}: reaction off by {d} N"
+                        );
                     }
                 }
             }
         }
     }
-    assert!(active > 20, "only {active} cases had WBOSC outside the pyramid: the test tests nothing");
+    assert!(
+        active > 20,
+        "only {active} cases had WBOSC outside the pyramid: the test tests nothing"
+    );
 }

@@ -843,6 +843,12 @@ impl App {
             "Late or failed plans replaced by the LIPM fallback.",
             (c.planner_fallbacks.load(Ordering::Relaxed) + s.lift_deadline_fallbacks) as f64,
         );
+        metric(
+            "controller_fallbacks_total",
+            "counter",
+            "Ticks on which the whole-body controller fell back to a simpler law (a QP that did not solve).",
+            s.controller_fallbacks as f64,
+        );
         let (falls, events) = {
             let log = lock(&self.walk_log);
             (log.falls, log.events)

@@ -32,10 +32,10 @@ pub mod qp;
 
 use nalgebra::{DMatrix, Matrix6, Matrix6xX, Vector3};
 use pointfoot_model::config::Robot;
-use pointfoot_plugins::{PluginError, Side};
 use pointfoot_plugins::params::{
     ParamKind, ParamSpec, PluginParams, as_object, parse_subset, reject_unknown, schema_of,
 };
+use pointfoot_plugins::{PluginError, Side};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
@@ -93,8 +93,12 @@ impl PluginParams for QpParams {
             "friction coefficient the QP assumes (keep it below the ground's)",
         )
         .positive_range(0.0, 3.0),
-        ParamSpec::new("pyramid_faces", ParamKind::Integer, "faces of the friction pyramid: 4 or 8")
-            .range(4.0, 8.0),
+        ParamSpec::new(
+            "pyramid_faces",
+            ParamKind::Integer,
+            "faces of the friction pyramid: 4 or 8",
+        )
+        .range(4.0, 8.0),
         ParamSpec::new(
             "min_normal_force",
             ParamKind::Number,
@@ -238,7 +242,13 @@ fn contact_null_space(stance: &[Option<&Matrix6xX<f64>>; 2], n: &mut DMatrix<f64
 }
 
 /// `H = Σ w_k (J_k N)ᵀ (J_k N) + ridge I` over the task rows (no allocation).
-fn relaxation_cost(tasks: &[Task], weights: &[f64], ridge: f64, n: &DMatrix<f64>, h: &mut DMatrix<f64>) {
+fn relaxation_cost(
+    tasks: &[Task],
+    weights: &[f64],
+    ridge: f64,
+    n: &DMatrix<f64>,
+    h: &mut DMatrix<f64>,
+) {
     let nv = n.nrows();
     h.fill(0.0);
     for i in 0..nv {
@@ -308,6 +318,10 @@ impl WholeBodyController for Wbic {
         self.counters.fallbacks
     }
 
+    fn commanded_reactions(&self) -> Option<[Vector3<f64>; 2]> {
+        Some(self.output.qp.map_or(self.output.wbosc_reactions, |q| q.reactions))
+    }
+
     fn configure(&mut self, robot: &Robot) -> Result<(), ControlError> {
         self.wbosc.configure(robot)?;
         let mass = robot
@@ -362,7 +376,8 @@ impl WholeBodyController for Wbic {
                 // interior point converges slowly to an optimum on a bound
                 // whose multiplier is zero.
                 let load = reference.free_foot_load.clamp(0.0, 1.0);
-                hi[f] = load * (terms.dual_reactions[f].z.max(0.0) + stance_min.max(1e-3 * b.weight));
+                hi[f] =
+                    load * (terms.dual_reactions[f].z.max(0.0) + stance_min.max(1e-3 * b.weight));
                 (lo, hi)
             }
         };

@@ -301,6 +301,10 @@ impl WholeBodyController for WboscController {
         true
     }
 
+    fn commanded_reactions(&self) -> Option<[Vector3<f64>; 2]> {
+        self.bound.is_some().then_some(self.output.reactions)
+    }
+
     fn configure(&mut self, robot: &Robot) -> Result<(), ControlError> {
         let n = robot.config.actuators.len();
         if n != 6 {
@@ -389,7 +393,11 @@ impl WholeBodyController for WboscController {
 impl WboscController {
     /// The torques of this tick before the torque limits (kept with the
     /// model terms, see [`WboscController::terms`]).
-    pub fn solve(&mut self, estimate: &Estimate, reference: &Reference) -> Result<(), ControlError> {
+    pub fn solve(
+        &mut self,
+        estimate: &Estimate,
+        reference: &Reference,
+    ) -> Result<(), ControlError> {
         let b = self.bound.as_deref_mut().ok_or(ControlError::NotConfigured)?;
         let out = &mut self.output;
         let dt = b.last_time.map_or(0.0, |t| (estimate.time - t).clamp(0.0, 0.01));

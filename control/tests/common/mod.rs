@@ -11,7 +11,9 @@ use pointfoot_bridge::wire::{self, CommandMsg, HarnessAction, HarnessCommand};
 use pointfoot_bridge::{Bridge, BridgeConfig};
 use pointfoot_control::walking::{GaitParams, HarnessRequest, ModeCommand, PlanTicket};
 use pointfoot_control::wbosc::{WboscController, WboscParams};
-use pointfoot_control::{ControlStack, GainSchedule, JointCommand, Measurement};
+use pointfoot_control::{
+    ControlStack, GainSchedule, JointCommand, Measurement, WholeBodyController,
+};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::registry::PluginSpec;
 use pointfoot_plugins::surface::Flat;
@@ -48,11 +50,16 @@ impl Walk {
 
     /// [`Walk::new`] with other gait parameters.
     pub fn with_gait(gait: GaitParams) -> Self {
+        let controller = Box::new(WboscController::new(WboscParams::default()));
+        Self::with(gait, controller)
+    }
+
+    /// [`Walk::new`] with another gait and whole-body controller.
+    pub fn with(gait: GaitParams, controller: Box<dyn WholeBodyController>) -> Self {
         let robot = hume();
         let bridge = Bridge::new(robot.clone(), &BridgeConfig::default()).unwrap();
         let surface: Arc<dyn HeightSurface> = Arc::new(Flat { z0: 0.85 });
         let terrain: Arc<dyn HeightSurface> = Arc::new(Flat { z0: 0.0 });
-        let controller = Box::new(WboscController::new(WboscParams::default()));
         let stack =
             ControlStack::new(robot.clone(), controller, gait, surface.clone(), terrain.clone())
                 .unwrap();

@@ -25,6 +25,9 @@ pub struct WalkArgs {
     /// Override the scenario's planner (`kind`, default parameters).
     #[arg(long, value_name = "KIND")]
     pub planner: Option<String>,
+    /// Override the scenario's whole-body controller (`kind`, the robot's parameters).
+    #[arg(long, value_name = "KIND")]
+    pub controller: Option<String>,
     /// Torque-source actuators instead of the SEAs (the bridge's `actuators.ideal`).
     #[arg(long)]
     pub ideal_actuators: bool,
@@ -52,6 +55,9 @@ pub fn run(args: WalkArgs) -> Result<()> {
     }
     if let Some(kind) = args.planner {
         scenario.planner = pointfoot_server::api::PluginSpecBody { kind, params: Value::Null };
+    }
+    if let Some(kind) = args.controller {
+        scenario.controller = pointfoot_server::api::PluginSpecBody { kind, params: Value::Null };
     }
     if args.ideal_actuators {
         let bridge = scenario.bridge.get_or_insert_with(toml::Table::new);

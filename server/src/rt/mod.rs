@@ -132,6 +132,9 @@ pub struct LoopStatus {
     pub fall: Option<(f64, FallReason)>,
     /// Plans replaced by the state machine's own fallback at the end of a lift.
     pub lift_deadline_fallbacks: u64,
+    /// Ticks on which the whole-body controller fell back to a simpler law
+    /// (`wbic`: a QP that did not solve, WBOSC's torques instead).
+    pub controller_fallbacks: u64,
     /// The controller in the slot can walk.
     pub can_walk: bool,
     /// The swing foot's landing target (estimator frame), while one is set.
@@ -169,6 +172,7 @@ impl LoopStatus {
             steps: 0,
             fall: None,
             lift_deadline_fallbacks: 0,
+            controller_fallbacks: 0,
             can_walk: false,
             landing_target: None,
             com_height_target: 0.0,
@@ -690,6 +694,7 @@ impl ControlLoop {
         s.steps = machine.steps();
         s.fall = machine.fall();
         s.lift_deadline_fallbacks = machine.lift_deadline_fallbacks();
+        s.controller_fallbacks = self.stack.controller_fallbacks();
         s.can_walk = self.stack.can_walk();
         s.landing_target = machine.landing_target().map(Into::into);
         s.com_height_target = self.stack.reference().com_height.position;

@@ -76,6 +76,9 @@ pub struct Summary {
     pub tick_compute_us: Quantiles,
     pub planner_time_us: Quantiles,
     pub planner_fallbacks: u64,
+    /// Ticks on which the whole-body controller fell back to a simpler law
+    /// (`wbic`: a QP that did not solve).
+    pub controller_fallbacks: u64,
     /// |[ẋ(t′x), ẏ(t′y)]| at each planner's own root (before the goal bias),
     /// on the coupled PIP, per axis, m/s: ~0 for a search that solves the
     /// coupled problem; a decoupled one's error on a coupled surface.
@@ -681,6 +684,7 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         tick_compute_us: quantiles_us(&compute),
         planner_time_us: quantiles(&plan_sorted),
         planner_fallbacks: host_fallbacks + stack.machine().lift_deadline_fallbacks(),
+        controller_fallbacks: stack.controller_fallbacks(),
         plan_root_residual: [0, 1].map(|k| {
             quantiles(&sorted(
                 root_residuals.iter().map(|r| r[k]).filter(|r| r.is_finite()).collect(),
