@@ -34,6 +34,9 @@ pub const NV: usize = 12;
 pub const VARIABLES: usize = NV + 6;
 const EQUALITIES: usize = 6;
 const F0: usize = NV;
+/// The right-hand side of a row that must not bind (scaled units: a
+/// hundred times the robot's weight).
+const OPEN: f64 = 100.0;
 
 /// What is fixed for the life of the solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -211,6 +214,36 @@ impl ContactQp {
         self.shape
     }
 
+    /// The last problem in scaled form, for offline solvers and benchmarks:
+    /// `min ½ xᵀPx + qᵀx` s.t. the first `equalities` rows of `A x = b`,
+    /// the rest `A x ≤ b`. `P` and `A` dense, row-major.
+    pub fn problem_json(&self) -> serde_json::Value {
+        let n = VARIABLES;
+        let mut p = vec![vec![0.0; n]; n];
+        let mut k = 0;
+        for c in 0..n {
+            let rows = if c < F0 { 0..c + 1 } else { c..c + 1 };
+            for r in rows {
+                p[r][c] = self.p[k];
+                p[c][r] = self.p[k];
+                k += 1;
+            }
+        }
+        let a: Vec<Vec<f64>> =
+            (0..self.a.nrows()).map(|r| (0..n).map(|c| self.a[(r, c)]).collect()).collect();
+        serde_json::json!({
+            "P": p, "q": self.q, "A": a, "b": self.b, "equalities": EQUALITIES,
+            "x": self.solver.solution.x,
+        })
+    }
+
+    /// Solves the last problem again as it stands (no refill): the solver's
+    /// own time, for benchmarks. Whether it solved.
+    pub fn resolve(&mut self) -> bool {
+        self.solver.solve();
+        matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+    }
+
     /// Fills the problem for this tick and solves it. Allocates nothing.
     pub fn solve(&mut self, input: &QpInput<'_>) -> Result<QpOutput, QpError> {
         let QpShape { faces, mass, gravity } = self.shape;
@@ -237,12 +270,18 @@ impl ContactQp {
         let an = &self.an;
 
         self.a.fill(0.0);
+        // A foot with no normal force allowed is in the air. Its force is
+        // not pinned by its bounds (a box of zero width has no interior, and
+        // an interior point crawls there): its columns are zeroed in every
+        // coupled row and its own rows opened, so the force is decoupled and
+        // the cost puts it at exactly zero.
+        let airborne = input.normal_max.map(|m| m <= 0.0);
         // Equalities, divided by mg: (A N)_b (g / mg) x_z − Jc,bᵀ x_F = −bias_b / mg.
         for r in 0..EQUALITIES {
             for c in 0..NV {
                 self.a[(r, c)] = an[(r, c)] * g / mg;
             }
-            for foot in 0..2 {
+            for foot in (0..2).filter(|&f| !airborne[f]) {
                 for k in 0..3 {
                     self.a[(r, F0 + 3 * foot + k)] = -input.feet[foot][(k, r)];
                 }
@@ -266,6 +305,11 @@ impl ContactQp {
                 self.a[(r, col + 2)] = -slope;
                 self.b[r] = 0.0;
             }
+            if airborne[foot] {
+                for r in row..row + fr {
+                    self.b[r] = OPEN;
+                }
+            }
         }
         // Torques, divided by the limit: τ = τ0 + g (A N)_a x_z − mg Jc,aᵀ x_F.
         for (j, &iv) in input.actuated.iter().enumerate() {
@@ -276,7 +320,7 @@ impl ContactQp {
                 self.a[(up, c)] = v;
                 self.a[(down, c)] = -v;
             }
-            for foot in 0..2 {
+            for foot in (0..2).filter(|&f| !airborne[f]) {
                 for k in 0..3 {
                     let v = -input.feet[foot][(k, iv)] * mg / limit;
                     self.a[(up, F0 + 3 * foot + k)] = v;
@@ -304,7 +348,8 @@ impl ContactQp {
             for j in 0..3 {
                 self.p[k] = w_f;
                 k += 1;
-                self.q[F0 + 3 * foot + j] = -w_f * input.reference[foot][j] / mg;
+                let reference = if airborne[foot] { 0.0 } else { input.reference[foot][j] };
+                self.q[F0 + 3 * foot + j] = -w_f * reference / mg;
             }
         }
         let s = &mut self.solver;
@@ -325,7 +370,7 @@ impl ContactQp {
         for i in 0..NV {
             out.relaxation[i] = (0..NV).map(|c| n[(i, c)] * x[c]).sum::<f64>() * g;
         }
-        for foot in 0..2 {
+        for foot in (0..2).filter(|&f| !airborne[f]) {
             let c = F0 + 3 * foot;
             out.reactions[foot] = Vector3::new(x[c], x[c + 1], x[c + 2]) * mg;
         }
@@ -335,7 +380,7 @@ impl ContactQp {
             for c in 0..NV {
                 tau += an[(iv, c)] * x[c] * g;
             }
-            for foot in 0..2 {
+            for foot in (0..2).filter(|&f| !airborne[f]) {
                 for k in 0..3 {
                     tau -= input.feet[foot][(k, iv)] * out.reactions[foot][k];
                 }
