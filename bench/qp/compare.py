@@ -1,6 +1,7 @@
 """Side-by-side timing of the `wbic` controller's contact-force QPs: the
 same QPs, dumped from a walk by `control/examples/qp_dump.rs`, solved by
-Clarabel in Rust (the dump carries its time), by Clarabel's Python package
+Clarabel and by the dense active-set solver in Rust (the dump carries their
+times), by Clarabel's Python package
 with the same settings, and by `quadprog` (a dense Goldfarb-Idnani
 active-set solver). Prints a markdown table of per-solve times and the
 largest disagreement of each solution with Rust's.
@@ -39,6 +40,7 @@ def load(path):
                     "x": np.array(d["x"], dtype=float),
                     "phase": d["phase"],
                     "rust_ns": d["rust_ns"],
+                    "rust_as_ns": d["rust_active_set_ns"],
                 }
             )
     return out
@@ -98,12 +100,13 @@ def main():
     ap.add_argument("--repeats", type=int, default=20)
     args = ap.parse_args()
     qps = load(args.dump)
-    rust, py_cl, qpg, ratio = [], [], [], []
+    rust, rust_as, py_cl, qpg, ratio = [], [], [], [], []
     err_cl, err_qp, active = 0.0, 0.0, 0
     for qp in qps:
         t_cl, x_cl = solve_clarabel(qp, args.repeats)
         t_qp, x_qp = solve_quadprog(qp, args.repeats)
         rust.append(qp["rust_ns"])
+        rust_as.append(qp["rust_as_ns"])
         py_cl.append(t_cl)
         qpg.append(t_qp)
         ratio.append(t_cl / t_qp)
@@ -114,14 +117,22 @@ def main():
     print(f"{len(qps)} QPs ({active} with an active inequality), {args.repeats} solves each\n")
     print("| solver | median µs | p99 µs |")
     print("|---|---:|---:|")
-    for name, v in [("Clarabel, Rust (in the tick)", rust), ("Clarabel, Python", py_cl), ("quadprog, Python", qpg)]:
+    rows = [
+        ("Clarabel, Rust (data update and solve)", rust),
+        ("dense active set, Rust (`wbic/active_set.rs`)", rust_as),
+        ("Clarabel, Python", py_cl),
+        ("quadprog, Python", qpg),
+    ]
+    for name, v in rows:
         m, p = quantiles(v)
         print(f"| {name} | {m / 1e3:.1f} | {p / 1e3:.1f} |")
     m, p = quantiles(ratio)
     print(f"\nper-solve ratio Clarabel (Python) / quadprog: median {m:.1f}, p99 {p:.1f}")
     m, p = quantiles([r / q for r, q in zip(rust, qpg)])
     print(f"per-solve ratio Clarabel (Rust) / quadprog (Python): median {m:.1f}, p99 {p:.1f}")
-    print(f"largest |x − x_rust| (scaled units): Clarabel Python {err_cl:.2e}, quadprog {err_qp:.2e}")
+    m, p = quantiles([r / a for r, a in zip(rust, rust_as)])
+    print(f"per-solve ratio Clarabel (Rust) / active set (Rust): median {m:.1f}, p99 {p:.1f}")
+    print(f"largest |x − x_walk| (scaled units; x_walk from the controller's solver): Clarabel Python {err_cl:.2e}, quadprog {err_qp:.2e}")
 
 
 if __name__ == "__main__":

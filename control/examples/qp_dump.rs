@@ -7,12 +7,15 @@
 //! Hume walks in place on the simulated robot (lockstep, SEAs, noise) with
 //! `wbic` in the slot. A second `wbic`, fed the same estimate and reference
 //! every tick, holds the same QP; about `COUNT` of them, spread over the
-//! walk, are written with the median of 20 re-solves of each, ns.
+//! walk, are written with the median of 20 re-solves of each in Rust, ns,
+//! by Clarabel (`rust_ns`, data update included) and by the dense active
+//! set (`rust_active_set_ns`).
 
 use std::io::Write;
 use std::time::Instant;
 
 use pointfoot_control::walking::GaitParams;
+use pointfoot_control::wbic::qp::QpSolver;
 use pointfoot_control::wbic::{QpParams, Wbic};
 use pointfoot_control::wbosc::WboscParams;
 use pointfoot_control::{Drive, JointCommand, WholeBodyController};
@@ -57,19 +60,23 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let phase = format!("{:?}", walk.stack.machine().phase());
         let qp = shadow.qp().ok_or("not configured")?;
-        let mut times = Vec::with_capacity(20);
-        for _ in 0..20 {
-            let t0 = Instant::now();
-            let ok = qp.resolve();
-            times.push(t0.elapsed().as_nanos() as u64);
-            if !ok {
-                break;
-            }
-        }
-        times.sort_unstable();
         let mut line = qp.problem_json();
+        for (solver, key) in
+            [(QpSolver::Clarabel, "rust_ns"), (QpSolver::ActiveSet, "rust_active_set_ns")]
+        {
+            let mut times = Vec::with_capacity(20);
+            for _ in 0..20 {
+                let t0 = Instant::now();
+                let x = qp.resolve(solver);
+                times.push(t0.elapsed().as_nanos() as u64);
+                if x.is_none() {
+                    break;
+                }
+            }
+            times.sort_unstable();
+            line[key] = times[times.len() / 2].into();
+        }
         line["phase"] = phase.into();
-        line["rust_ns"] = times[times.len() / 2].into();
         writeln!(file, "{line}")?;
         written += 1;
     }

@@ -109,20 +109,25 @@ fn walking_ticks_allocate_nothing_in_any_phase() {
     assert!(walk.stack.machine().retimed_plans() > 0, "no plan was retimed");
     assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations in {ticks} retimed ticks");
 
-    // The QP controller: its own data are preallocated, but Clarabel 0.11's
-    // `solve` re-creates the sub-timer maps of its internal timers on every
-    // call (an allocation and a free or two per solve; there is no setting
-    // to turn the timers off). A known defect against the loop's rule, bounded
-    // here so that any further allocation fails the test.
-    let qp = pointfoot_control::wbic::Wbic::new(
-        pointfoot_control::wbosc::WboscParams::default(),
-        pointfoot_control::wbic::QpParams::default(),
-    );
-    ALLOCS.store(0, Ordering::Relaxed);
+    // The QP controller on its default solver (the dense active set).
+    use pointfoot_control::wbic::{QpParams, Wbic, qp::QpSolver};
+    use pointfoot_control::wbosc::WboscParams;
+    let qp = Wbic::new(WboscParams::default(), QpParams::default());
+    let (walk, _, ticks) = walk_counting(Walk::with(GaitParams::default(), Box::new(qp)));
+    assert_eq!(walk.stack.controller_fallbacks(), 0);
+    assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "allocations in {ticks} ticks of wbic");
+
+    // On Clarabel its own data are preallocated, but Clarabel 0.11's `solve`
+    // re-creates the sub-timer maps of its internal timers on every call (an
+    // allocation and a free or two per solve; no setting turns the timers
+    // off): why the real-time default is the active set. Bounded here so
+    // that any further allocation fails the test.
+    let params = QpParams { solver: QpSolver::Clarabel, ..QpParams::default() };
+    let qp = Wbic::new(WboscParams::default(), params);
     let (walk, _, ticks) = walk_counting(Walk::with(GaitParams::default(), Box::new(qp)));
     let n = ALLOCS.swap(0, Ordering::Relaxed);
     assert_eq!(walk.stack.controller_fallbacks(), 0);
-    assert!(n <= 2 * ticks, "{n} allocations and frees in {ticks} ticks of wbic");
+    assert!(n <= 2 * ticks, "{n} allocations and frees in {ticks} ticks of wbic on Clarabel");
 
     // The instrument sees what it should.
     counting(|| drop(std::hint::black_box(Vec::<f64>::with_capacity(4))));

@@ -187,6 +187,59 @@ fn with_no_active_inequality_the_torques_are_wboscs_and_realize_the_tasks() {
     assert!(checked >= 60, "only {checked} of 80 cases had WBOSC's answer inside the bounds");
 }
 
+/// The dense active set against Clarabel, the reference, on the binding
+/// cases below: the same reactions and torques to 1e-5 of the weight (an
+/// interior point stops short of an optimum whose active bound carries a
+/// near-zero multiplier; the active set lands on it).
+#[test]
+fn the_active_set_solver_agrees_with_clarabel() {
+    use pointfoot_control::wbic::qp::QpSolver;
+    let mut robot = hume();
+    for a in &mut robot.config.actuators {
+        a.torque_limit = a.torque_limit.min(40.0);
+    }
+    let weight = robot.dimensions().unwrap().mass * 9.81;
+    let mut compared = 0;
+    let mut worst = 0.0f64;
+    for faces in [4, 8] {
+        for seed in 0..20 {
+            for (n, &(support, load)) in SUPPORTS.iter().enumerate() {
+                let (e, mut r) = case(&robot, seed * 10 + n as u64, support, load);
+                r.roll += 0.1;
+                let run = |solver| {
+                    let p = QpParams {
+                        friction: 0.15,
+                        pyramid_faces: faces,
+                        solver,
+                        ..QpParams::default()
+                    };
+                    let mut w = Wbic::new(WboscParams::default(), p);
+                    w.configure(&robot).unwrap();
+                    let mut c = JointCommand::zeros(6);
+                    w.update(&e, &r, &mut c).unwrap();
+                    w.output().qp
+                };
+                let (Some(a), Some(b)) = (run(QpSolver::ActiveSet), run(QpSolver::Clarabel)) else {
+                    continue;
+                };
+                compared += 1;
+                for f in 0..2 {
+                    let d = (a.reactions[f] - b.reactions[f]).amax();
+                    worst = worst.max(d);
+                    assert!(
+                        d < 1e-5 * weight,
+                        "seed {seed} {support:?}: reactions differ by {d} N"
+                    );
+                }
+                let d = (a.torque - b.torque).amax();
+                assert!(d < 1e-5 * weight, "seed {seed} {support:?}: torques differ by {d} N·m");
+            }
+        }
+    }
+    eprintln!("largest reaction difference {worst:.2e} N over {compared} cases");
+    assert!(compared >= 150, "only {compared} of 160 cases solved by both");
+}
+
 #[test]
 fn binding_friction_and_torque_limits_are_respected_and_the_base_dynamics_hold() {
     let mut robot = hume();

@@ -28,6 +28,7 @@
 //! WBOSC's torques (`tests/wbic.rs`), so a swap between the two is bumpless.
 //! A failed solve falls back to WBOSC's torques for that tick and is counted.
 
+pub mod active_set;
 pub mod qp;
 
 use nalgebra::{DMatrix, Matrix6, Matrix6xX, Vector3};
@@ -43,7 +44,7 @@ use crate::controller::{ControlError, JointCommand, WholeBodyController};
 use crate::estimator::Estimate;
 use crate::reference::{Reference, Support, foot_index};
 use crate::wbosc::{Task, WboscController, WboscParams, inv_psd_block};
-use qp::{ContactQp, QpInput, QpOutput, QpShape};
+use qp::{ContactQp, QpInput, QpOutput, QpShape, QpSolver};
 
 pub const NAME: &str = "wbic";
 pub const SUMMARY: &str = "WBOSC's tasks with a Clarabel QP for the contact forces: friction pyramid, normal force bounds and torque limits, WBOSC's torques when it fails";
@@ -68,6 +69,9 @@ pub struct QpParams {
     pub relaxation_weight: f64,
     /// Cost of moving a reaction away from WBOSC's, per (mg)².
     pub force_weight: f64,
+    /// `active_set` (dense dual active set, the default) or `clarabel`
+    /// (interior point, the reference).
+    pub solver: QpSolver,
 }
 
 impl Default for QpParams {
@@ -81,6 +85,7 @@ impl Default for QpParams {
             foot_weight: 1e3,
             relaxation_weight: 1.0,
             force_weight: 1.0,
+            solver: QpSolver::ActiveSet,
         }
     }
 }
@@ -135,6 +140,11 @@ impl PluginParams for QpParams {
             "QP cost of moving a reaction away from WBOSC's (per mg)",
         )
         .positive_range(0.0, 1e6),
+        ParamSpec::new(
+            "solver",
+            ParamKind::Text,
+            "QP solver: active_set (dense dual active set) or clarabel (interior point, the reference)",
+        ),
     ];
 
     fn check(&self, plugin: &'static str) -> Result<(), PluginError> {
@@ -153,6 +163,15 @@ impl PluginParams for QpParams {
 pub fn parse(value: &Value) -> Result<(WboscParams, QpParams), PluginError> {
     let obj = as_object(NAME, value)?;
     reject_unknown(NAME, &obj, &[WboscParams::SPECS, QpParams::SPECS])?;
+    if let Some(v) = obj.get("solver")
+        && serde_json::from_value::<QpSolver>(v.clone()).is_err()
+    {
+        return Err(PluginError::InvalidParam {
+            plugin: NAME,
+            field: "solver".into(),
+            reason: format!("{v}: one of \"active_set\", \"clarabel\""),
+        });
+    }
     Ok((parse_subset(NAME, &obj)?, parse_subset(NAME, &obj)?))
 }
 
@@ -334,7 +353,12 @@ impl WholeBodyController for Wbic {
             .map_err(|e| ControlError::Param { field: "robot".into(), reason: e.to_string() })?
             .mass;
         let gravity = robot.model.gravity.norm();
-        let shape = QpShape { faces: self.params.pyramid_faces as usize, mass, gravity };
+        let shape = QpShape {
+            solver: self.params.solver,
+            faces: self.params.pyramid_faces as usize,
+            mass,
+            gravity,
+        };
         let n = robot.config.actuators.len();
         let qp = ContactQp::new(shape, robot.model.nv, n)
             .map_err(|reason| ControlError::Param { field: "pyramid_faces".into(), reason })?;

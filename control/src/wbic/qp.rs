@@ -28,6 +28,10 @@ use clarabel::solver::{
 };
 use nalgebra::{DMatrix, DVector, SVector, Vector3, Vector6};
 
+use super::active_set::{ActiveSet, ActiveSetError, M as AM_ROWS, N as AN};
+
+const AM: usize = AN;
+
 /// Velocities of a biped with three joints per leg and a floating base.
 pub const NV: usize = 12;
 /// Variables: z (nv), then 3 per foot.
@@ -38,9 +42,22 @@ const F0: usize = NV;
 /// hundred times the robot's weight).
 const OPEN: f64 = 100.0;
 
+/// Which solver runs the QP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// The dense dual active-set method of [`super::active_set`]: ~10× faster
+    /// here, allocation-free.
+    #[default]
+    ActiveSet,
+    /// Clarabel's interior point: the reference.
+    Clarabel,
+}
+
 /// What is fixed for the life of the solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QpShape {
+    pub solver: QpSolver,
     /// Faces of each foot's friction pyramid: 4 or 8.
     pub faces: usize,
     /// Total mass, kg, and gravity, m/s²: the scales.
@@ -93,6 +110,8 @@ pub struct QpOutput {
 pub enum QpError {
     #[error("the QP did not solve ({0:?})")]
     NotSolved(SolverStatus),
+    #[error("the QP did not solve: {0}")]
+    ActiveSet(#[from] ActiveSetError),
     #[error("the QP's data were rejected")]
     Data,
 }
@@ -100,6 +119,9 @@ pub enum QpError {
 pub struct ContactQp {
     shape: QpShape,
     solver: DefaultSolver<f64>,
+    dense: Box<Dense>,
+    /// The last solution, scaled.
+    x: [f64; VARIABLES],
     /// The constraint matrix, dense (rows × 12), and the CSC order of its entries.
     a: DMatrix<f64>,
     pattern: Vec<(usize, usize)>,
@@ -110,6 +132,17 @@ pub struct ContactQp {
     /// `A v̇_cmd + h`, and `A N`.
     bias: DVector<f64>,
     an: DMatrix<f64>,
+}
+
+/// The active-set solver's copy of the problem (fixed arrays).
+#[derive(Debug, Clone)]
+struct Dense {
+    solver: ActiveSet,
+    g: [[f64; AN]; AN],
+    q: [f64; AN],
+    a: [[f64; AM]; AM_ROWS],
+    b: [f64; AM_ROWS],
+    rows: usize,
 }
 
 impl std::fmt::Debug for ContactQp {
@@ -196,9 +229,21 @@ impl ContactQp {
         };
         let solver = DefaultSolver::new(&p_csc, &q, &a_csc, &b, &cones, settings)
             .map_err(|e| format!("the QP solver refused the problem: {e}"))?;
+        if rows > AM_ROWS || VARIABLES > AN {
+            return Err(format!("{rows} rows: the active-set solver holds {AM_ROWS}"));
+        }
         Ok(ContactQp {
             shape,
             solver,
+            dense: Box::new(Dense {
+                solver: ActiveSet::default(),
+                g: [[0.0; AN]; AN],
+                q: [0.0; AN],
+                a: [[0.0; AM]; AM_ROWS],
+                b: [0.0; AM_ROWS],
+                rows,
+            }),
+            x: [0.0; VARIABLES],
             a: DMatrix::zeros(rows, VARIABLES),
             pattern,
             nz,
@@ -233,20 +278,39 @@ impl ContactQp {
             (0..self.a.nrows()).map(|r| (0..n).map(|c| self.a[(r, c)]).collect()).collect();
         serde_json::json!({
             "P": p, "q": self.q, "A": a, "b": self.b, "equalities": EQUALITIES,
-            "x": self.solver.solution.x,
+            "x": self.x.to_vec(),
         })
     }
 
-    /// Solves the last problem again as it stands (no refill): the solver's
-    /// own time, for benchmarks. Whether it solved.
-    pub fn resolve(&mut self) -> bool {
-        self.solver.solve();
-        matches!(self.solver.solution.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+    /// Solves the last problem again as it stands (no refill) with `solver`:
+    /// a solver's own time, for benchmarks. The solution, scaled.
+    pub fn resolve(&mut self, solver: QpSolver) -> Option<[f64; VARIABLES]> {
+        match solver {
+            QpSolver::Clarabel => {
+                let s = &mut self.solver;
+                let ok = s.update_P(&self.p).is_ok()
+                    && s.update_q(&self.q).is_ok()
+                    && s.update_A(&self.nz).is_ok()
+                    && s.update_b(&self.b).is_ok();
+                if !ok {
+                    return None;
+                }
+                s.solve();
+                let s = &self.solver.solution;
+                matches!(s.status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                    .then(|| std::array::from_fn(|i| s.x[i]))
+            }
+            QpSolver::ActiveSet => {
+                let d = &mut *self.dense;
+                let s = d.solver.solve(VARIABLES, &d.g, &d.q, d.rows, &d.a, &d.b, EQUALITIES);
+                s.ok().map(|s| std::array::from_fn(|i| s.x[i]))
+            }
+        }
     }
 
     /// Fills the problem for this tick and solves it. Allocates nothing.
     pub fn solve(&mut self, input: &QpInput<'_>) -> Result<QpOutput, QpError> {
-        let QpShape { faces, mass, gravity } = self.shape;
+        let QpShape { faces, mass, gravity, .. } = self.shape;
         let (g, mg) = (gravity, mass * gravity);
         let fr = Self::foot_rows(faces);
         let torque_row0 = EQUALITIES + 2 * fr;
@@ -352,21 +416,50 @@ impl ContactQp {
                 self.q[F0 + 3 * foot + j] = -w_f * reference / mg;
             }
         }
-        let s = &mut self.solver;
-        s.update_P(&self.p).map_err(|_| QpError::Data)?;
-        s.update_q(&self.q).map_err(|_| QpError::Data)?;
-        s.update_A(&self.nz).map_err(|_| QpError::Data)?;
-        s.update_b(&self.b).map_err(|_| QpError::Data)?;
-        s.solve();
-        let status = s.solution.status;
-        if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved) {
-            return Err(QpError::NotSolved(status));
-        }
-        let x = &s.solution.x;
+        let iterations = match self.shape.solver {
+            QpSolver::Clarabel => {
+                let s = &mut self.solver;
+                s.update_P(&self.p).map_err(|_| QpError::Data)?;
+                s.update_q(&self.q).map_err(|_| QpError::Data)?;
+                s.update_A(&self.nz).map_err(|_| QpError::Data)?;
+                s.update_b(&self.b).map_err(|_| QpError::Data)?;
+                s.solve();
+                let status = s.solution.status;
+                if !matches!(status, SolverStatus::Solved | SolverStatus::AlmostSolved)
+                    || s.solution.x.iter().any(|v| !v.is_finite())
+                {
+                    return Err(QpError::NotSolved(status));
+                }
+                self.x.copy_from_slice(&s.solution.x);
+                s.solution.iterations
+            }
+            QpSolver::ActiveSet => {
+                let d = &mut *self.dense;
+                for c in 0..VARIABLES {
+                    for r in 0..VARIABLES {
+                        d.g[r][c] = if c < F0 && r < F0 { input.cost[(r, c)] } else { 0.0 };
+                    }
+                    d.q[c] = self.q[c];
+                }
+                for c in F0..VARIABLES {
+                    d.g[c][c] = input.force_weight;
+                }
+                for r in 0..d.rows {
+                    for c in 0..VARIABLES {
+                        d.a[r][c] = self.a[(r, c)];
+                    }
+                    d.b[r] = self.b[r];
+                }
+                let s = d.solver.solve(VARIABLES, &d.g, &d.q, d.rows, &d.a, &d.b, EQUALITIES)?;
+                self.x.copy_from_slice(&s.x[..VARIABLES]);
+                s.iterations as u32
+            }
+        };
+        let x = &self.x;
         if x.iter().any(|v| !v.is_finite()) {
-            return Err(QpError::NotSolved(status));
+            return Err(QpError::Data);
         }
-        let mut out = QpOutput { iterations: s.solution.iterations, ..QpOutput::default() };
+        let mut out = QpOutput { iterations, ..QpOutput::default() };
         for i in 0..NV {
             out.relaxation[i] = (0..NV).map(|c| n[(i, c)] * x[c]).sum::<f64>() * g;
         }
