@@ -291,11 +291,7 @@ pub struct SensorConfig {
     pub velocity_noise: f64,
     /// Spring-torque sensing noise, N·m (std).
     pub torque_noise: f64,
-    /// Foot switch threshold on the normal force, N. Low enough that a foot
-    /// lowered by the harness switches on at first touch: at 20 N (9 % of
-    /// Hume's weight) a held leg pushed onto ground of friction 0.5 or less
-    /// slides before its load gets there (19 cm at 0.35, and the robot
-    /// starts with the CoM ahead of its feet).
+    /// Foot switch threshold on the normal force, N.
     pub contact_threshold: f64,
     /// A fixed IMU orientation error (a mounting or calibration error,
     /// base frame, rotation vector), rad; applied with or without `noise`.
@@ -320,7 +316,7 @@ impl Default for SensorConfig {
             accel_bias: 0.02,
             velocity_noise: 0.01,
             torque_noise: 0.05,
-            contact_threshold: 10.0,
+            contact_threshold: 20.0,
             orientation_bias: [0.0; 3],
             joint_offsets: Vec::new(),
         }
@@ -541,7 +537,7 @@ impl BridgeConfig {
         h.lower_speed = 0.0337 * v;
         cfg.initial.base_position = [0.0, 0.0, 1.114 * l];
         cfg.initial.joints = robot.posture_joints();
-        cfg.sensors.contact_threshold = 0.0436 * mg;
+        cfg.sensors.contact_threshold = 0.0872 * mg;
         cfg.sensors.torque_noise = 2.43e-4 * tq;
         cfg.actuators.safe_damping = 0.1286 * ml2 * rate;
         cfg.physics.stop_stiffness = 9.72 * tq;

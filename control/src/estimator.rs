@@ -5,7 +5,7 @@
 
 use std::sync::Arc;
 
-use nalgebra::{DVector, Matrix6xX, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{DVector, Matrix3, Matrix6xX, Quaternion, UnitQuaternion, Vector3};
 use pointfoot_model::config::Robot;
 use pointfoot_model::{Data, dynamics as d};
 use pointfoot_plugins::HeightSurface;
@@ -54,6 +54,11 @@ pub struct Estimate {
     /// World positions of the right and left foot.
     pub feet: [Vector3<f64>; 2],
     pub contact: [bool; 2],
+    /// The ground's normal force on each foot as the joint torques tell it,
+    /// N (quasi-static: `J_legᵀ F = g_leg − τ_leg`, BRIEF §3's reaction
+    /// estimate on one leg), from [`Estimator::update_loads`]. A foot
+    /// switch needs its threshold; this sees a foot touch long before.
+    pub foot_load: [f64; 2],
 }
 
 /// Leg-odometry estimator over a bound robot.
@@ -89,6 +94,7 @@ impl Estimator {
                 com_velocity: Vector3::zeros(),
                 feet: [Vector3::zeros(); 2],
                 contact: [false; 2],
+                foot_load: [0.0; 2],
             },
             anchors: [None; 2],
             initialised: false,
@@ -217,6 +223,41 @@ impl Estimator {
         e.com = self.data.com + p;
         e.com_velocity = d::com_velocity(&mut self.data, e.v.as_slice());
         &self.estimate
+    }
+}
+
+impl Estimator {
+    /// The foot loads of the last [`Estimator::update`]'s configuration for
+    /// the joint torques `torque` (actuator order; the last command).
+    pub fn update_loads(&mut self, torque: &[f64]) {
+        let model = &self.robot.model;
+        let e = &mut self.estimate;
+        // g at the actuators (a leg has three; at most two legs).
+        let mut g = [0.0; 6];
+        let gv = d::gravity(model, &mut self.data, e.q.as_slice());
+        for (k, &iv) in self.robot.v_index.iter().enumerate().take(6) {
+            g[k] = gv[iv];
+        }
+        d::compute_joint_jacobians(model, &mut self.data, e.q.as_slice());
+        for (side, &frame) in self.robot.foot_frames.iter().enumerate() {
+            d::frame_jacobian(model, &self.data, frame, &mut self.jac);
+            // The leg's three actuators: rows of Jᵀ, and g − τ on them.
+            let mut jt = Matrix3::zeros();
+            let mut rhs = Vector3::zeros();
+            for r in 0..3 {
+                let k = 3 * side + r;
+                let (Some(&iv), Some(&tau), Some(&gk)) =
+                    (self.robot.v_index.get(k), torque.get(k), g.get(k))
+                else {
+                    continue;
+                };
+                for c in 0..3 {
+                    jt[(r, c)] = self.jac[(c, iv)];
+                }
+                rhs[r] = gk - tau;
+            }
+            e.foot_load[side] = jt.try_inverse().map_or(0.0, |inv| (inv * rhs).z);
+        }
     }
 }
 

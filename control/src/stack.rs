@@ -45,6 +45,8 @@ pub struct ControlStack {
     reference: Reference,
     /// Fallback ticks of the controllers swapped out.
     retired_fallbacks: u64,
+    /// The last command's torques: the foot-load estimate reads them.
+    last_torque: Vec<f64>,
 }
 
 /// Whether `command` is allowed with a slot controller that can (or cannot)
@@ -120,6 +122,7 @@ impl ControlStack {
             running: Running::default(),
             reference: Reference::default(),
             retired_fallbacks: 0,
+            last_torque: vec![0.0; n],
         })
     }
 
@@ -212,7 +215,9 @@ impl ControlStack {
         m: &Measurement,
         command: &mut JointCommand,
     ) -> Result<(), ControlError> {
-        let estimate = self.estimator.update(m);
+        self.estimator.update(m);
+        self.estimator.update_loads(&self.last_torque);
+        let estimate = self.estimator.estimate();
         let walking_slot = self.controller.balances();
         if walking_slot {
             self.reference = *self.machine.update(estimate);
@@ -249,6 +254,7 @@ impl ControlStack {
                 command.schedule = r.schedule;
             }
         }
+        self.last_torque.copy_from_slice(&command.torque);
         Ok(())
     }
 }

@@ -194,3 +194,48 @@ fn bad_parameters_name_the_field() {
         Err(ControlError::NotConfigured)
     );
 }
+
+/// The foot loads from the joint torques against the statics they invert:
+/// for ground forces F on each foot of a tilted robot at rest, the joint
+/// torques that hold it are `τ = g_a − J_aᵀ F` (the joint rows of
+/// `A v̇ + h − Jᵀ F = Sᵀ τ` at v = v̇ = 0); the estimate gives back F_z to
+/// 1e-9 N.
+#[test]
+fn foot_loads_from_the_joint_torques_invert_the_statics() {
+    let robot = hume();
+    let model = &robot.model;
+    let mut data = Data::new(model);
+    let mut estimator = Estimator::new(robot.clone());
+    for k in 0..10 {
+        let s = k as f64;
+        let (th, _) = joints(0.3 * s);
+        let mut m = Measurement::zeros(6);
+        m.joint_position.copy_from_slice(&th);
+        let r =
+            UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix(&orientation(0.2 * s)));
+        m.imu_orientation = [r.i, r.j, r.k, r.w];
+        let e = estimator.update(&m).clone();
+        let forces = [
+            Vector3::new(3.0 * s.sin(), -2.0, 40.0 + 10.0 * s),
+            Vector3::new(-1.0, 2.0 * s.cos(), 5.0 + 3.0 * s),
+        ];
+        let q = e.q.as_slice();
+        let g = d::gravity(model, &mut data, q).clone();
+        d::compute_joint_jacobians(model, &mut data, q);
+        let mut tau = vec![0.0; 6];
+        let mut jac = nalgebra::Matrix6xX::zeros(model.nv);
+        for (side, &frame) in robot.foot_frames.iter().enumerate() {
+            d::frame_jacobian(model, &data, frame, &mut jac);
+            for (k, &iv) in robot.v_index.iter().enumerate() {
+                if k / 3 == side {
+                    tau[k] = g[iv] - (0..3).map(|r| jac[(r, iv)] * forces[side][r]).sum::<f64>();
+                }
+            }
+        }
+        estimator.update_loads(&tau);
+        let got = estimator.estimate().foot_load;
+        for side in 0..2 {
+            assert!((got[side] - forces[side].z).abs() < 1e-9, "{k}: {got:?} vs {forces:?}");
+        }
+    }
+}

@@ -182,6 +182,9 @@ pub struct StatusResponse {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub goal: Option<Goal>,
     pub planner_fallbacks: u64,
+    /// Ticks on which the whole-body controller fell back to a simpler law
+    /// (`wbic`: a QP that did not solve, WBOSC's torques instead).
+    pub controller_fallbacks: u64,
     /// The last footstep plan: where it came from (planner or fallback), the
     /// planner, the footstep and how long it took.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -487,6 +490,7 @@ impl App {
             goal: lock(&self.goal).as_ref().map(|(g, _)| g.clone()),
             planner_fallbacks: self.counters.planner_fallbacks.load(Ordering::Relaxed)
                 + s.lift_deadline_fallbacks,
+            controller_fallbacks: s.controller_fallbacks,
             last_plan: lock(&self.last_plan).clone(),
         }
     }

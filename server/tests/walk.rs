@@ -33,6 +33,25 @@ fn two_hundred_steps_with_seas_and_sensor_noise() {
     assert!(!s.caught);
 }
 
+/// Ground of friction 0.35 (Hume's default is 0.8), both controllers, 100
+/// steps in place: the start-up stops lowering on the foot loads the joint
+/// torques tell (at Hume's 20 N foot switch alone the held legs slid 19 cm
+/// apart first), and the walk slides less than 1 cm per step; the QP
+/// controller, told 0.3, never falls back.
+#[test]
+fn both_controllers_walk_100_steps_on_friction_0_35() {
+    let base =
+        "steps = 100\nseed = 2\n[goal]\npoint = [0.0, 0.0]\n[bridge.terrain]\nfriction = 0.35\n";
+    for controller in ["[controller]\nkind = \"wbic\"\nparams = { friction = 0.3 }\n", ""] {
+        let r = walk::run(&scenario(&format!("{base}{controller}"))).unwrap();
+        let s = &r.summary;
+        assert!(!s.fell, "{controller}: fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+        assert_eq!(s.steps, 100);
+        assert!(s.slip.per_step < 0.01, "{controller}: slip {:?}", s.slip);
+        assert_eq!(s.controller_fallbacks, 0);
+    }
+}
+
 /// Torque-source actuators: a fixed outward footstep bias gives these a
 /// walk width near the reach limit (the width a bias gives depends on the
 /// step timing, and these step on time where the SEAs land late); steered

@@ -587,7 +587,8 @@ impl StateMachine {
         match self.phase {
             Phase::Held | Phase::Fallen => {}
             Phase::Lowering => {
-                if e.contact[0] && e.contact[1] {
+                let touching = e.foot_load.iter().all(|&f| f >= p.touch_load);
+                if (e.contact[0] && e.contact[1]) || touching {
                     self.request_harness(t, HarnessRequest::Freeze);
                     self.yaw_target = yaw_of(&rotation);
                     self.hold_height = e.com.z;

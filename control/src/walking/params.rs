@@ -101,6 +101,11 @@ pub struct GaitParams {
     /// that carries the robot onto its feet, Hz (its stiffness is the leg's
     /// joint inertia times ω², so a small robot needs a higher one).
     pub startup_frequency: f64,
+    /// Start-up: the harness stops lowering once the joint torques tell of
+    /// this much normal force on each foot, N (or both foot switches are
+    /// on). A foot switch alone waits for its threshold, and on a slippery
+    /// floor a held leg slides before its load gets there.
+    pub touch_load: f64,
     /// Fall: torso tilt beyond this, rad.
     pub max_tilt: f64,
     /// Fall: CoM height above the stance foot below this share of the surface's.
@@ -152,6 +157,7 @@ impl Default for GaitParams {
             start_offset: 0.07,
             release: 0.1,
             startup_frequency: 3.0,
+            touch_load: 4.6,
             max_tilt: 0.5,
             min_height_ratio: 0.7,
             max_lean: 0.6,
@@ -264,6 +270,12 @@ impl PluginParams for GaitParams {
             "start-up: natural frequency of the joint-impedance posture hold (Hz)",
         )
         .positive_range(0.0, 100.0),
+        ParamSpec::new(
+            "touch_load",
+            ParamKind::Number,
+            "start-up: stop lowering at this normal force on each foot, from the joint torques (N)",
+        )
+        .positive_range(0.0, 1e4),
         ParamSpec::new("max_tilt", ParamKind::Number, "fall: torso tilt (rad)")
             .positive_range(0.0, 1.5),
         ParamSpec::new("min_height_ratio", ParamKind::Number, "fall: CoM height share")

@@ -116,6 +116,43 @@ fn a_fall_is_detected_reported_and_caught() {
     server.wait_status("held", Duration::from_secs(10), |s| s["phase"] == "held");
 }
 
+/// While the robot walks (embedded, lockstep), 100 swaps between `wbosc` and
+/// the QP controller `wbic` over HTTP, 40-160 ms apart, land in every
+/// phase; it keeps walking, and a swap's own time on the control thread
+/// stays far below a period.
+#[test]
+fn a_walking_robot_takes_100_swaps_between_wbosc_and_the_qp_controller() {
+    let server = Server::start(&["--config", &lockstep_config()]);
+    server.wait_ready(Duration::from_secs(10));
+    start_walking(&server);
+    server.wait_status("walking", Duration::from_secs(120), |s| s["steps"].as_u64() > Some(3));
+    let mut phases = std::collections::BTreeSet::new();
+    let mut wait = 0x9e37_79b9_u64;
+    for k in 0..100 {
+        let kind = ["wbic", "wbosc"][k % 2];
+        let (code, text) = server.http(
+            "PUT",
+            "/api/v1/plugins/controller",
+            Some(&format!(r#"{{"kind": "{kind}"}}"#)),
+            None,
+        );
+        assert_eq!(code, 200, "swap {k}: {text}");
+        let s = server.get("/api/v1/status");
+        assert!(s["fall"].is_null(), "fell after {k} swaps: {s}");
+        phases.insert(s["phase"].as_str().unwrap_or_default().to_owned());
+        wait = wait.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+        std::thread::sleep(Duration::from_millis(40 + (wait >> 33) % 120));
+    }
+    let end = server.get("/api/v1/status");
+    assert!(end["fall"].is_null(), "{end}");
+    assert_eq!(end["walking"], true, "{end}");
+    assert!(phases.len() >= 4, "swaps in {phases:?} only");
+    let swap_max = end["ticks"]["swap_max_us"].as_f64().unwrap();
+    eprintln!("100 swaps in {phases:?}; ticks {}", end["ticks"]);
+    assert!(swap_max > 0.0 && swap_max < 1000.0, "swap {swap_max} µs: {}", end["ticks"]);
+    assert_eq!(end["controller_fallbacks"], 0, "{end}");
+}
+
 /// A server config with the embedded robot in lockstep (as fast as it computes).
 fn lockstep_config() -> String {
     let dir = pointfoot_e2e::scratch(&format!("fall-{}", pointfoot_e2e::free_port()));
