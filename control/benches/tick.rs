@@ -11,7 +11,10 @@
 use std::hint::black_box;
 
 use divan::Bencher;
-use pointfoot_control::walking::Phase;
+use pointfoot_control::walking::{GaitParams, Phase};
+use pointfoot_control::wbic::qp::QpSolver;
+use pointfoot_control::wbic::{QpParams, Wbic};
+use pointfoot_control::wbosc::WboscParams;
 use pointfoot_control::{ControlStack, JointCommand, Measurement};
 use pointfoot_model::{Data, dynamics as d};
 
@@ -24,7 +27,17 @@ fn main() {
 
 /// A stack walking on the bridge, stopped in `phase` after `steps` steps.
 fn frozen_in(phase: Phase, steps: u64) -> (ControlStack, Measurement) {
-    let mut walk = common::Walk::new();
+    frozen_with(common::Walk::new(), phase, steps)
+}
+
+/// [`frozen_in`] with the QP controller on `solver`.
+fn frozen_wbic(solver: QpSolver, phase: Phase) -> (ControlStack, Measurement) {
+    let params = QpParams { solver, ..QpParams::default() };
+    let c = Box::new(Wbic::new(WboscParams::default(), params));
+    frozen_with(common::Walk::with(GaitParams::default(), c), phase, 5)
+}
+
+fn frozen_with(mut walk: common::Walk, phase: Phase, steps: u64) -> (ControlStack, Measurement) {
     walk.until(200_000, |w| {
         let machine = w.stack.machine();
         machine.steps() >= steps && machine.phase() == phase
@@ -33,7 +46,10 @@ fn frozen_in(phase: Phase, steps: u64) -> (ControlStack, Measurement) {
 }
 
 fn bench_tick(bencher: Bencher, phase: Phase) {
-    let (mut stack, m) = frozen_in(phase, 5);
+    bench_stack(bencher, frozen_in(phase, 5));
+}
+
+fn bench_stack(bencher: Bencher, (mut stack, m): (ControlStack, Measurement)) {
     let mut cmd = JointCommand::zeros(6);
     bencher.bench_local(|| {
         stack.tick(black_box(&m), &mut cmd).unwrap();
@@ -58,6 +74,26 @@ fn tick_dual_support(bencher: Bencher) {
 #[divan::bench]
 fn tick_force_blend(bencher: Bencher) {
     bench_tick(bencher, Phase::SupportToLift);
+}
+
+/// The QP controller's tick (WBOSC's solve, then the contact-force QP) in
+/// each kind of phase, on the dense active set and on Clarabel.
+#[divan::bench(args = ["Land", "DualSupport", "SupportToLift"])]
+fn wbic_active_set(bencher: Bencher, phase: &str) {
+    bench_stack(bencher, frozen_wbic(QpSolver::ActiveSet, phase_named(phase)));
+}
+
+#[divan::bench(args = ["Land", "DualSupport", "SupportToLift"])]
+fn wbic_clarabel(bencher: Bencher, phase: &str) {
+    bench_stack(bencher, frozen_wbic(QpSolver::Clarabel, phase_named(phase)));
+}
+
+fn phase_named(name: &str) -> Phase {
+    match name {
+        "Land" => Phase::Land,
+        "DualSupport" => Phase::DualSupport,
+        _ => Phase::SupportToLift,
+    }
 }
 
 /// The dynamics part of a tick on the same state: the fused pass (mass

@@ -2,7 +2,10 @@
 //! with the time Clarabel takes on each in Rust: the input of
 //! `bench/qp/compare.py`.
 //!
-//! `cargo run --release -p pointfoot-control --example qp_dump -- OUT.jsonl [COUNT] [STEPS]`
+//! `cargo run --release -p pointfoot-control --example qp_dump -- OUT.jsonl [COUNT] [STEPS] [FRICTION]`
+//!
+//! (`FRICTION`: the coefficient the QP is told, default 0.5; a low one makes
+//! the pyramid bind on many of the QPs.)
 //!
 //! Hume walks in place on the simulated robot (lockstep, SEAs, noise) with
 //! `wbic` in the slot. A second `wbic`, fed the same estimate and reference
@@ -25,10 +28,11 @@ mod common;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
-    let out = args.get(1).ok_or("usage: qp_dump OUT.jsonl [COUNT] [STEPS]")?;
+    let out = args.get(1).ok_or("usage: qp_dump OUT.jsonl [COUNT] [STEPS] [FRICTION]")?;
     let count: u64 = args.get(2).map_or(Ok(2000), |s| s.parse())?;
     let steps: u64 = args.get(3).map_or(Ok(40), |s| s.parse())?;
-    let params = QpParams::default();
+    let friction: f64 = args.get(4).map_or(Ok(QpParams::default().friction), |s| s.parse())?;
+    let params = QpParams { friction, ..QpParams::default() };
     let mut walk = common::Walk::with(
         GaitParams::default(),
         Box::new(Wbic::new(WboscParams::default(), params.clone())),

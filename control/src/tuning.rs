@@ -113,7 +113,7 @@ pub fn scaled_gait(d: &Dimensions) -> GaitParams {
         start_offset: 0.2505 * w,
         release: 0.331 * t,
         startup_frequency: 0.9075 * u.hz,
-        touch_load: 0.0197 * d.force(),
+        touch_load: 0.0201 * d.force(),
         max_tilt: 0.5,
         min_height_ratio: 0.7,
         max_lean: 0.669 * l,

@@ -98,11 +98,11 @@ fn walking_ticks_allocate_nothing_in_any_phase() {
     );
 
     // Retiming (`step_time_scale`) runs its LIPM candidates in the loop: with
-    // the lateral reach cut to 0.35 m and no threshold, plans are retimed.
+    // the lateral reach cut to 0.38 m and no threshold, plans are retimed.
     let gait = GaitParams {
         step_time_scale: [0.7, 1.3],
         retime_threshold: 0.0,
-        step_y: [0.1, 0.35],
+        step_y: [0.1, 0.38],
         ..GaitParams::default()
     };
     let (walk, _, ticks) = walk_counting(Walk::with_gait(gait));

@@ -82,7 +82,7 @@ fn mid_lift_push(force: [f64; 3], deviation: f64) -> walk::Summary {
 }
 
 /// A 5 N·s shove forward (0.21 m/s) early in the landing of step 10,
-/// seed 2: a point of the push sweep (docs/walking.md) where the step the
+/// seed 1: a point of the push sweep (docs/walking.md) where the step the
 /// reversal needs is beyond `step_x` at the nominal timing. With
 /// `step_time_scale` the re-plan runs the rest of the swing faster, the
 /// foot lands sooner and nearer, and the robot walks on; on the nominal
@@ -91,7 +91,7 @@ fn mid_lift_push(force: [f64; 3], deviation: f64) -> walk::Summary {
 fn a_retimed_swing_catches_a_push_the_nominal_timing_cannot() {
     let run = |scale: [f64; 2]| {
         let text = format!(
-            "steps = 30\nseed = 2\n[goal]\npoint = [0.0, 0.0]\n[gait]\nstep_time_scale = {scale:?}\n[[push]]\nphase = \"land\"\nstep = 10\nat = 0.1639\nforce = [50.0, 0.0, 0.0]\nduration = 0.1\n"
+            "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[gait]\nstep_time_scale = {scale:?}\n[[push]]\nphase = \"land\"\nstep = 10\nat = 0.1639\nforce = [50.0, 0.0, 0.0]\nduration = 0.1\n"
         );
         walk::run(&scenario(&text)).unwrap().summary
     };
