@@ -233,18 +233,11 @@ impl ActiveSet {
             let p = adding.unwrap_or_default();
             let s_p = (0..n).map(|k| a[p][k] * x[k]).sum::<f64>() - b[p];
             // r = M⁻¹ Y_Wᵀ Y_p, z' = Y_p − Y_W r (z = L⁻ᵀ z').
-            let mut mm = [[0.0; N]; N];
             let mut r = [0.0; N];
             for i in 0..nw {
-                let yi = &self.y[self.working[i]];
-                for j in 0..=i {
-                    mm[i][j] = dot(yi, &self.y[self.working[j]], n);
-                }
-                r[i] = dot(yi, &self.y[p], n);
+                r[i] = dot(&self.y[self.working[i]], &self.y[p], n);
             }
-            if nw > 0 && !chol_solve(&mut mm, &mut r, nw) {
-                return Err(ActiveSetError::DependentEqualities);
-            }
+            self.working_solve(n, nw, &mut r)?;
             let mut zp = self.y[p];
             for i in 0..nw {
                 let yi = &self.y[self.working[i]];
@@ -299,6 +292,22 @@ impl ActiveSet {
         Err(ActiveSetError::MaxIterations(max_iterations))
     }
 
+    /// Solves `M u = rhs` in place, `M = Y_Wᵀ Y_W` the working set's Gram
+    /// matrix (`A_W G⁻¹ A_Wᵀ`).
+    fn working_solve(&self, n: usize, nw: usize, rhs: &mut [f64; N]) -> Result<(), ActiveSetError> {
+        let mut mm = [[0.0; N]; N];
+        for i in 0..nw {
+            let yi = &self.y[self.working[i]];
+            for j in 0..=i {
+                mm[i][j] = dot(yi, &self.y[self.working[j]], n);
+            }
+        }
+        if nw > 0 && !chol_solve(&mut mm, rhs, nw) {
+            return Err(ActiveSetError::DependentEqualities);
+        }
+        Ok(())
+    }
+
     /// The multipliers of the working set and the point, given the
     /// constraint being added and its multiplier so far.
     fn stationary(
@@ -315,18 +324,11 @@ impl ActiveSet {
                 w[k] += self.y[p][k] * u;
             }
         }
-        let mut mm = [[0.0; N]; N];
         let mut u = [0.0; N];
         for i in 0..nw {
-            let yi = &self.y[self.working[i]];
-            for j in 0..=i {
-                mm[i][j] = dot(yi, &self.y[self.working[j]], n);
-            }
-            u[i] = -dot(yi, &w, n) - b[self.working[i]];
+            u[i] = -dot(&self.y[self.working[i]], &w, n) - b[self.working[i]];
         }
-        if nw > 0 && !chol_solve(&mut mm, &mut u, nw) {
-            return Err(ActiveSetError::DependentEqualities);
-        }
+        self.working_solve(n, nw, &mut u)?;
         for i in 0..nw {
             let yi = &self.y[self.working[i]];
             for k in 0..n {
