@@ -76,6 +76,9 @@ pub struct Estimator {
     /// before it sinks into the ground under load, and the height drifts up
     /// by that sinking every step (about 1 mm per step on Hume).
     ground: Option<Arc<dyn HeightSurface>>,
+    /// Each leg's `J_legᵀ` (its three actuators' columns of the foot's
+    /// linear Jacobian), from the kinematics pass of [`Estimator::update`].
+    leg_jt: [Matrix3<f64>; 2],
 }
 
 impl Estimator {
@@ -99,6 +102,7 @@ impl Estimator {
             anchors: [None; 2],
             initialised: false,
             ground: None,
+            leg_jt: [Matrix3::zeros(); 2],
             robot,
             data,
         }
@@ -161,6 +165,12 @@ impl Estimator {
             rel[side] = d::frame_placement(model, &self.data, frame).translation;
             d::frame_jacobian(model, &self.data, frame, &mut self.jac);
             rel_vel[side] = self.jac.fixed_rows::<3>(0) * &e.v;
+            let leg = self.robot.v_index.iter().skip(3 * side).take(3);
+            for (r, &iv) in leg.enumerate() {
+                for c in 0..3 {
+                    self.leg_jt[side][(r, c)] = self.jac[(c, iv)];
+                }
+            }
         }
         let radius = self.robot.config.feet.radius;
         if !self.initialised {
@@ -228,35 +238,19 @@ impl Estimator {
 
 impl Estimator {
     /// The foot loads of the last [`Estimator::update`]'s configuration for
-    /// the joint torques `torque` (actuator order; the last command).
+    /// the joint torques `torque` (actuator order; the last command). One
+    /// gravity pass; the leg Jacobians are the update's.
     pub fn update_loads(&mut self, torque: &[f64]) {
-        let model = &self.robot.model;
         let e = &mut self.estimate;
-        // g at the actuators (a leg has three; at most two legs).
-        let mut g = [0.0; 6];
-        let gv = d::gravity(model, &mut self.data, e.q.as_slice());
-        for (k, &iv) in self.robot.v_index.iter().enumerate().take(6) {
-            g[k] = gv[iv];
-        }
-        d::compute_joint_jacobians(model, &mut self.data, e.q.as_slice());
-        for (side, &frame) in self.robot.foot_frames.iter().enumerate() {
-            d::frame_jacobian(model, &self.data, frame, &mut self.jac);
-            // The leg's three actuators: rows of Jᵀ, and g − τ on them.
-            let mut jt = Matrix3::zeros();
+        let g = d::gravity(&self.robot.model, &mut self.data, e.q.as_slice());
+        for side in 0..2 {
+            // g − τ on the leg's three actuators.
             let mut rhs = Vector3::zeros();
-            for r in 0..3 {
-                let k = 3 * side + r;
-                let (Some(&iv), Some(&tau), Some(&gk)) =
-                    (self.robot.v_index.get(k), torque.get(k), g.get(k))
-                else {
-                    continue;
-                };
-                for c in 0..3 {
-                    jt[(r, c)] = self.jac[(c, iv)];
-                }
-                rhs[r] = gk - tau;
+            let leg = self.robot.v_index.iter().zip(torque).skip(3 * side).take(3);
+            for (r, (&iv, &tau)) in leg.enumerate() {
+                rhs[r] = g[iv] - tau;
             }
-            e.foot_load[side] = jt.try_inverse().map_or(0.0, |inv| (inv * rhs).z);
+            e.foot_load[side] = self.leg_jt[side].try_inverse().map_or(0.0, |inv| (inv * rhs).z);
         }
     }
 }

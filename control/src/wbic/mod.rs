@@ -308,10 +308,6 @@ impl Wbic {
         &self.output
     }
 
-    pub fn qp_params(&self) -> &QpParams {
-        &self.params
-    }
-
     /// The QP of the last tick (for dumps and benchmarks).
     pub fn qp(&mut self) -> Option<&mut ContactQp> {
         self.bound.as_mut().map(|b| &mut b.qp)

@@ -255,10 +255,6 @@ impl ContactQp {
         })
     }
 
-    pub fn shape(&self) -> QpShape {
-        self.shape
-    }
-
     /// The last problem in scaled form, for offline solvers and benchmarks:
     /// `min ½ xᵀPx + qᵀx` s.t. the first `equalities` rows of `A x = b`,
     /// the rest `A x ≤ b`. `P` and `A` dense, row-major.
