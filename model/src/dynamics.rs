@@ -13,7 +13,7 @@
 
 use nalgebra::{DMatrix, DVector, Matrix3, Matrix3xX, Matrix6, Matrix6xX, Vector3, Vector6};
 
-use crate::model::{Joint, JointKind, Model};
+use crate::model::{FrameKind, Joint, JointKind, Model};
 use crate::spatial::{Force, Inertia, Motion, Se3};
 
 const NO_PARENT: usize = usize::MAX;
@@ -259,6 +259,29 @@ pub fn update_frame_placements(model: &Model, data: &mut Data) {
     for (k, f) in model.frames.iter().enumerate() {
         data.o_m_f[k] = data.o_m_i[f.parent_joint].compose(&f.placement);
     }
+}
+
+/// The robot as line segments for a stick figure, in world coordinates
+/// (after [`forward_kinematics`] and [`update_frame_placements`]): each
+/// movable joint's origin joined to its parent joint's, and each frame of a
+/// link merged by a fixed joint (a foot) or operational frame (a foot
+/// point) to the origin of the joint that carries it. The root joint has no
+/// segment of its own.
+pub fn skeleton(model: &Model, data: &Data) -> Vec<[[f64; 3]; 2]> {
+    let point = |p: &Vector3<f64>| [p.x, p.y, p.z];
+    let joints = (2..model.njoints()).map(|i| {
+        let parent = model.joints[i].parent;
+        [point(&data.o_m_i[parent].translation), point(&data.o_m_i[i].translation)]
+    });
+    let tips = model
+        .frames
+        .iter()
+        .enumerate()
+        .filter(|(_, f)| matches!(f.kind, FrameKind::FixedJoint | FrameKind::Operational))
+        .map(|(k, f)| {
+            [point(&data.o_m_i[f.parent_joint].translation), point(&data.o_m_f[k].translation)]
+        });
+    joints.chain(tips).collect()
 }
 
 /// Recursive Newton-Euler: `τ = M(q) a + b(q, v) + g(q)`, into `data.tau`.

@@ -234,3 +234,58 @@ fn hume_matches_the_published_figures() {
     let left = d::frame_placement(&model, &data, model.frame_id("l_foot").unwrap()).translation;
     assert!((left.z - foot.z).abs() < 1e-12 && (left.y + foot.y).abs() < 1e-12);
 }
+
+/// The stick figure is rigid: a segment that ends at a revolute joint joins
+/// two points of one body (the joint's origin is fixed in its parent's
+/// body), so its length is the same in every configuration (a prismatic
+/// joint's origin slides: its segment is left out); the ends are the
+/// joint origins.
+#[test]
+fn skeleton_segments_keep_their_lengths() {
+    for model in [hume(), tree()] {
+        let mut data = Data::new(&model);
+        let sliding = |k: usize| {
+            k + 2 < model.njoints()
+                && matches!(model.joints[k + 2].kind, pointfoot_model::JointKind::Prismatic { .. })
+        };
+        let lengths = |data: &Data| -> Vec<f64> {
+            d::skeleton(&model, data)
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| !sliding(*k))
+                .map(|(_, [a, b])| (Vector3::from(*a) - Vector3::from(*b)).norm())
+                .collect()
+        };
+        let q0 = random_state(&model, 0).q;
+        d::forward_kinematics(&model, &mut data, &q0);
+        d::update_frame_placements(&model, &mut data);
+        let reference = lengths(&data);
+        let operational = model
+            .frames
+            .iter()
+            .filter(|f| {
+                use pointfoot_model::FrameKind::{FixedJoint, Operational};
+                matches!(f.kind, FixedJoint | Operational)
+            })
+            .count();
+        let segments = d::skeleton(&model, &data).len();
+        assert_eq!(segments, model.njoints() - 2 + operational);
+        assert_eq!(reference.len(), segments - (0..segments).filter(|&k| sliding(k)).count());
+        assert!(reference.len() >= 4);
+        for seed in 1..20 {
+            let q = random_state(&model, seed).q;
+            d::forward_kinematics(&model, &mut data, &q);
+            d::update_frame_placements(&model, &mut data);
+            let segments = d::skeleton(&model, &data);
+            for (i, [_, end]) in segments.iter().take(model.njoints() - 2).enumerate() {
+                assert_eq!(*end, <[f64; 3]>::from(data.o_m_i[i + 2].translation));
+            }
+            let now = lengths(&data);
+            assert!(
+                rel(&now, &reference) < EXACT,
+                "{model:?}: {now:?} against {reference:?}",
+                model = model.name
+            );
+        }
+    }
+}

@@ -147,6 +147,22 @@ pub fn integrate_observed<S: HeightSurface + ?Sized>(
     Ok(s)
 }
 
+/// The predicted path from `s0` over `foot` for `horizon` seconds, `s0`
+/// first, then every step no longer than `dt`; it ends early where the PIP
+/// leaves the surface's feasible region (what the plots and the dashboard
+/// draw after each switch).
+pub fn path<S: HeightSurface + ?Sized>(
+    surface: &S,
+    foot: &[f64; 3],
+    s0: &PipState,
+    horizon: f64,
+    dt: f64,
+) -> Vec<PipState> {
+    let mut out = vec![*s0];
+    let _ = integrate_observed(surface, foot, s0, 0.0, horizon, dt, |_, s| out.push(*s));
+    out
+}
+
 /// [`integrate_observed`] without an observer, monomorphized for the
 /// surface's concrete type through [`HeightSurface::pip_integrate`] so that
 /// `eval` inlines into the RK4 loop.

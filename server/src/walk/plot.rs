@@ -118,19 +118,6 @@ fn profile(
     Ok(())
 }
 
-/// The planner's predicted CoM path from a switch state over a stance foot.
-fn predicted(
-    surface: &dyn HeightSurface,
-    foot: [f64; 3],
-    from: PipState,
-    horizon: f64,
-) -> Vec<PipState> {
-    let mut path = vec![from];
-    let _ =
-        pip::integrate_observed(surface, &foot, &from, 0.0, horizon, 0.002, |_, s| path.push(*s));
-    path
-}
-
 fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<()> {
     let t0 = trace.recent.front().map_or(0.0, |s| s.t);
     let inside: Vec<_> = trace.steps.iter().filter(|s| s.switch_time >= t0).copied().collect();
@@ -157,7 +144,8 @@ fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
             // The plan made during step b's swing predicted the switch into b.
             if let (Some(sw), Some(foot)) = (b.planned_switch, b.planned_footstep) {
                 let t_rev = trace.t_reversal[axis];
-                let path = predicted(surface, foot, sw, t_rev.max(trace.t_reversal[1 - axis]));
+                let path =
+                    pip::path(surface, &foot, &sw, t_rev.max(trace.t_reversal[1 - axis]), 0.002);
                 predictions.push(path.iter().map(|s| (pos(s), vel(s))).collect());
                 let k = ((t_rev / 0.002).round() as usize).min(path.len() - 1);
                 marks.push(((pos(&sw), vel(&sw)), (pos(&path[k]), vel(&path[k])), foot[axis]));
