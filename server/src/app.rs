@@ -18,6 +18,8 @@ use pointfoot_control::stack::check_stack_command;
 use pointfoot_control::tuning::Tuning;
 use pointfoot_control::walking::{Event, GaitParams, ModeCommand, PlanTicket};
 use pointfoot_model::config::Robot;
+use pointfoot_plugins::pip;
+use pointfoot_plugins::planner::PlanRequest;
 use pointfoot_plugins::registry::{PluginSpec, Registry};
 use pointfoot_plugins::{FootstepPlanner, HeightSurface, PLANNERS, PluginError, SURFACES};
 use serde::Serialize;
@@ -29,6 +31,7 @@ use crate::api::{
     PluginSpecBody, PushBody, SlotView, SwapResult,
 };
 use crate::planning::{PlanOutcome, PlanSource, PlanningWorker};
+use crate::record::Recorder;
 use crate::remote_planner::{self, RemoteCall, RemotePlanner};
 use crate::rt::{LoopHandle, LoopStatus, PlanLink, PlanReply, SwapError, TickSummary, Update};
 
@@ -190,6 +193,24 @@ pub struct StatusResponse {
     #[serde(skip_serializing_if = "Option::is_none")]
     #[schema(value_type = Option<Object>)]
     pub last_plan: Option<Value>,
+    /// The run log (`serve --record`): path, frames and events written,
+    /// frames dropped on a full queue, bytes, files.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    #[schema(value_type = Option<Object>)]
+    pub recording: Option<crate::record::RecordView>,
+}
+
+/// Ground heights on a grid (`GET /api/v1/terrain`).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct TerrainGrid {
+    pub x0: f64,
+    pub x1: f64,
+    pub y0: f64,
+    pub y1: f64,
+    pub nx: usize,
+    pub ny: usize,
+    /// `ny` rows of `nx` heights, m; row `j` at `y0 + j (y1 − y0)/(ny − 1)`.
+    pub heights: Vec<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -205,6 +226,11 @@ pub struct RobotSummary {
     pub joint_names: Vec<String>,
     pub joint_position: Vec<f64>,
     pub joint_torque: Vec<f64>,
+    /// The CoM height the state machine tracks (the surface under the CoM), m.
+    pub com_height_target: f64,
+    /// The robot as line segments (world, the estimate's base pose and the
+    /// measured joints), for a stick figure.
+    pub skeleton: Vec<[[f64; 3]; 2]>,
 }
 
 pub struct App {
@@ -235,6 +261,10 @@ pub struct App {
     lockstep: bool,
     service: Mutex<Option<JoinHandle<()>>>,
     service_stop: Arc<AtomicBool>,
+    /// Where `/` and `/dashboard/*` come from.
+    pub dashboard: crate::dashboard::Assets,
+    /// The run log, when recording (`serve --record`).
+    recorder: Mutex<Option<Recorder>>,
 }
 
 impl std::fmt::Debug for App {
@@ -325,7 +355,22 @@ impl App {
             lockstep: false,
             service: Mutex::new(None),
             service_stop: Arc::new(AtomicBool::new(false)),
+            dashboard: crate::dashboard::Assets::Embedded,
+            recorder: Mutex::new(None),
         })
+    }
+
+    /// The run log the loop records into; API calls go on its `/events`.
+    pub fn set_recorder(&mut self, recorder: Recorder) {
+        *self.recorder.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(recorder);
+    }
+
+    /// Logs an API call or fault on the run log, at the loop's robot time.
+    fn log_event(&self, kind: &str, detail: impl Serialize) {
+        if let Some(r) = lock(&self.recorder).as_ref() {
+            let time = self.loop_status().time;
+            r.note(time, kind, serde_json::to_value(detail).unwrap_or(Value::Null));
+        }
     }
 
     /// The gait parameters the loop was started with (no update sent).
@@ -361,22 +406,52 @@ impl App {
         let (surface, planner) = self.planning_plugins();
         let deadline =
             if self.lockstep { crate::rt::LOCKSTEP_PLAN_WAIT / 2 } else { self.plan_deadline };
-        let outcome =
-            self.planning.plan(request, surface, self.terrain.1.clone(), planner, deadline).ok()?;
+        let outcome = self
+            .planning
+            .plan(request, surface.clone(), self.terrain.1.clone(), planner, deadline)
+            .ok()?;
         self.counters.walk_plans.fetch_add(1, Ordering::Relaxed);
         let fallback = matches!(outcome.source, PlanSource::Fallback { .. });
         if fallback {
             self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
         }
-        self.record_plan(&outcome, ticket.time);
+        self.record_plan(&outcome, &request, surface, ticket.time);
         Some(PlanReply { id: ticket.id, plan: outcome.plan, fallback })
     }
 
-    fn record_plan(&self, outcome: &PlanOutcome, robot_time: f64) {
+    /// Keeps the newest plan for `/status`: its source, the footstep, and
+    /// for the phase portraits the predicted switch state and the PIP path
+    /// from it over the footstep, past the later of the two reversals.
+    fn record_plan(
+        &self,
+        outcome: &PlanOutcome,
+        request: &PlanRequest,
+        surface: Arc<dyn HeightSurface>,
+        robot_time: f64,
+    ) {
         let mut summary = serde_json::to_value(&outcome.source).unwrap_or(Value::Null);
         if let Some(m) = summary.as_object_mut() {
+            let plan = &outcome.plan;
+            let sw = plan.switch_state;
+            let t_rev = request.t_reversal.unwrap_or(lock(&self.gait).t_reversal);
+            let path = pip::path(
+                surface.as_ref(),
+                &plan.footstep,
+                &sw,
+                t_rev[0].max(t_rev[1]) + 0.05,
+                0.01,
+            );
             m.insert("planner".into(), Value::from(outcome.planner));
-            m.insert("footstep".into(), serde_json::json!(outcome.plan.footstep));
+            m.insert("footstep".into(), serde_json::json!(plan.footstep));
+            m.insert("switch_state".into(), serde_json::json!([sw.x, sw.xd, sw.y, sw.yd]));
+            m.insert("t_reversal".into(), serde_json::json!(t_rev));
+            m.insert(
+                "predicted".into(),
+                serde_json::json!({
+                    "x": path.iter().map(|s| [s.x, s.xd]).collect::<Vec<_>>(),
+                    "y": path.iter().map(|s| [s.y, s.yd]).collect::<Vec<_>>(),
+                }),
+            );
             m.insert("converged".into(), Value::from(outcome.plan.converged));
             m.insert("elapsed_us".into(), Value::from(outcome.elapsed_us));
             if robot_time.is_finite() {
@@ -477,8 +552,10 @@ impl App {
                 base_position: s.base_position,
                 base_orientation: s.base_orientation,
                 joint_names: self.robot.config.actuators.iter().map(|a| a.joint.clone()).collect(),
+                skeleton: self.skeleton(&s),
                 joint_position: s.joint_position,
                 joint_torque: s.joint_torque,
+                com_height_target: s.com_height_target,
             },
             bridge: {
                 let mut d = self.link.describe();
@@ -492,7 +569,35 @@ impl App {
                 + s.lift_deadline_fallbacks,
             controller_fallbacks: s.controller_fallbacks,
             last_plan: lock(&self.last_plan).clone(),
+            recording: lock(&self.recorder).as_ref().map(Recorder::view),
         }
+    }
+
+    /// Forward kinematics of the loop's newest state, as stick-figure segments.
+    fn skeleton(&self, s: &LoopStatus) -> Vec<[[f64; 3]; 2]> {
+        let model = &self.robot.model;
+        let mut q = vec![0.0; model.nq];
+        q[..3].copy_from_slice(&s.base_position);
+        q[3..7].copy_from_slice(&s.base_orientation);
+        for (k, &iq) in self.robot.q_index.iter().enumerate() {
+            q[iq] = s.joint_position[k];
+        }
+        let mut data = pointfoot_model::Data::new(model);
+        pointfoot_model::dynamics::forward_kinematics(model, &mut data, &q);
+        pointfoot_model::dynamics::update_frame_placements(model, &mut data);
+        pointfoot_model::dynamics::skeleton(model, &data)
+    }
+
+    /// Ground heights on an `n × n` grid over `[x0, x1] × [y0, y1]`, row-major
+    /// (rows along y): the terrain under a map view.
+    pub fn terrain_grid(&self, x: [f64; 2], y: [f64; 2], n: usize) -> TerrainGrid {
+        let t = &self.terrain.1;
+        let at = |lo: f64, hi: f64, i: usize| lo + (hi - lo) * i as f64 / (n - 1).max(1) as f64;
+        let heights = (0..n)
+            .flat_map(|j| (0..n).map(move |i| (at(x[0], x[1], i), at(y[0], y[1], j))))
+            .map(|(px, py)| t.height(px, py))
+            .collect();
+        TerrainGrid { x0: x[0], x1: x[1], y0: y[0], y1: y[1], nx: n, ny: n, heights }
     }
 
     fn slot_name(slot: &str) -> Result<&'static str, ApiError> {
@@ -591,6 +696,7 @@ impl App {
             }
         };
         self.counters.swaps_applied.fetch_add(1, Ordering::Relaxed);
+        self.log_event("swap", serde_json::json!({"slot": slot, "active": &active}));
         Ok(SwapResult { result: "applied".into(), slot: slot.into(), active })
     }
 
@@ -635,12 +741,12 @@ impl App {
         let (surface, planner) = self.planning_plugins();
         let outcome = self
             .planning
-            .plan(request, surface, self.terrain.1.clone(), planner, self.plan_deadline)
+            .plan(request, surface.clone(), self.terrain.1.clone(), planner, self.plan_deadline)
             .map_err(|e| ApiError::new(422, "infeasible", e.to_string(), None))?;
         if matches!(outcome.source, PlanSource::Fallback { .. }) {
             self.counters.planner_fallbacks.fetch_add(1, Ordering::Relaxed);
         }
-        self.record_plan(&outcome, f64::NAN);
+        self.record_plan(&outcome, &request, surface, f64::NAN);
         Ok(outcome)
     }
 
@@ -657,11 +763,13 @@ impl App {
         goal.validate().map_err(|e| ApiError::field(e.field, e.reason))?;
         let now = self.loop_status().time;
         *lock(&self.goal) = Some((goal.clone(), now));
+        self.log_event("goal", &goal);
         Ok(goal)
     }
 
     pub fn clear_goal(&self) {
         *lock(&self.goal) = None;
+        self.log_event("goal", Value::Null);
     }
 
     /// The gait parameters, every default filled in.
@@ -682,6 +790,7 @@ impl App {
             .request(Update::Gait(gait), Duration::from_secs(2))
             .map_err(swap_error)?;
         *lock(&self.gait) = gait;
+        self.log_event("gait", params);
         Ok(gait)
     }
 
@@ -700,6 +809,7 @@ impl App {
         let conflict =
             |reason: &str| ApiError::new(409, "conflict", reason.to_owned(), Some("mode".into()));
         let s = self.loop_status();
+        self.log_event("mode", &request);
         match request.mode {
             crate::api::ModeName::Start => {
                 if self.estop_engaged() {
@@ -718,7 +828,9 @@ impl App {
                 if goal.is_none() {
                     let here =
                         Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
-                    *goal = Some((here, s.time));
+                    *goal = Some((here.clone(), s.time));
+                    drop(goal);
+                    self.log_event("goal", &here);
                 }
             }
             crate::api::ModeName::Hold => self.command(ModeCommand::Hold)?,
@@ -726,7 +838,8 @@ impl App {
                 if s.phase.is_walking() {
                     let here =
                         Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
-                    *lock(&self.goal) = Some((here, s.time));
+                    *lock(&self.goal) = Some((here.clone(), s.time));
+                    self.log_event("goal", &here);
                 }
             }
         }
@@ -756,6 +869,7 @@ impl App {
             .disturb(applied.disturbance(&self.robot))
             .map_err(|e| ApiError::new(503, "unavailable", e, None))?;
         self.counters.pushes.fetch_add(1, Ordering::Relaxed);
+        self.log_event("push", &applied);
         Ok(applied)
     }
 
@@ -763,6 +877,7 @@ impl App {
     pub fn set_estop(&self, engaged: bool) -> Result<(), ApiError> {
         self.bridge.estop(engaged).map_err(|e| ApiError::new(503, "unavailable", e, None))?;
         self.estop_engaged.store(engaged, Ordering::Relaxed);
+        self.log_event("estop", serde_json::json!({"engaged": engaged}));
         Ok(())
     }
 
@@ -907,6 +1022,21 @@ impl App {
             "1 while the e-stop is engaged.",
             f64::from(u8::from(self.estop_engaged())),
         );
+        if let Some(r) = lock(&self.recorder).as_ref().map(Recorder::view) {
+            metric(
+                "record_frames_total",
+                "counter",
+                "Ticks written to the run log.",
+                r.frames as f64,
+            );
+            metric(
+                "record_dropped_total",
+                "counter",
+                "Ticks and events the loop dropped because the log's queue was full.",
+                r.dropped as f64,
+            );
+            metric("record_bytes_total", "counter", "Bytes written to run logs.", r.bytes as f64);
+        }
         out
     }
 
@@ -917,6 +1047,15 @@ impl App {
             let _ = t.join();
         }
         lock(&self.control).stop();
+        // The loop has stopped: the ring is complete; close the log.
+        if let Some(r) = lock(&self.recorder).take() {
+            match r.finish() {
+                Ok(v) => {
+                    tracing::info!(path = %v.path, frames = v.frames, dropped = v.dropped, "run log closed")
+                }
+                Err(e) => tracing::error!("{e:#}"),
+            }
+        }
     }
 }
 

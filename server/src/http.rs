@@ -29,7 +29,7 @@ use crate::api::{
     ErrorBody, EstopBody, FallView, FootstepView, Goal, ModeName, ModeRequest, ModeView, PlanBody,
     PluginSpecBody, PushBody, SlotView, SwapResult,
 };
-use crate::app::{ApiError, App, StatusResponse};
+use crate::app::{ApiError, App, StatusResponse, TerrainGrid};
 use crate::planning::PlanOutcome;
 
 /// Largest request body accepted, bytes.
@@ -148,6 +148,9 @@ pub fn router(app: Arc<App>) -> Router {
         .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
         .route("/api/v1/push", axum::routing::post(post_push))
         .route("/api/v1/telemetry", get(telemetry))
+        .route("/api/v1/terrain", get(terrain))
+        .route("/", get(dashboard_index))
+        .route("/dashboard/{*path}", get(dashboard_file))
         .route("/metrics", get(metrics))
         .route("/openapi.json", get(openapi))
         .fallback(|| async {
@@ -335,6 +338,78 @@ fn async_stream(
     })
 }
 
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TerrainQuery {
+    x0: Option<f64>,
+    x1: Option<f64>,
+    y0: Option<f64>,
+    y1: Option<f64>,
+    n: Option<usize>,
+}
+
+/// Largest side of a terrain grid.
+const TERRAIN_MAX_N: usize = 200;
+/// Largest extent of a terrain grid, m.
+const TERRAIN_MAX_SPAN: f64 = 100.0;
+
+#[utoipa::path(get, path = "/api/v1/terrain",
+    params(
+        ("x0" = Option<f64>, Query, description = "west edge, m (default -2)"),
+        ("x1" = Option<f64>, Query, description = "east edge, m, > x0, at most 100 m from x0 (default 2)"),
+        ("y0" = Option<f64>, Query, description = "south edge, m (default -2)"),
+        ("y1" = Option<f64>, Query, description = "north edge, m, > y0, at most 100 m from y0 (default 2)"),
+        ("n" = Option<usize>, Query, minimum = 2, maximum = 200, description = "samples per side, 2 to 200 (default 64)"),
+    ),
+    responses((status = 200, body = TerrainGrid, description = "ground heights on an n × n grid"), (status = 400, body = ErrorBody)))]
+async fn terrain(
+    State(app): State<Arc<App>>,
+    query: Result<Query<TerrainQuery>, axum::extract::rejection::QueryRejection>,
+) -> Result<Json<TerrainGrid>, ApiError> {
+    let Query(q) = query.map_err(|e| ApiError::new(400, "bad_request", e.body_text(), None))?;
+    let x = [q.x0.unwrap_or(-2.0), q.x1.unwrap_or(2.0)];
+    let y = [q.y0.unwrap_or(-2.0), q.y1.unwrap_or(2.0)];
+    let n = q.n.unwrap_or(64);
+    for (name, [lo, hi]) in [("x1", x), ("y1", y)] {
+        if !(lo.is_finite() && hi.is_finite() && hi > lo && hi - lo <= TERRAIN_MAX_SPAN) {
+            return Err(ApiError::field(
+                name,
+                format!(
+                    "the grid needs finite edges with 0 < {name} − its lower edge ≤ {TERRAIN_MAX_SPAN} m (got [{lo}, {hi}])"
+                ),
+            ));
+        }
+    }
+    if !(2..=TERRAIN_MAX_N).contains(&n) {
+        return Err(ApiError::field("n", format!("{n} is outside [2, {TERRAIN_MAX_N}]")));
+    }
+    Ok(Json(app.terrain_grid(x, y, n)))
+}
+
+async fn dashboard_index(State(app): State<Arc<App>>) -> Response {
+    dashboard_asset(&app, "index.html")
+}
+
+async fn dashboard_file(State(app): State<Arc<App>>, Path(path): Path<String>) -> Response {
+    dashboard_asset(&app, &path)
+}
+
+fn dashboard_asset(app: &App, path: &str) -> Response {
+    match app.dashboard.get(path) {
+        Some(bytes) => (
+            [
+                (header::CONTENT_TYPE, crate::dashboard::content_type(path)),
+                // Always revalidate: a new server build serves a new page.
+                (header::CACHE_CONTROL, "no-cache"),
+            ],
+            bytes,
+        )
+            .into_response(),
+        None => ApiError::new(404, "not_found", format!("no dashboard file `{path}`"), None)
+            .into_response(),
+    }
+}
+
 async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
     ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], app.metrics())
 }
@@ -362,7 +437,8 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         get_estop,
         put_estop,
         post_push,
-        telemetry
+        telemetry,
+        terrain
     ),
     components(schemas(
         ErrorBody,
@@ -378,7 +454,8 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         FallView,
         FootstepView,
         EstopBody,
-        StatusResponse
+        StatusResponse,
+        TerrainGrid
     ))
 )]
 pub struct ApiDoc;

@@ -5,10 +5,12 @@
 pub mod api;
 pub mod app;
 pub mod config;
+pub mod dashboard;
 pub mod generate;
 pub mod hardware;
 pub mod http;
 pub mod planning;
+pub mod record;
 pub mod remote_planner;
 pub mod rt;
 pub mod walk;

@@ -46,6 +46,12 @@ pub struct ServeArgs {
     /// Endpoint the server's Zenoh session listens on, overriding `zenoh.listen` (repeatable).
     #[arg(long, value_name = "ENDPOINT")]
     zenoh_listen: Vec<String>,
+    /// Serve the dashboard's files from this directory instead of the ones
+    /// built in (to edit the page without a rebuild).
+    #[arg(long, value_name = "DIR")]
+    dashboard_dir: Option<PathBuf>,
+    #[command(flatten)]
+    record: super::RecordArgs,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -148,7 +154,25 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         Arc::new(Flat { z0: 0.0 }),
     )
     .context("plugins.controller")?;
-    let handle = rt::spawn_stack(hardware, stack, cfg.loop_config())?;
+    let info = pointfoot_server::record::RunInfo {
+        source: "serve".into(),
+        robot: robot.config.name.clone(),
+        joints: robot.config.actuators.iter().map(|a| a.joint.clone()).collect(),
+        surface: serde_json::to_value(&cfg.plugins.surface)?,
+        terrain: serde_json::json!({"kind": "flat", "params": {"z0": 0.0}}),
+        t_reversal: gait.t_reversal,
+        // The config as run, without its secret.
+        config: {
+            let mut shown = cfg.clone();
+            shown.http.api_token = String::new();
+            serde_json::to_value(&shown)?
+        },
+    };
+    let (recorder, record_tx) = match args.record.start(&robot, info, lockstep)? {
+        Some((r, tx)) => (Some(r), Some(tx)),
+        None => (None, None),
+    };
+    let handle = rt::spawn_stack(hardware, stack, cfg.loop_config(), record_tx)?;
     let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
     let app = App::new(
         robot,
@@ -166,6 +190,15 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
     app.set_lockstep(lockstep);
     app.set_gait_initial(gait);
+    if let Some(r) = recorder {
+        app.set_recorder(r);
+    }
+    if let Some(dir) = args.dashboard_dir {
+        if !dir.join("index.html").is_file() {
+            anyhow::bail!("--dashboard-dir {}: no index.html there", dir.display());
+        }
+        app.dashboard = pointfoot_server::dashboard::Assets::Dir(dir);
+    }
     let app = Arc::new(app);
     app.start_service().context("starting the planning service")?;
     let runtime =
@@ -182,7 +215,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             .await
             .with_context(|| format!("binding HTTP to {}", cfg.http.bind))?;
         eprintln!(
-            "pointfoot serve: HTTP on http://{}, Zenoh API under {namespace}/ctl/server/** on {:?} (robot {})",
+            "pointfoot serve: HTTP and the dashboard on http://{}, Zenoh API under {namespace}/ctl/server/** on {:?} (robot {})",
             listener.local_addr()?,
             cfg.zenoh.listen,
             app.robot.config.name

@@ -40,6 +40,8 @@ pub struct WalkArgs {
     /// Pretty-print the summary.
     #[arg(long)]
     pub pretty: bool,
+    #[command(flatten)]
+    pub record: super::RecordArgs,
 }
 
 pub fn run(args: WalkArgs) -> Result<()> {
@@ -68,7 +70,48 @@ pub fn run(args: WalkArgs) -> Result<()> {
         }
     }
     let resolved = scenario.resolve(&dir)?;
-    let result = walk::run(&resolved)?;
+    // The scenario as written, and what the command line changed.
+    let scenario_text = serde_json::json!({
+        "file": args.scenario.display().to_string(),
+        "text": std::fs::read_to_string(&args.scenario).unwrap_or_default(),
+        "seed": resolved.scenario.seed,
+        "steps": resolved.scenario.steps,
+        "duration": resolved.scenario.duration,
+        "planner": &resolved.scenario.planner,
+        "controller": &resolved.scenario.controller,
+        "ideal_actuators": args.ideal_actuators,
+    });
+    let info = pointfoot_server::record::RunInfo {
+        source: "walk".into(),
+        robot: resolved.robot.config.name.clone(),
+        joints: resolved.robot.config.actuators.iter().map(|a| a.joint.clone()).collect(),
+        surface: serde_json::to_value(&resolved.surface_spec)?,
+        terrain: serde_json::to_value(&resolved.terrain_spec)?,
+        t_reversal: resolved.gait.t_reversal,
+        config: scenario_text,
+    };
+    let mut recording = args.record.start(&resolved.robot, info, true)?;
+    let bar = super::progress(resolved.scenario.steps, "steps");
+    let mut report = |steps: u64, t: f64| {
+        bar.set_position(steps);
+        bar.set_message(format!("t = {t:.1} s"));
+    };
+    let hooks =
+        walk::Hooks { record: recording.as_mut().map(|(_, tx)| tx), progress: Some(&mut report) };
+    let result = walk::run_with(&resolved, hooks)?;
+    bar.finish_and_clear();
+    if let Some((recorder, _)) = recording {
+        let v = recorder.finish()?;
+        eprintln!(
+            "recorded {} ticks and {} events into {} ({} file(s), {:.1} MB, {} dropped)",
+            v.frames,
+            v.events,
+            v.path,
+            v.files,
+            v.bytes as f64 / 1e6,
+            v.dropped
+        );
+    }
     if let Some(t) = result.summary.left_ground_map {
         eprintln!(
             "warning: the robot left the terrain's ground map (±{} m) at t = {t:.2} s; past it the simulated ground is the map's edge (scenario `ground_map`)",

@@ -36,6 +36,8 @@ use pointfoot_model::config::Robot;
 use pointfoot_plugins::surface::Flat;
 use pointfoot_plugins::{FootstepPlan, HeightSurface, Side};
 
+use crate::record::RecordTx;
+
 pub use hardware::{Hardware, HardwareError, Link, Timing};
 pub use stats::{TickStats, TickSummary};
 
@@ -390,14 +392,17 @@ pub fn spawn(
         Arc::new(Flat { z0: 0.0 }),
     )
     .map_err(|e| SwapError::Refused(e.to_string()))?;
-    spawn_stack(hardware, stack, config)
+    spawn_stack(hardware, stack, config, None)
 }
 
 /// Starts the loop on a new thread around `stack` (configured by the caller).
+/// With `record`, every tick's frame and every state machine event also go
+/// to a run log's ring (copied, never waited on when paced in real time).
 pub fn spawn_stack(
     hardware: Box<dyn Hardware>,
     mut stack: ControlStack,
     config: LoopConfig,
+    record: Option<RecordTx>,
 ) -> Result<LoopHandle, SwapError> {
     let robot = stack.estimator().robot().clone();
     let n = robot.config.actuators.len();
@@ -436,6 +441,7 @@ pub fn spawn_stack(
         last_fresh: Instant::now(),
         ticks: 0,
         delivered: 0,
+        record,
     };
     // Only a paced loop sleeps every period; a lockstep one spins on the link,
     // and under SCHED_FIFO that would starve the processes it waits for.
@@ -502,6 +508,7 @@ struct ControlLoop {
     ticks: u64,
     /// Id of the last plan reply handed to the state machine.
     delivered: u64,
+    record: Option<RecordTx>,
 }
 
 impl ControlLoop {
@@ -521,11 +528,21 @@ impl ControlLoop {
                 Duration::ZERO
             };
             let start = Instant::now();
-            self.tick();
+            let ticked = self.tick();
             let compute = start.elapsed();
             let missed = paced && late + compute > period;
             self.stats.record(compute.as_nanos() as u64, late.as_nanos() as u64, missed);
             self.publish();
+            if ticked && let Some(r) = &mut self.record {
+                r.frame_mut().capture(
+                    self.ticks,
+                    &self.stack,
+                    &self.measurement,
+                    &self.command,
+                    compute.as_nanos() as u64,
+                );
+                r.send_frame();
+            }
             next += period;
             // After a long stall, restart the schedule instead of bursting to catch up.
             if paced && Instant::now() > next + period * 10 {
@@ -535,7 +552,8 @@ impl ControlLoop {
         self.hardware.damp();
     }
 
-    fn tick(&mut self) {
+    /// One tick; true when the control stack ran (a fresh or tolerated sample).
+    fn tick(&mut self) -> bool {
         // Updates are taken every tick, healthy or not, so none waits for a
         // link to come back (a mode request made in safe mode is answered now).
         if let Ok(request) = self.updates.pop() {
@@ -558,13 +576,13 @@ impl ControlLoop {
             }
             Ok(Link::Stale { .. }) => match self.mode {
                 LoopMode::Active => Ok(()),
-                LoopMode::Starting => return,
+                LoopMode::Starting => return false,
                 LoopMode::Safe(reason) => Err(reason),
             },
         };
         if let Err(reason) = healthy {
             self.enter_safe(reason, now);
-            return;
+            return false;
         }
         if self.mode != LoopMode::Active {
             self.mode = LoopMode::Active;
@@ -575,7 +593,7 @@ impl ControlLoop {
         }
         if self.stack.tick(&self.measurement, &mut self.command).is_err() {
             self.enter_safe(SafeReason::BadState, now);
-            return;
+            return false;
         }
         self.hardware.send_now(&self.command);
         let machine = self.stack.machine_mut();
@@ -587,10 +605,14 @@ impl ControlLoop {
             self.hardware.harness(h);
         }
         while let Some(e) = machine.take_event() {
+            if let Some(r) = &mut self.record {
+                r.send_event(e);
+            }
             if self.events.push(e).is_err() {
                 self.events_dropped += 1;
             }
         }
+        true
     }
 
     fn enter_safe(&mut self, reason: SafeReason, now: Instant) {

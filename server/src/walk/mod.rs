@@ -284,18 +284,46 @@ fn stats(v: &[f64]) -> Stats {
 }
 
 /// Yaw of a quaternion (x, y, z, w).
-fn yaw(q: &[f64]) -> f64 {
+pub fn yaw(q: &[f64]) -> f64 {
     let r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[3], q[0], q[1], q[2]));
     r.euler_angles().2
 }
 
 /// The reversal after one switch, per axis: the velocity's sign at the
-/// switch, and whether it has changed yet.
+/// switch, and whether it has changed yet. The walk's statistics and
+/// `pointfoot plot` of a run log both time reversals with it.
 #[derive(Debug, Clone, Copy)]
-struct Reversal {
+pub struct Reversal {
     switch_time: f64,
     sign: [f64; 2],
     done: [bool; 2],
+}
+
+impl Reversal {
+    /// Starts at a switch, from the CoM velocity (x, y) there; an axis
+    /// slower than [`MOVING`] has no sign to reverse.
+    pub fn start(switch_time: f64, v: [f64; 2]) -> Self {
+        let sign = v.map(|v| if v.abs() < MOVING { 0.0 } else { v.signum() });
+        Reversal { switch_time, sign, done: [false; 2] }
+    }
+
+    /// Which axes were moving at the switch.
+    pub fn moving(&self) -> [bool; 2] {
+        self.sign.map(|s| s != 0.0)
+    }
+
+    /// At robot time `t` with velocity `v`: the time since the switch of
+    /// each axis whose velocity changed sign on this tick (once per axis).
+    pub fn observe(&mut self, t: f64, v: [f64; 2]) -> [Option<f64>; 2] {
+        let mut out = [None; 2];
+        for k in 0..2 {
+            if !self.done[k] && self.sign[k] != 0.0 && v[k] * self.sign[k] <= 0.0 {
+                self.done[k] = true;
+                out[k] = Some(t - self.switch_time);
+            }
+        }
+        out
+    }
 }
 
 /// `foot_placement_error`: each delivered footstep moved by a seeded offset,
@@ -322,10 +350,31 @@ impl PlacementError {
 
 /// Velocity below which a step does not count for the reversal statistics
 /// (its sign is noise), m/s.
-const MOVING: f64 = 0.02;
+pub const MOVING: f64 = 0.02;
 
 /// Runs a resolved scenario to its end (steps, duration or a fall).
 pub fn run(r: &Resolved) -> Result<WalkResult> {
+    run_with(r, Hooks::default())
+}
+
+/// What a host can attach to a run: a run log and a progress report.
+#[derive(Default)]
+pub struct Hooks<'a> {
+    /// Every tick's frame (with the simulator's truth) and every state
+    /// machine event go to this run log.
+    pub record: Option<&'a mut crate::record::RecordTx>,
+    /// Called every 100 ticks with the steps taken and the robot time.
+    pub progress: Option<&'a mut dyn FnMut(u64, f64)>,
+}
+
+impl std::fmt::Debug for Hooks<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Hooks").field("record", &self.record.is_some()).finish_non_exhaustive()
+    }
+}
+
+/// [`run`] with a run log and a progress report.
+pub fn run_with(r: &Resolved, mut hooks: Hooks<'_>) -> Result<WalkResult> {
     let s = &r.scenario;
     let (surface, terrain) = (r.surface.clone(), r.terrain.clone());
     let planner: Arc<dyn FootstepPlanner> = Arc::from(
@@ -400,7 +449,8 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         let _ = link;
         let clock = Instant::now();
         stack.tick(&m, &mut cmd).context("the controller failed a tick")?;
-        compute.record(clock.elapsed().as_nanos().max(1) as u64).ok();
+        let compute_ns = clock.elapsed().as_nanos().max(1) as u64;
+        compute.record(compute_ns).ok();
         let machine = stack.machine_mut();
         while let Some(h) = machine.take_harness_request() {
             hw.harness(h);
@@ -431,6 +481,9 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         let true_com = Vector3::from(truth.com);
         let true_vel = Vector3::from(truth.com_velocity);
         while let Some(ev) = stack.machine_mut().take_event() {
+            if let Some(rec) = hooks.record.as_deref_mut() {
+                rec.send_event(ev);
+            }
             match ev {
                 Event::Touchdown { step, switch_time, position, target, .. } => {
                     steps = step;
@@ -493,12 +546,11 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             && t >= sw
         {
             pending_switch = None;
-            let sign =
-                [true_vel.x, true_vel.y].map(|v| if v.abs() < MOVING { 0.0 } else { v.signum() });
+            let rev = Reversal::start(sw, [true_vel.x, true_vel.y]);
             for k in 0..2 {
-                moving_steps[k] += u64::from(sign[k] != 0.0);
+                moving_steps[k] += u64::from(rev.moving()[k]);
             }
-            current = Some(Reversal { switch_time: sw, sign, done: [false; 2] });
+            current = Some(rev);
             if let Some(rec) = trace.steps.last_mut() {
                 let e = stack.estimate();
                 rec.switch_truth =
@@ -508,13 +560,12 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
             }
         }
         if let Some(rev) = &mut current {
-            let v = [true_vel.x, true_vel.y];
+            let found = rev.observe(t, [true_vel.x, true_vel.y]);
             for k in 0..2 {
-                if !rev.done[k] && rev.sign[k] != 0.0 && v[k] * rev.sign[k] <= 0.0 {
-                    rev.done[k] = true;
-                    reversals[k].push(t - rev.switch_time - r.gait.t_reversal[k]);
+                if let Some(dt) = found[k] {
+                    reversals[k].push(dt - r.gait.t_reversal[k]);
                     if let Some(rec) = trace.steps.last_mut() {
-                        rec.reversal[k] = Some(t - rev.switch_time);
+                        rec.reversal[k] = Some(dt);
                     }
                 }
             }
@@ -566,6 +617,30 @@ pub fn run(r: &Resolved) -> Result<WalkResult> {
         for k in 0..n.min(6) {
             sample.torque[k] = cmd.torque[k];
             sample.spring_torque[k] = state.spring_torque[k];
+        }
+        if let Some(rec) = hooks.record.as_deref_mut() {
+            let f = rec.frame_mut();
+            f.capture(tick, &stack, &m, &cmd, compute_ns);
+            f.goal = goal_at(t);
+            let mut spring = [0.0; crate::record::MAX_ACTUATORS];
+            let k = n.min(spring.len());
+            spring[..k].copy_from_slice(&state.spring_torque[..k]);
+            let mut base = [0.0; 7];
+            base.copy_from_slice(&truth.q[..7]);
+            f.truth = Some(crate::record::TruthFrame {
+                com: truth.com,
+                com_velocity: truth.com_velocity,
+                base,
+                feet: [truth.feet[0].position, truth.feet[1].position],
+                slip: [truth.feet[0].slip_distance, truth.feet[1].slip_distance],
+                spring_torque: spring,
+            });
+            rec.send_frame();
+        }
+        if tick.is_multiple_of(100)
+            && let Some(p) = hooks.progress.as_deref_mut()
+        {
+            p(steps, t);
         }
         trace.recent.push_back(sample);
         while trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
