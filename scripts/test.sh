@@ -26,11 +26,17 @@ if ! cargo nextest --version >/dev/null 2>&1; then
   echo "cargo-nextest missing: installing it"
   cargo install --locked cargo-nextest
 fi
-if ! command -v g++ >/dev/null || ! python3 -c "import venv" 2>/dev/null; then
-  if command -v apt-get >/dev/null; then
-    apt-get update -qq && apt-get install -y -qq g++ python3-venv
-  fi
+missing=()
+command -v g++ >/dev/null || missing+=(g++)
+python3 -c "import venv" 2>/dev/null || missing+=(python3-venv)
+# The dashboard's browser test drives Debian's Chromium (never a downloaded one).
+[ -x /usr/bin/chromium ] || missing+=(chromium)
+if [ ${#missing[@]} -gt 0 ] && command -v apt-get >/dev/null; then
+  echo "installing ${missing[*]} (apt)"
+  apt-get update -qq && apt-get install -y -qq "${missing[@]}"
 fi
+# Here the browser test must run: a missing Chromium fails it instead of skipping it.
+export POINTFOOT_REQUIRE_BROWSER=1
 venv="$root/target/venv"
 stamp="$venv/.requirements.sha"
 want=$(cat tests/requirements.txt clients/python/pyproject.toml | sha256sum | cut -d' ' -f1)

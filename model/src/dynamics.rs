@@ -277,7 +277,10 @@ pub fn skeleton(model: &Model, data: &Data) -> Vec<[[f64; 3]; 2]> {
         .frames
         .iter()
         .enumerate()
-        .filter(|(_, f)| matches!(f.kind, FrameKind::FixedJoint | FrameKind::Operational))
+        // Frames on the universe (its own) carry no body.
+        .filter(|(_, f)| {
+            f.parent_joint > 0 && matches!(f.kind, FrameKind::FixedJoint | FrameKind::Operational)
+        })
         .map(|(k, f)| {
             [point(&data.o_m_i[f.parent_joint].translation), point(&data.o_m_f[k].translation)]
         });

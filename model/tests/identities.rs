@@ -265,7 +265,7 @@ fn skeleton_segments_keep_their_lengths() {
             .iter()
             .filter(|f| {
                 use pointfoot_model::FrameKind::{FixedJoint, Operational};
-                matches!(f.kind, FixedJoint | Operational)
+                f.parent_joint > 0 && matches!(f.kind, FixedJoint | Operational)
             })
             .count();
         let segments = d::skeleton(&model, &data).len();

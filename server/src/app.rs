@@ -360,6 +360,12 @@ impl App {
         })
     }
 
+    /// The ground model plans and `/api/v1/terrain` use (the loop's own is
+    /// given to its stack): flat at z = 0 unless set.
+    pub fn set_terrain(&mut self, spec: PluginSpecBody, terrain: Arc<dyn HeightSurface>) {
+        self.terrain = (spec, terrain);
+    }
+
     /// The run log the loop records into; API calls go on its `/events`.
     pub fn set_recorder(&mut self, recorder: Recorder) {
         *self.recorder.get_mut().unwrap_or_else(|e| e.into_inner()) = Some(recorder);

@@ -17,7 +17,7 @@ use pointfoot_control::walking::GaitParams;
 const HUME_URDF: &str = include_str!("../../deploy/robots/hume/hume.urdf");
 const HUME_CONFIG: &str = include_str!("../../deploy/robots/hume/hume.toml");
 
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ServeConfig {
     pub robot: RobotSection,
@@ -26,6 +26,13 @@ pub struct ServeConfig {
     pub plugins: PluginsSection,
     pub bridge: BridgeSection,
     pub zenoh: ZenohSection,
+    /// The ground, as a height-surface plugin spec (`flat`, `platform`,
+    /// `waves`, ...): the embedded bridge's simulated ground (sampled into
+    /// a heightmap when not flat), the state machine's and planner's ground
+    /// model, and, raised by the CoM height, the CoM surface when
+    /// `plugins.surface` is left at its default. An external bridge keeps
+    /// its own ground; this is then the server's model of it.
+    pub terrain: PluginSpecBody,
     /// Overrides of the walking state machine's parameters (the keys of the
     /// `/api/v1/params` body) over the robot's own ([`Tuning`]).
     pub gait: toml::Table,
@@ -40,6 +47,21 @@ pub struct ZenohSection {
     pub config: PathBuf,
     /// Rate of the status publication on `<ns>/data/server/status`, Hz; 0 turns it off.
     pub status_rate: f64,
+}
+
+impl Default for ServeConfig {
+    fn default() -> Self {
+        ServeConfig {
+            robot: RobotSection::default(),
+            http: HttpSection::default(),
+            control: ControlSection::default(),
+            plugins: PluginsSection::default(),
+            bridge: BridgeSection::default(),
+            zenoh: ZenohSection::default(),
+            terrain: PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) },
+            gait: toml::Table::new(),
+        }
+    }
 }
 
 impl Default for ZenohSection {
@@ -198,6 +220,33 @@ impl ServeConfig {
         })?;
         cfg.validate(file)?;
         Ok(cfg)
+    }
+
+    /// `[terrain]` with its `z0` filled (0 where the kind has one), built.
+    pub fn terrain(
+        &self,
+    ) -> anyhow::Result<(PluginSpecBody, std::sync::Arc<dyn pointfoot_plugins::HeightSurface>)>
+    {
+        use pointfoot_plugins::{SURFACES, registry::PluginSpec};
+        let mut spec = self.terrain.clone();
+        if spec.params.is_null() {
+            spec.params = serde_json::Value::Object(serde_json::Map::new());
+        }
+        let has_z0 = spec.with_defaults(&SURFACES).get("z0").is_some();
+        if let serde_json::Value::Object(m) = &mut spec.params
+            && has_z0
+        {
+            m.entry("z0").or_insert(0.0.into());
+        }
+        let built = SURFACES
+            .build(&PluginSpec::with_params(&spec.kind, spec.params.clone()))
+            .map_err(|e| anyhow::anyhow!("terrain: {e}"))?;
+        Ok((spec, std::sync::Arc::from(built)))
+    }
+
+    /// `[terrain]` differs from the default flat ground at z = 0.
+    pub fn has_terrain(&self) -> bool {
+        self.terrain != ServeConfig::default().terrain
     }
 
     pub fn validate(&self, file: &str) -> Result<(), ConfigError> {

@@ -16,8 +16,9 @@ Everything is on 127.0.0.1: the server gets `--http 127.0.0.1:<port>
 --zenoh-listen tcp/127.0.0.1:<port>` on free ports, and the browser only
 loads that origin (the page has no external resources). Every wait is
 bounded. Playwright drives the system Chromium (`/usr/bin/chromium`, or
-POINTFOOT_CHROMIUM); `playwright install` is never needed, and without a
-Chromium the module is skipped.
+POINTFOOT_CHROMIUM); `playwright install` is never needed. Without a
+Chromium the module is skipped, unless POINTFOOT_REQUIRE_BROWSER is set (as
+scripts/test.sh does), which makes it an error.
 
 Run:  POINTFOOT_BIN=target/debug/pointfoot pytest tests/python/test_dashboard.py
       POINTFOOT_SCREENSHOTS=docs/figures/dashboard ...   also writes flat.png and platform.png there
@@ -51,11 +52,16 @@ SCREENSHOTS = os.environ.get("POINTFOOT_SCREENSHOTS")
 DASHBOARD_DIR = os.environ.get("POINTFOOT_DASHBOARD_DIR")
 
 if not Path(CHROMIUM).exists():
+    if os.environ.get("POINTFOOT_REQUIRE_BROWSER"):
+        raise RuntimeError(f"no Chromium at {CHROMIUM}: the test suite needs it (apt-get install chromium)")
     pytest.skip(
         f"no Chromium at {CHROMIUM} (apt-get install chromium, or set POINTFOOT_CHROMIUM)",
         allow_module_level=True,
     )
-sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
+if os.environ.get("POINTFOOT_REQUIRE_BROWSER"):
+    import playwright.sync_api as sync_api
+else:
+    sync_api = pytest.importorskip("playwright.sync_api", reason="the playwright package is not installed")
 
 # A debug server on a loaded machine plans slowly; as in test_client.py.
 PLAN_DEADLINE_S = 0.25
@@ -540,30 +546,19 @@ def test_the_token_field(page: Page, server: Server) -> None:
 PLATFORM = {"rise": 0.07, "direction": [1.0, 0.0], "start": 0.5, "ramp": 0.3, "top": 0.6}
 
 
-def serve_knows_terrain() -> bool:
-    """Whether `pointfoot serve` takes a `[terrain]` table (documented in deploy/server.toml)."""
-    doc = ROOT / "deploy" / "server.toml"
-    return doc.is_file() and re.search(r"^\[terrain\]", doc.read_text(), re.M) is not None
-
-
 def test_the_platform_screenshot(page: Page, server: Server, shots: Path, tmp: Path) -> None:
     """The paper's platform (docs/walking/platform.toml), the goal moving across it.
 
-    With a server that takes a `[terrain]` table, the platform is the world
-    (ground, height map, CoM surface); otherwise it is only the CoM surface,
-    swapped in through the API, over flat ground.
+    The server's `[terrain]` makes the platform the world: the simulated
+    ground, the height map and, raised by the CoM height, the CoM surface.
     """
-    terrain = serve_knows_terrain()
-    if terrain:
-        stop_server(server)  # one control loop on the machine at a time
-        params = ", ".join(f"{k} = {json.dumps(v)}" for k, v in PLATFORM.items())
-        s = start_server(tmp, extra_config=f'[terrain]\nkind = "platform"\nparams = {{ {params} }}\n')
-        server.proc, server.log, server.http, server.token = s.proc, s.log, s.http, s.token
-        page.page.goto(server.http + "/", wait_until="load")
-        page_wait(page, "the live status", "document.getElementById('conn').textContent === 'live'", 15)
-    if call(server, "GET", "/api/v1/plugins/surface")[1]["active"]["kind"] != "platform":
-        code, r = call(server, "PUT", "/api/v1/plugins/surface", {"kind": "platform", "params": PLATFORM})
-        assert code == 200, r
+    stop_server(server)  # one control loop on the machine at a time
+    params = ", ".join(f"{k} = {json.dumps(v)}" for k, v in PLATFORM.items())
+    s = start_server(tmp, extra_config=f'[terrain]\nkind = "platform"\nparams = {{ {params} }}\n')
+    server.proc, server.log, server.http, server.token = s.proc, s.log, s.http, s.token
+    page.page.goto(server.http + "/", wait_until="load")
+    page_wait(page, "the live status", "document.getElementById('conn').textContent === 'live'", 15)
+    assert call(server, "GET", "/api/v1/plugins/surface")[1]["active"]["kind"] == "platform"
     assert call(server, "PUT", "/api/v1/mode", {"mode": "start"})[0] == 200
     wait_for("the robot to walk", lambda: status(server)["walking"], WALK_TIMEOUT_S, 0.5)
     com = status(server)["robot"]["com"]
@@ -586,13 +581,12 @@ def test_the_platform_screenshot(page: Page, server: Server, shots: Path, tmp: P
     page.page.click("#plugin-surface-details > summary")
     assert page.page.is_visible("#plugin-surface-rise")
     assert page.page.input_value("#plugin-surface-rise") == "0.07"
-    if terrain:
-        page_wait(
-            page,
-            "the platform in the height map",
-            "document.getElementById('terrain-range').textContent.includes('0.070')",
-            10,
-        )
+    page_wait(
+        page,
+        "the platform in the height map",
+        "document.getElementById('terrain-range').textContent.includes('0.070')",
+        10,
+    )
     page_wait(page, "the page", "document.getElementById('banner-disconnected').hidden", 5)
     out = save_screenshot(page.page, shots, "platform.png")
     assert out.stat().st_size > 20_000

@@ -817,8 +817,7 @@
     }
     ctx.lineTo(f.X(f.x1), f.Y(f.y0)); ctx.closePath(); ctx.fill();
     // Stick figure: the server's skeleton, else the base and the feet.
-    let segs = r.skeleton;
-    if (segs && !Array.isArray(segs) && Array.isArray(segs.segments)) segs = segs.segments;
+    const segs = r.skeleton;
     ctx.lineCap = 'round';
     if (Array.isArray(segs) && segs.length) {
       ctx.strokeStyle = '#39424b'; ctx.lineWidth = 4;
@@ -828,17 +827,6 @@
       }
       ctx.fillStyle = '#39424b';
       for (const sg of segs) if (Array.isArray(sg)) sg.forEach((p) => dot(ctx, f.X(p[ax]), f.Y(p[2]), 3, '#39424b'));
-      // A skeleton that stops short of a foot (no segment to the foot frame):
-      // its nearest loose end joined to the measured foot, in the foot's colour.
-      const loose = segs.filter((sg) => Array.isArray(sg) && sg.length >= 2).map((sg) => sg[1])
-        .filter((e) => !segs.some((sg) => Array.isArray(sg) && sg[0] && Math.hypot(sg[0][0] - e[0], sg[0][1] - e[1], sg[0][2] - e[2]) < 1e-6));
-      (r.feet || []).forEach((p, i) => {
-        let best = null, bd = Infinity;
-        for (const e of loose) { const d = Math.hypot(e[0] - p[0], e[1] - p[1], e[2] - p[2]); if (d < bd) { bd = d; best = e; } }
-        if (!best || bd < 0.01 || bd > 1.0) return;
-        ctx.strokeStyle = i === 0 ? COLORS.right : COLORS.left; ctx.lineWidth = 3;
-        ctx.beginPath(); ctx.moveTo(f.X(best[ax]), f.Y(best[2])); ctx.lineTo(f.X(p[ax]), f.Y(p[2])); ctx.stroke();
-      });
     } else if (r.base_position && r.feet) {
       ctx.lineWidth = 3;
       r.feet.forEach((p, i) => {

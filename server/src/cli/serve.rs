@@ -11,7 +11,6 @@ use pointfoot_bridge::{Bridge, BridgeConfig};
 use pointfoot_control::tuning::Tuning;
 use pointfoot_control::{CONTROLLERS, ControlStack};
 use pointfoot_plugins::registry::PluginSpec;
-use pointfoot_plugins::surface::Flat;
 use pointfoot_plugins::{PLANNERS, SURFACES};
 use pointfoot_server::app::{App, BridgeSink, LinkMonitor};
 use pointfoot_server::config::{BridgeMode, ServeConfig};
@@ -94,6 +93,14 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let tuning = Tuning::for_robot(&robot)?;
     let gait = cfg.gait(&tuning, "server config")?;
     // Omitted plugin parameters take the robot's figures (its CoM height, gains).
+    let (terrain_spec, world) = cfg.terrain()?;
+    // Over a terrain, the CoM surface is the terrain raised by the CoM
+    // height unless the config names one.
+    if cfg.plugins.surface == pointfoot_server::config::PluginsSection::default().surface {
+        cfg.plugins.surface =
+            pointfoot_server::walk::scenario::raised(&terrain_spec, tuning.com_height)
+                .context("terrain")?;
+    }
     cfg.plugins.surface = cfg.plugins.surface.with_robot_defaults(&SURFACES, &tuning.surface());
     cfg.plugins.planner = cfg.plugins.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
     cfg.plugins.controller =
@@ -119,11 +126,18 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         BridgeMode::Embedded => {
             // The robot's simulation figures, under the bridge config's.
             let base = BridgeConfig::for_robot(&robot)?;
-            let bridge_cfg = if cfg.bridge.config.as_os_str().is_empty() {
+            let mut bridge_cfg = if cfg.bridge.config.as_os_str().is_empty() {
                 base
             } else {
                 BridgeConfig::from_file_over(&cfg.bridge.config, &base)?
             };
+            if cfg.has_terrain() {
+                // The simulated ground is the terrain; the robot hangs above it.
+                bridge_cfg.terrain.ground = pointfoot_server::walk::scenario::GroundMap::default()
+                    .ground(world.as_ref())?;
+                let [x, y, z] = &mut bridge_cfg.initial.base_position;
+                *z += world.height(*x, *y);
+            }
             let bridge = Bridge::new(robot.clone(), &bridge_cfg)?;
             let (hw, estop) = EmbeddedBridge::new(bridge, &robot, cfg.bridge.timing);
             (Box::new(hw), Arc::new(estop), Arc::new(EmbeddedMonitor(cfg.bridge.timing)))
@@ -151,7 +165,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             &cfg.plugins.surface.kind,
             cfg.plugins.surface.params.clone(),
         ))?),
-        Arc::new(Flat { z0: 0.0 }),
+        world.clone(),
     )
     .context("plugins.controller")?;
     let info = pointfoot_server::record::RunInfo {
@@ -159,7 +173,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         robot: robot.config.name.clone(),
         joints: robot.config.actuators.iter().map(|a| a.joint.clone()).collect(),
         surface: serde_json::to_value(&cfg.plugins.surface)?,
-        terrain: serde_json::json!({"kind": "flat", "params": {"z0": 0.0}}),
+        terrain: serde_json::to_value(&terrain_spec)?,
         t_reversal: gait.t_reversal,
         // The config as run, without its secret.
         config: {
@@ -190,6 +204,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
     app.set_lockstep(lockstep);
     app.set_gait_initial(gait);
+    app.set_terrain(terrain_spec, world);
     if let Some(r) = recorder {
         app.set_recorder(r);
     }

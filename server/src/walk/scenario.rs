@@ -134,7 +134,7 @@ impl Default for GroundMap {
 
 impl GroundMap {
     /// The bridge's ground for `terrain`: a plane when it is flat, else its heightmap.
-    fn ground(&self, terrain: &dyn HeightSurface) -> Result<GroundConfig> {
+    pub fn ground(&self, terrain: &dyn HeightSurface) -> Result<GroundConfig> {
         if let Some(height) = terrain.flat_height() {
             return Ok(GroundConfig::Plane { height, slope: [0.0, 0.0] });
         }
@@ -257,8 +257,9 @@ fn build_surface(spec: &PluginSpecBody, what: &str) -> Result<Arc<dyn HeightSurf
         .with_context(|| format!("scenario [{what}]"))
 }
 
-/// `spec` with its ground height (`z0`, or a grid's heights) raised by `dz`.
-fn raised(spec: &PluginSpecBody, dz: f64) -> Result<PluginSpecBody> {
+/// `spec` with its ground height (`z0`, or a grid's heights) raised by `dz`:
+/// the CoM surface over a terrain.
+pub fn raised(spec: &PluginSpecBody, dz: f64) -> Result<PluginSpecBody> {
     let mut params = spec.with_defaults(&SURFACES);
     if let Some(z0) = params.get_mut("z0").filter(|z| z.is_number()) {
         *z0 = (z0.as_f64().unwrap_or(0.0) + dz).into();
@@ -268,7 +269,7 @@ fn raised(spec: &PluginSpecBody, dz: f64) -> Result<PluginSpecBody> {
         }
     } else {
         bail!(
-            "scenario: a `{}` terrain has no `z0` or `heights` to raise by `com_height`; give [surface]",
+            "a `{}` terrain has no `z0` or `heights` to raise by the CoM height; give the CoM surface ([surface], or plugins.surface)",
             spec.kind
         );
     }
