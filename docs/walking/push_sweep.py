@@ -16,7 +16,9 @@ import json
 import os
 import random
 import subprocess
+import sys
 import tempfile
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 PHASES = [("dual_support", 0.02), ("support_to_lift", 0.03), ("lift", 0.15), ("land", 0.18), ("land_to_support", 0.03)]
@@ -36,6 +38,16 @@ def random_points(n, seed=11):
                 break
             start += d
     return points
+
+
+def progress(done: int, total: int, started: float) -> None:
+    """A progress line with rate and ETA on a terminal; nothing otherwise."""
+    if not sys.stderr.isatty():
+        return
+    rate = done / max(time.monotonic() - started, 1e-9)
+    eta = (total - done) / rate if rate > 0 else float("inf")
+    bar = "=" * (30 * done // total)
+    print(f"\r[{bar:<30}] {done}/{total} walks ({rate:.2f}/s, ETA {eta:.0f} s)", end="", file=sys.stderr, flush=True)
 
 
 def main():
@@ -67,8 +79,14 @@ def main():
         return name, impulse, not s["fell"] and s["pushes"][0]["survived"]
 
     jobs = [(n, d, j, k, p) for n, d in directions.items() for j in impulses for k, p in enumerate(points)]
+    results = []
+    started = time.monotonic()
     with ThreadPoolExecutor(a.jobs) as ex:
-        results = list(ex.map(run, jobs))
+        for r in ex.map(run, jobs):
+            results.append(r)
+            progress(len(results), len(jobs), started)
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
     for name in directions:
         row = [f"{j}: {sum(1 for r in results if r[0] == name and r[1] == j and r[2])}/20" for j in impulses]
         print(name, "  ".join(row))

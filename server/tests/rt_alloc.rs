@@ -182,3 +182,53 @@ impl WholeBodyController for Allocating {
         self.0.update(estimate, reference, command)
     }
 }
+
+/// Recording costs the control thread no allocation: the frame is copied
+/// into the ring's preallocated slot; the writer thread does the rest.
+#[test]
+fn recording_allocates_nothing_on_the_control_thread() {
+    use pointfoot_control::ControlStack;
+    use pointfoot_control::tuning::Tuning;
+    use pointfoot_plugins::surface::Flat;
+    use pointfoot_server::record::{RecordOptions, Recorder, RunInfo};
+    use std::sync::Arc;
+
+    let robot = hume();
+    let (legs, _link, _) = HeldLegs::new(robot.clone());
+    let tuning = Tuning::for_robot(&robot).unwrap();
+    let stack = ControlStack::new(
+        robot.clone(),
+        Box::new(impedance()),
+        tuning.gait,
+        Arc::new(Flat { z0: tuning.com_height }),
+        Arc::new(Flat { z0: 0.0 }),
+    )
+    .unwrap();
+    let dir = std::env::temp_dir().join(format!("pointfoot-rt-alloc-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let info = RunInfo {
+        source: "serve".into(),
+        robot: robot.config.name.clone(),
+        joints: Vec::new(),
+        surface: serde_json::Value::Null,
+        terrain: serde_json::Value::Null,
+        t_reversal: tuning.gait.t_reversal,
+        config: serde_json::Value::Null,
+    };
+    let (recorder, tx) =
+        Recorder::start(RecordOptions::new(dir.join("rt.mcap")), &robot, info, false).unwrap();
+    let mut handle =
+        rt::spawn_stack(Box::new(Marked(legs)), stack, LoopConfig::default(), Some(tx)).unwrap();
+    wait_for(&mut handle, "0.5 s of robot time", |s| s.time >= 0.5 && s.mode == LoopMode::Active);
+    let (allocs0, frees0) = (RT_ALLOCS.load(Ordering::Relaxed), RT_FREES.load(Ordering::Relaxed));
+    let t0 = handle.status().time;
+    let end = wait_for(&mut handle, "another second", |s| s.time >= t0 + 1.0);
+    let allocs = RT_ALLOCS.load(Ordering::Relaxed) - allocs0;
+    let frees = RT_FREES.load(Ordering::Relaxed) - frees0;
+    handle.stop();
+    let view = recorder.finish().unwrap();
+    assert_eq!((allocs, frees), (0, 0), "allocations and frees over {} recorded ticks", end.tick);
+    assert!(view.frames >= end.tick.saturating_sub(5) && view.frames > 1000, "{view:?}");
+    assert_eq!(view.dropped, 0, "{view:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}

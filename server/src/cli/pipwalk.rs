@@ -290,7 +290,11 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
     let mut recent: std::collections::VecDeque<Vec<Sample>> = std::collections::VecDeque::new();
     let mut fall: Option<(u64, String)> = None;
     let mut t = 0.0;
+    let bar = super::progress(Some(sc.steps), "steps");
     for k in 0..sc.steps {
+        if k % 256 == 0 {
+            bar.set_position(k);
+        }
         let goal = sc.goal.as_ref().map(|g| g.at(t));
         let keep = args.plot.is_some() && args.plot_steps > 0;
         let mut samples: Vec<Sample> = Vec::new();
@@ -381,6 +385,7 @@ pub fn run(args: PipwalkArgs) -> Result<()> {
         state = next;
         side = side.other();
     }
+    bar.finish_and_clear();
     let summary =
         summarize(&sc, &args, &records, &fall, state, stance, t, surface.as_ref(), linearization);
     if let Some(path) = &args.trace {

@@ -148,7 +148,10 @@ impl Builder {
         let t = e.time;
         let (com, vel) = match &self.truth {
             Some(tr) => (tr.com, tr.com_velocity),
-            None => (e.com, e.com_velocity),
+            None => {
+                self.trace.estimated = true;
+                (e.com, e.com_velocity)
+            }
         };
         if let (Some(side), Some(rec), Some(tr)) =
             (self.landing_side.take(), self.trace.steps.last_mut(), &self.truth)

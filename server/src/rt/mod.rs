@@ -529,20 +529,21 @@ impl ControlLoop {
             };
             let start = Instant::now();
             let ticked = self.tick();
+            if ticked && let Some(r) = &mut self.record {
+                // Counted in the tick's compute: it is the loop's own work.
+                r.frame_mut().capture(
+                    self.ticks + 1,
+                    &self.stack,
+                    &self.measurement,
+                    &self.command,
+                    start.elapsed().as_nanos() as u64,
+                );
+                r.send_frame();
+            }
             let compute = start.elapsed();
             let missed = paced && late + compute > period;
             self.stats.record(compute.as_nanos() as u64, late.as_nanos() as u64, missed);
             self.publish();
-            if ticked && let Some(r) = &mut self.record {
-                r.frame_mut().capture(
-                    self.ticks,
-                    &self.stack,
-                    &self.measurement,
-                    &self.command,
-                    compute.as_nanos() as u64,
-                );
-                r.send_frame();
-            }
             next += period;
             // After a long stall, restart the schedule instead of bursting to catch up.
             if paced && Instant::now() > next + period * 10 {

@@ -228,6 +228,16 @@ pub struct Trace {
     pub path: Vec<[f64; 3]>,
     pub goal_path: Vec<[f64; 2]>,
     pub t_reversal: [f64; 2],
+    /// The CoM and feet are the estimator's (a server's log), not the
+    /// simulator's truth.
+    pub estimated: bool,
+}
+
+impl Trace {
+    /// What the plots' CoM and feet are: `true` or `estimated`.
+    pub fn source(&self) -> &'static str {
+        if self.estimated { "estimated" } else { "true" }
+    }
 }
 
 /// The result of a run.

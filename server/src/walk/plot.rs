@@ -94,7 +94,7 @@ fn profile(
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     chart
         .draw_series(LineSeries::new(com, BLUE.stroke_width(2)))?
-        .label("CoM z (true)")
+        .label(format!("CoM z ({})", trace.source()))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
 
@@ -111,7 +111,7 @@ fn profile(
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK.stroke_width(2)));
     chart
         .draw_series(feet.iter().map(|&p| Cross::new(p, 4, RED.filled())))?
-        .label("foot landed (true foot centre)")
+        .label(format!("foot landed ({} foot centre)", trace.source()))
         .legend(|(x, y)| Cross::new((x + 10, y), 4, RED.filled()));
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     root.present()?;
@@ -160,7 +160,11 @@ fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
         let (plot, legend) = root.split_vertically(645);
         let mut chart = ChartBuilder::on(&plot)
             .caption(
-                format!("CoM phase portrait, {name}: last {} steps (true CoM)", actual.len()),
+                format!(
+                    "CoM phase portrait, {name}: last {} steps ({} CoM)",
+                    actual.len(),
+                    trace.source()
+                ),
                 ("sans-serif", 20),
             )
             .margin(12)
@@ -202,7 +206,7 @@ fn portraits(dir: &Path, trace: &Trace, surface: &dyn HeightSurface) -> Result<(
             .border_style(BLACK)
             .draw()?;
         legend.draw(&Text::new(
-            "thick: true CoM; thin: the plan's predicted path after the switch; triangle: predicted switch; circle: planned reversal (t'); cross: planned footstep",
+            format!("thick: {} CoM; thin: the plan's predicted path after the switch; triangle: predicted switch; circle: planned reversal (t'); cross: planned footstep", trace.source()),
             (20, 5),
             ("sans-serif", 12),
         ))?;
@@ -243,7 +247,7 @@ fn footsteps(dir: &Path, trace: &Trace) -> Result<()> {
     chart.configure_mesh().x_desc("x (m)").y_desc("y (m)").draw()?;
     chart
         .draw_series(LineSeries::new(trace.path.iter().map(|p| (p[0], p[1])), BLUE.mix(0.5)))?
-        .label("CoM (true)")
+        .label(format!("CoM ({})", trace.source()))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.mix(0.5)));
     chart
         .draw_series(planned.iter().map(|p| Circle::new((p[0], p[1]), 4, BLACK.stroke_width(1))))?
@@ -251,7 +255,7 @@ fn footsteps(dir: &Path, trace: &Trace) -> Result<()> {
         .legend(|(x, y)| Circle::new((x + 10, y), 4, BLACK.stroke_width(1)));
     chart
         .draw_series(landed.iter().map(|p| Cross::new((p[0], p[1]), 4, RED.stroke_width(1))))?
-        .label("landed (true)")
+        .label(format!("landed ({})", trace.source()))
         .legend(|(x, y)| Cross::new((x + 10, y), 4, RED.stroke_width(1)));
     if !trace.goal_path.is_empty() {
         chart
@@ -299,7 +303,7 @@ fn height(dir: &Path, trace: &Trace) -> Result<()> {
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
     chart
         .draw_series(LineSeries::new(r.iter().map(|s| (s.t, s.com.z)), BLUE.stroke_width(2)))?
-        .label("CoM z (true)")
+        .label(format!("CoM z ({})", trace.source()))
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
     root.present()?;
