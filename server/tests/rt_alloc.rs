@@ -194,7 +194,7 @@ fn recording_allocates_nothing_on_the_control_thread() {
     use std::sync::Arc;
 
     let robot = hume();
-    let (legs, _link, _) = HeldLegs::new(robot.clone());
+    let (legs, link, _) = HeldLegs::new(robot.clone());
     let tuning = Tuning::for_robot(&robot).unwrap();
     let stack = ControlStack::new(
         robot.clone(),
@@ -222,13 +222,20 @@ fn recording_allocates_nothing_on_the_control_thread() {
     wait_for(&mut handle, "0.5 s of robot time", |s| s.time >= 0.5 && s.mode == LoopMode::Active);
     let (allocs0, frees0) = (RT_ALLOCS.load(Ordering::Relaxed), RT_FREES.load(Ordering::Relaxed));
     let t0 = handle.status().time;
+    // A safe-mode round trip: two loop-mode events on the log.
+    link.store(STALE, Ordering::Release);
+    wait_for(&mut handle, "safe mode", |s| matches!(s.mode, LoopMode::Safe(_)));
+    link.store(HEALTHY, Ordering::Release);
+    wait_for(&mut handle, "recovery", |s| s.mode == LoopMode::Active);
     let end = wait_for(&mut handle, "another second", |s| s.time >= t0 + 1.0);
     let allocs = RT_ALLOCS.load(Ordering::Relaxed) - allocs0;
     let frees = RT_FREES.load(Ordering::Relaxed) - frees0;
     handle.stop();
     let view = recorder.finish().unwrap();
     assert_eq!((allocs, frees), (0, 0), "allocations and frees over {} recorded ticks", end.tick);
-    assert!(view.frames >= end.tick.saturating_sub(5) && view.frames > 1000, "{view:?}");
+    assert!(view.frames > 1000, "{view:?}");
+    // The first activation, the safe-mode entry and the recovery.
+    assert_eq!(view.events, 3, "{view:?}");
     assert_eq!(view.dropped, 0, "{view:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -174,6 +174,11 @@ impl Frame {
 pub enum Item {
     Tick(Frame),
     Event(Event),
+    /// The loop changed mode (active, safe and why), at the newest sample's time.
+    Loop {
+        time: f64,
+        mode: crate::rt::LoopMode,
+    },
 }
 
 /// An event from outside the loop (API calls, faults), with its robot time.
@@ -240,6 +245,10 @@ impl RecordTx {
 
     pub fn send_event(&mut self, event: Event) {
         self.push(Item::Event(event));
+    }
+
+    pub fn send_loop_mode(&mut self, time: f64, mode: crate::rt::LoopMode) {
+        self.push(Item::Loop { time, mode });
     }
 
     fn push(&mut self, mut item: Item) {

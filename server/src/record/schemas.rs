@@ -120,7 +120,8 @@ pub const EVENT: &str = r#"{
   "description": "Falls, harness requests, controller swaps, API calls and faults",
   "type": "object",
   "properties": {
-    "event": {"type": "string", "description": "fall, harness, controller, or an API call: mode, goal, gait, swap, push, estop"},
+    "event": {"type": "string", "description": "fall, harness, controller, loop (the control loop's mode), or an API call: mode, goal, gait, swap, push, estop"},
+    "mode": {"description": "loop: starting, active or safe; an API mode call: its request"},
     "time": {"type": "number"},
     "reason": {"type": "string", "description": "fall: why"},
     "com": {"type": "array", "items": {"type": "number"}, "description": "fall: the CoM then"},

@@ -288,6 +288,14 @@ struct SceneUpdate<'a> {
 }
 
 #[derive(Serialize)]
+struct LoopMsg {
+    event: &'static str,
+    time: f64,
+    #[serde(flatten)]
+    mode: crate::rt::LoopMode,
+}
+
+#[derive(Serialize)]
 struct NoteMsg<'a> {
     event: &'a str,
     time: f64,
@@ -457,6 +465,14 @@ impl Writer {
             }
             Item::Event(e) => {
                 self.event(e)?;
+                self.stats.events.fetch_add(1, Ordering::Relaxed);
+            }
+            Item::Loop { time, mode } => {
+                let msg = LoopMsg { event: "loop", time: *time, mode: *mode };
+                let mut buf = std::mem::take(&mut self.buf);
+                let r = self.sink().put(&mut buf, EVENTS, *time, &msg);
+                self.buf = buf;
+                r?;
                 self.stats.events.fetch_add(1, Ordering::Relaxed);
             }
         }

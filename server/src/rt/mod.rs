@@ -587,6 +587,9 @@ impl ControlLoop {
         }
         if self.mode != LoopMode::Active {
             self.mode = LoopMode::Active;
+            if let Some(r) = &mut self.record {
+                r.send_loop_mode(self.measurement.time, self.mode);
+            }
         }
         self.take_replies();
         if self.hardware.timing() == Timing::Lockstep {
@@ -617,11 +620,15 @@ impl ControlLoop {
     }
 
     fn enter_safe(&mut self, reason: SafeReason, now: Instant) {
-        if !matches!(self.mode, LoopMode::Safe(_)) {
+        let entering = !matches!(self.mode, LoopMode::Safe(_));
+        if entering {
             self.safe_entries += 1;
             self.safe_entry_after_fresh = now.duration_since(self.last_fresh).as_secs_f64();
         }
         self.mode = LoopMode::Safe(reason);
+        if entering && let Some(r) = &mut self.record {
+            r.send_loop_mode(self.measurement.time, self.mode);
+        }
         self.command.torque.fill(0.0);
         self.hardware.damp();
     }
