@@ -444,3 +444,59 @@ async fn plans_use_the_active_plugins_and_match_the_lipm_closed_form_on_flat_gro
             .await;
     assert_eq!(r.status, 422, "{}", r.text);
 }
+
+/// The dashboard's routes: the page at `/` and its files under
+/// `/dashboard/` (no path outside them), the terrain grid (its shape, the
+/// ground's heights, its bounds named by field), and the status fields the
+/// page draws: the stick figure (rigid: the thigh and shank keep their
+/// lengths from the URDF) and the CoM height target.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_dashboard_and_what_it_reads() {
+    let (app, _) = app(None);
+    let page = call(&app, "GET", "/", None, None).await;
+    assert_eq!(page.status, 200);
+    assert!(page.text.contains("<html") && page.text.contains("dashboard/app.js"));
+    let js = call(&app, "GET", "/dashboard/app.js", None, None).await;
+    assert_eq!(js.status, 200);
+    assert!(js.text.contains("EventSource"));
+    for bad in ["/dashboard/../Cargo.toml", "/dashboard/nope.js", "/dashboard/vendor/README.md"] {
+        assert_eq!(call(&app, "GET", bad, None, None).await.status, 404, "{bad}");
+    }
+
+    let grid = call(&app, "GET", "/api/v1/terrain?x0=-1&x1=1&y0=0&y1=2&n=5", None, None).await;
+    assert_eq!(grid.status, 200, "{}", grid.text);
+    assert_eq!((grid.body["nx"].as_u64(), grid.body["ny"].as_u64()), (Some(5), Some(5)));
+    let heights = grid.body["heights"].as_array().unwrap();
+    assert_eq!(heights.len(), 25);
+    assert!(heights.iter().all(|h| h.as_f64() == Some(0.0)), "the default ground is flat at 0");
+    for (query, field) in
+        [("n=1", "n"), ("n=201", "n"), ("x0=1&x1=0", "x1"), ("y0=0&y1=1000", "y1")]
+    {
+        let r = call(&app, "GET", &format!("/api/v1/terrain?{query}"), None, None).await;
+        assert_eq!(r.status, 422, "{query}: {}", r.text);
+        assert_eq!(r.body["field"], field, "{query}: {}", r.text);
+    }
+    assert_eq!(call(&app, "GET", "/api/v1/terrain?n=abc", None, None).await.status, 400);
+    let spec = call(&app, "GET", "/openapi.json", None, None).await;
+    assert!(spec.body["paths"]["/api/v1/terrain"]["get"].is_object());
+
+    let s = call(&app, "GET", "/api/v1/status", None, None).await.body;
+    let skeleton = s["robot"]["skeleton"].as_array().unwrap();
+    let length = |seg: &Value| {
+        let p = |k: usize| {
+            seg[k].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect::<Vec<_>>()
+        };
+        let (a, b) = (p(0), p(1));
+        ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+    };
+    // Hume: per leg abduction→hip, hip→knee, knee (→ foot): 6 joint segments and 2 feet.
+    assert_eq!(skeleton.len(), 8, "{skeleton:?}");
+    let lengths: Vec<f64> = skeleton.iter().map(length).collect();
+    assert!(lengths.iter().all(|l| *l > 0.01), "{lengths:?}");
+    // Left and right legs are mirror images.
+    for k in 0..3 {
+        assert!((lengths[k] - lengths[k + 3]).abs() < 1e-9, "{lengths:?}");
+    }
+    assert!((lengths[6] - lengths[7]).abs() < 1e-9, "{lengths:?}");
+    assert!(s["robot"]["com_height_target"].as_f64().is_some());
+}
