@@ -90,6 +90,8 @@ struct Sink {
     sequence: u32,
     /// This file's length so far.
     len: Arc<AtomicU64>,
+    /// The message being serialized (reused).
+    buf: Vec<u8>,
 }
 
 /// The path of file `index` of a recording: `run.mcap`, `run.1.mcap`, ...
@@ -126,18 +128,12 @@ impl Sink {
         }
         let meta = BTreeMap::from([("run".to_owned(), serde_json::to_string(info)?)]);
         mcap.write_metadata(&mcap::records::Metadata { name: "pointfoot".into(), metadata: meta })?;
-        Ok(Sink { mcap, channels, sequence: 0, len })
+        Ok(Sink { mcap, channels, sequence: 0, len, buf: Vec::with_capacity(4096) })
     }
 
-    fn put(
-        &mut self,
-        buf: &mut Vec<u8>,
-        channel: usize,
-        time: f64,
-        value: &impl Serialize,
-    ) -> Result<()> {
-        buf.clear();
-        serde_json::to_writer(&mut *buf, value)?;
+    fn put(&mut self, channel: usize, time: f64, value: &impl Serialize) -> Result<()> {
+        self.buf.clear();
+        serde_json::to_writer(&mut self.buf, value)?;
         let ns = (time.max(0.0) * 1e9).round() as u64;
         self.sequence = self.sequence.wrapping_add(1);
         let header = mcap::records::MessageHeader {
@@ -146,7 +142,7 @@ impl Sink {
             log_time: ns,
             publish_time: ns,
         };
-        self.mcap.write_to_known_channel(&header, buf)?;
+        self.mcap.write_to_known_channel(&header, &self.buf)?;
         Ok(())
     }
 
@@ -323,7 +319,6 @@ pub struct Writer {
     index: u32,
     data: Data,
     q: Vec<f64>,
-    buf: Vec<u8>,
     /// The links Foxglove draws with the URDF: (URDF link name, frame id).
     links: Vec<(String, usize)>,
     last_controller: &'static str,
@@ -366,7 +361,6 @@ impl Writer {
             stats,
             sink: Some(sink),
             index: 0,
-            buf: Vec::with_capacity(4096),
             links,
             last_controller: "",
             closed: 0,
@@ -469,10 +463,7 @@ impl Writer {
             }
             Item::Loop { time, mode } => {
                 let msg = LoopMsg { event: "loop", time: *time, mode: *mode };
-                let mut buf = std::mem::take(&mut self.buf);
-                let r = self.sink().put(&mut buf, EVENTS, *time, &msg);
-                self.buf = buf;
-                r?;
+                self.sink().put(EVENTS, *time, &msg)?;
                 self.stats.events.fetch_add(1, Ordering::Relaxed);
             }
         }
@@ -486,40 +477,26 @@ impl Writer {
             Event::Touchdown { time, .. } => (FOOTSTEPS, time),
             Event::Harness { time, .. } | Event::Fall { time, .. } => (EVENTS, time),
         };
-        let mut buf = std::mem::take(&mut self.buf);
-        let r = self.sink().put(&mut buf, channel, time, e);
-        self.buf = buf;
-        r
+        self.sink().put(channel, time, e)
     }
 
     fn note(&mut self, n: &Note) -> Result<()> {
         let msg = NoteMsg { event: &n.kind, time: n.time, detail: &n.detail };
-        let mut buf = std::mem::take(&mut self.buf);
-        let r = self.sink().put(&mut buf, EVENTS, n.time, &msg);
-        self.buf = buf;
-        r
+        self.sink().put(EVENTS, n.time, &msg)
     }
 
     fn frame(&mut self, f: &Frame) -> Result<()> {
-        let mut buf = std::mem::take(&mut self.buf);
-        let r = self.frame_into(&mut buf, f);
-        self.buf = buf;
-        r
-    }
-
-    fn frame_into(&mut self, buf: &mut Vec<u8>, f: &Frame) -> Result<()> {
         let (n, t) = (f.n, f.time);
         if f.controller != self.last_controller {
             if !self.last_controller.is_empty() {
                 let detail = serde_json::json!({"from": self.last_controller, "to": f.controller});
                 let msg = NoteMsg { event: "controller", time: t, detail: &detail };
-                self.sink().put(buf, EVENTS, t, &msg)?;
+                self.sink().put(EVENTS, t, &msg)?;
             }
             self.last_controller = f.controller;
         }
         let sink = self.sink.as_mut().expect("a file is open while the writer runs");
         sink.put(
-            buf,
             HW,
             t,
             &HardwareMsg {
@@ -533,7 +510,6 @@ impl Writer {
             },
         )?;
         sink.put(
-            buf,
             CMD,
             t,
             &CommandMsg {
@@ -547,7 +523,6 @@ impl Writer {
         )?;
         if let Some(tr) = &f.truth {
             sink.put(
-                buf,
                 TRUTH,
                 t,
                 &TruthMsg {
@@ -565,7 +540,6 @@ impl Writer {
         }
         // The estimate closes the tick: a reader has its command and truth by then.
         sink.put(
-            buf,
             EST,
             t,
             &EstimateMsg {
@@ -587,14 +561,14 @@ impl Writer {
             },
         )?;
         if f.tick.is_multiple_of(SCENE_EVERY) {
-            self.scene(buf, f)?;
+            self.scene(f)?;
         }
         Ok(())
     }
 
     /// `/tf`: every link's pose in `world` from the estimate (Foxglove draws
     /// the URDF on it); `/scene`: CoM, feet and landing target as spheres.
-    fn scene(&mut self, buf: &mut Vec<u8>, f: &Frame) -> Result<()> {
+    fn scene(&mut self, f: &Frame) -> Result<()> {
         let model = &self.robot.model;
         self.q.copy_from_slice(&f.q[..model.nq.min(f.nq)]);
         pointfoot_model::dynamics::forward_kinematics(model, &mut self.data, &self.q);
@@ -619,7 +593,7 @@ impl Writer {
             })
             .collect();
         let sink = self.sink.as_mut().expect("a file is open while the writer runs");
-        sink.put(buf, TF, t, &FrameTransforms { transforms })?;
+        sink.put(TF, t, &FrameTransforms { transforms })?;
         let mut spheres = vec![
             sphere(f.com, 0.06, [0.1, 0.4, 0.9, 1.0]),
             sphere(f.feet[0], 0.03, [0.9, 0.2, 0.2, 1.0]),
@@ -636,6 +610,6 @@ impl Writer {
             frame_locked: false,
             spheres,
         };
-        sink.put(buf, SCENE, t, &SceneUpdate { deletions: [], entities: vec![entity] })
+        sink.put(SCENE, t, &SceneUpdate { deletions: [], entities: vec![entity] })
     }
 }
