@@ -12,6 +12,12 @@
 //! `seq`; a command naming that sample in `state_seq` records now − send time
 //! in an HDR histogram. [`BridgeNode::stop`] prints the summary as one JSON
 //! line on stdout.
+//!
+//! Between the loop and Zenoh sits the [`faults`] layer: a lossy link on
+//! demand (`[faults.link]`, or the `link_faults` disturbance at run time).
+//! The node publishes its counters ([`BridgeStats`]) once a second.
+
+pub mod faults;
 
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::mpsc::{self, Receiver, RecvTimeoutError, Sender};
@@ -19,11 +25,13 @@ use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
+use faults::{Direction, FaultLayer, Message};
 use hdrhistogram::Histogram;
 use pointfoot_bridge::config::{BridgeConfig, NetworkConfig, TimingMode};
 use pointfoot_bridge::keys::{Keys, valid_namespace};
 use pointfoot_bridge::wire::{
-    CommandMsg, DisturbanceMsg, EstopMsg, HarnessCommand, HarnessMsg, check_version,
+    BridgeStats, CommandMsg, Disturbance, DisturbanceMsg, EstopMsg, HarnessCommand, HarnessMsg,
+    WIRE_VERSION, check_version,
 };
 use pointfoot_bridge::{Bridge, BridgeError};
 use zenoh::Wait;
@@ -76,9 +84,41 @@ enum Inbound {
 #[derive(Debug, Default)]
 pub struct NodeStats {
     pub periods: AtomicU64,
+    /// Every message refused, of any key.
     pub rejected: AtomicU64,
     /// Real-time mode: periods that started late (the loop was behind the clock).
     pub overruns: AtomicU64,
+    pub commands_accepted: AtomicU64,
+    /// Commands that do not parse or do not fit the robot.
+    pub commands_malformed: AtomicU64,
+    /// Commands at or below the newest accepted `seq` (duplicated or overtaken).
+    pub commands_stale: AtomicU64,
+    /// E-stop, harness and disturbance messages refused.
+    pub control_rejected: AtomicU64,
+}
+
+impl NodeStats {
+    fn count(&self, which: &AtomicU64) {
+        which.fetch_add(1, Ordering::Relaxed);
+        self.rejected.fetch_add(1, Ordering::Relaxed);
+    }
+
+    /// The wire form, with the fault layer's counts.
+    pub fn snapshot(&self, faults: &FaultLayer) -> BridgeStats {
+        let (state_faults, command_faults) = faults.counts();
+        let n = |a: &AtomicU64| a.load(Ordering::Relaxed);
+        BridgeStats {
+            version: WIRE_VERSION,
+            periods: n(&self.periods),
+            overruns: n(&self.overruns),
+            commands_accepted: n(&self.commands_accepted),
+            commands_malformed: n(&self.commands_malformed),
+            commands_stale: n(&self.commands_stale),
+            control_rejected: n(&self.control_rejected),
+            state_faults,
+            command_faults,
+        }
+    }
 }
 
 /// Slots of the send-time ring: states older than this many periods are not timed.
@@ -209,6 +249,7 @@ pub struct BridgeNode {
     thread: Option<JoinHandle<Result<(), NodeError>>>,
     pub stats: Arc<NodeStats>,
     pub rtt: Arc<RttStats>,
+    pub faults: Arc<FaultLayer>,
 }
 
 impl BridgeNode {
@@ -232,14 +273,47 @@ impl BridgeNode {
         let estop = Arc::new(AtomicBool::new(false));
         let estop_changed = Arc::new(AtomicBool::new(false));
         let (tx, rx) = mpsc::channel::<Inbound>();
-        let subs = declare_inputs(&session, &keys, &tx, &estop, &estop_changed, &stats, &rtt)?;
-        let state_pub = session
-            .declare_publisher(keys.state.clone())
-            .priority(Priority::RealTime)
-            .express(true)
-            .congestion_control(CongestionControl::Drop)
-            .wait()
-            .map_err(zerr)?;
+        let state_pub = Arc::new(
+            session
+                .declare_publisher(keys.state.clone())
+                .priority(Priority::RealTime)
+                .express(true)
+                .congestion_control(CongestionControl::Drop)
+                .wait()
+                .map_err(zerr)?,
+        );
+        let faults = Arc::new(FaultLayer::new(cfg.faults.link));
+        let link_stop = Arc::new(AtomicBool::new(false));
+        let link = {
+            let (faults, stop, state_pub) = (faults.clone(), link_stop.clone(), state_pub.clone());
+            let (commands, rtt) = (tx.clone(), rtt.clone());
+            std::thread::Builder::new()
+                .name("bridge-link".into())
+                .spawn(move || {
+                    faults::release_loop(&faults, &stop, |m| match m {
+                        Message::State(bytes) => {
+                            let _ = state_pub.put(bytes).wait();
+                        }
+                        Message::Command(c) => {
+                            rtt.command_received(c.state_seq);
+                            let _ = commands.send(Inbound::Command(c));
+                        }
+                    })
+                })
+                .map_err(zerr)?
+        };
+        let inputs = Inputs {
+            tx: &tx,
+            estop: &estop,
+            estop_changed: &estop_changed,
+            stats: &stats,
+            rtt: &rtt,
+            faults: &faults,
+            link: link.thread(),
+        };
+        let subs = declare_inputs(&session, &keys, &inputs)?;
+        let stats_pub =
+            session.declare_publisher(keys.bridge_stats.clone()).wait().map_err(zerr)?;
         let truth_pub = session
             .declare_publisher(keys.ground_truth.clone())
             .priority(Priority::DataHigh)
@@ -250,7 +324,8 @@ impl BridgeNode {
         let token =
             session.liveliness().declare_token(keys.bridge_alive.clone()).wait().map_err(zerr)?;
         let timing = cfg.timing.mode;
-        let (stop2, stats2, rtt2) = (stop.clone(), stats.clone(), rtt.clone());
+        let (stop2, stats2, rtt2, faults2) =
+            (stop.clone(), stats.clone(), rtt.clone(), faults.clone());
         let thread = std::thread::Builder::new()
             .name("bridge-physics".into())
             .spawn(move || {
@@ -262,27 +337,35 @@ impl BridgeNode {
                     stats: stats2,
                     rtt: rtt2,
                     buf: Vec::with_capacity(4096),
+                    pubs: Pubs { state: state_pub, truth: truth_pub, stats: stats_pub },
+                    faults: faults2,
+                    link: link.thread().clone(),
                 };
                 let result = match timing {
-                    TimingMode::Lockstep => lp.lockstep(&stop2, &state_pub, &truth_pub),
-                    TimingMode::Realtime => lp.realtime(&stop2, &state_pub, &truth_pub),
+                    TimingMode::Lockstep => lp.lockstep(&stop2),
+                    TimingMode::Realtime => lp.realtime(&stop2),
                 };
+                link_stop.store(true, Ordering::Release);
+                link.thread().unpark();
+                let _ = link.join();
+                drop(lp);
                 drop(token);
                 drop(subs);
                 session.close().wait().map_err(zerr)?;
                 result
             })
             .map_err(zerr)?;
-        Ok(BridgeNode { stop, thread: Some(thread), stats, rtt })
+        Ok(BridgeNode { stop, thread: Some(thread), stats, rtt, faults })
     }
 
     /// Counters and round-trip figures so far, as one JSON object:
-    /// `{"bridge":{"periods","overruns","rejected","rtt":{RttSummary}}}`.
+    /// `{"bridge":{"periods","overruns","rejected","stats":{BridgeStats},"rtt":{RttSummary}}}`.
     pub fn summary(&self) -> serde_json::Value {
         serde_json::json!({"bridge": {
             "periods": self.stats.periods.load(Ordering::Relaxed),
             "overruns": self.stats.overruns.load(Ordering::Relaxed),
             "rejected": self.stats.rejected.load(Ordering::Relaxed),
+            "stats": self.stats.snapshot(&self.faults),
             "rtt": self.rtt.summary(),
         }})
     }
@@ -318,11 +401,13 @@ impl Drop for BridgeNode {
 type Subs = Vec<zenoh::pubsub::Subscriber<()>>;
 
 /// One input key: parse each sample as `T`, hand it to `accept`; a sample
-/// that does not parse or that `accept` refuses is counted as rejected.
+/// that does not parse or that `accept` refuses is counted in `counter`
+/// (and in the total of rejections).
 fn subscribe<T: serde::de::DeserializeOwned>(
     session: &zenoh::Session,
     key: &str,
     stats: &Arc<NodeStats>,
+    counter: fn(&NodeStats) -> &AtomicU64,
     accept: impl Fn(T) -> bool + Send + Sync + 'static,
 ) -> Result<zenoh::pubsub::Subscriber<()>, NodeError> {
     let stats = stats.clone();
@@ -331,33 +416,51 @@ fn subscribe<T: serde::de::DeserializeOwned>(
         .callback(move |s| {
             let ok = serde_json::from_slice::<T>(&s.payload().to_bytes()).is_ok_and(&accept);
             if !ok {
-                stats.rejected.fetch_add(1, Ordering::Relaxed);
+                stats.count(counter(&stats));
             }
         })
         .wait()
         .map_err(zerr)
 }
 
+/// What the input callbacks share with the node.
+struct Inputs<'a> {
+    tx: &'a Sender<Inbound>,
+    estop: &'a Arc<AtomicBool>,
+    estop_changed: &'a Arc<AtomicBool>,
+    stats: &'a Arc<NodeStats>,
+    rtt: &'a Arc<RttStats>,
+    faults: &'a Arc<FaultLayer>,
+    /// The fault layer's releasing thread, woken when it holds something new.
+    link: &'a std::thread::Thread,
+}
+
 fn declare_inputs(
     session: &zenoh::Session,
     keys: &Keys,
-    tx: &Sender<Inbound>,
-    estop: &Arc<AtomicBool>,
-    estop_changed: &Arc<AtomicBool>,
-    stats: &Arc<NodeStats>,
-    rtt: &Arc<RttStats>,
+    i: &Inputs<'_>,
 ) -> Result<Subs, NodeError> {
     // Commands carry their version check in `CommandMsg::validate`, applied on submit.
-    let commands = tx.clone();
-    let rtt = rtt.clone();
-    let (harness, disturbances) = (tx.clone(), tx.clone());
-    let (estop, changed) = (estop.clone(), estop_changed.clone());
+    let commands = i.tx.clone();
+    let rtt = i.rtt.clone();
+    let (harness, disturbances) = (i.tx.clone(), i.tx.clone());
+    let (estop, changed) = (i.estop.clone(), i.estop_changed.clone());
+    let (faults, link) = (i.faults.clone(), i.link.clone());
+    let (faults2, link2) = (i.faults.clone(), i.link.clone());
+    let malformed: fn(&NodeStats) -> &AtomicU64 = |s| &s.commands_malformed;
+    let control: fn(&NodeStats) -> &AtomicU64 = |s| &s.control_rejected;
+    let stats = i.stats;
     Ok(vec![
-        subscribe(session, &keys.command, stats, move |c: CommandMsg| {
+        subscribe(session, &keys.command, stats, malformed, move |c: CommandMsg| {
+            if faults.is_active() {
+                faults.offer(Direction::Command, Message::Command(c), Instant::now());
+                link.unpark();
+                return true;
+            }
             rtt.command_received(c.state_seq);
             commands.send(Inbound::Command(c)).is_ok()
         })?,
-        subscribe(session, &keys.estop, stats, move |m: EstopMsg| {
+        subscribe(session, &keys.estop, stats, control, move |m: EstopMsg| {
             let ok = check_version(m.version).is_ok();
             if ok {
                 estop.store(m.engaged, Ordering::SeqCst);
@@ -365,13 +468,31 @@ fn declare_inputs(
             }
             ok
         })?,
-        subscribe(session, &keys.harness, stats, move |m: HarnessMsg| {
+        subscribe(session, &keys.harness, stats, control, move |m: HarnessMsg| {
             m.command().is_ok_and(|c| harness.send(Inbound::Harness(c)).is_ok())
         })?,
-        subscribe(session, &keys.disturbance, stats, move |m: DisturbanceMsg| {
-            check_version(m.version).is_ok() && disturbances.send(Inbound::Disturbance(m)).is_ok()
+        subscribe(session, &keys.disturbance, stats, control, move |m: DisturbanceMsg| {
+            if check_version(m.version).is_err() {
+                return false;
+            }
+            // The link's faults are the node's own, not the physics'.
+            if let Disturbance::LinkFaults(f) = &m.disturbance {
+                if f.validate("disturbance").is_err() {
+                    return false;
+                }
+                faults2.set(*f);
+                link2.unpark();
+                return true;
+            }
+            disturbances.send(Inbound::Disturbance(m)).is_ok()
         })?,
     ])
+}
+
+struct Pubs {
+    state: Arc<zenoh::pubsub::Publisher<'static>>,
+    truth: zenoh::pubsub::Publisher<'static>,
+    stats: zenoh::pubsub::Publisher<'static>,
 }
 
 struct Loop {
@@ -382,6 +503,9 @@ struct Loop {
     stats: Arc<NodeStats>,
     rtt: Arc<RttStats>,
     buf: Vec<u8>,
+    pubs: Pubs,
+    faults: Arc<FaultLayer>,
+    link: std::thread::Thread,
 }
 
 impl Loop {
@@ -395,11 +519,21 @@ impl Loop {
     fn apply(&mut self, m: Inbound) -> bool {
         let ok = match m {
             Inbound::Command(c) => {
-                let ok = self.bridge.submit(&c).is_ok();
-                if !ok {
-                    self.stats.rejected.fetch_add(1, Ordering::Relaxed);
-                }
-                return ok;
+                let s = &self.stats;
+                return match self.bridge.submit(&c) {
+                    Ok(()) => {
+                        s.commands_accepted.fetch_add(1, Ordering::Relaxed);
+                        true
+                    }
+                    Err(BridgeError::StaleCommand { .. }) => {
+                        s.count(&s.commands_stale);
+                        false
+                    }
+                    Err(_) => {
+                        s.count(&s.commands_malformed);
+                        false
+                    }
+                };
             }
             Inbound::Harness(command) => {
                 self.bridge.harness(command);
@@ -408,43 +542,48 @@ impl Loop {
             Inbound::Disturbance(d) => self.bridge.disturb(&d.disturbance).is_ok(),
         };
         if !ok {
-            self.stats.rejected.fetch_add(1, Ordering::Relaxed);
+            self.stats.count(&self.stats.control_rejected);
         }
         false
     }
 
-    fn advance_and_publish(
-        &mut self,
-        state_pub: &zenoh::pubsub::Publisher<'_>,
-        truth_pub: &zenoh::pubsub::Publisher<'_>,
-    ) -> Result<(), NodeError> {
+    fn advance_and_publish(&mut self) -> Result<(), NodeError> {
         self.poll_estop();
         let sample = self.bridge.advance();
         if let Some(s) = sample {
             self.buf.clear();
             serde_json::to_writer(&mut self.buf, s).map_err(zerr)?;
             self.rtt.stamp(s.seq);
-            state_pub.put(self.buf.clone()).wait().map_err(zerr)?;
+            if self.faults.is_active() {
+                self.faults.offer(
+                    Direction::State,
+                    Message::State(self.buf.clone()),
+                    Instant::now(),
+                );
+                self.link.unpark();
+            } else {
+                self.pubs.state.put(self.buf.clone()).wait().map_err(zerr)?;
+            }
         }
         self.buf.clear();
         serde_json::to_writer(&mut self.buf, self.bridge.ground_truth()).map_err(zerr)?;
-        truth_pub.put(self.buf.clone()).wait().map_err(zerr)?;
-        self.stats.periods.fetch_add(1, Ordering::Relaxed);
+        self.pubs.truth.put(self.buf.clone()).wait().map_err(zerr)?;
+        let periods = self.stats.periods.fetch_add(1, Ordering::Relaxed) + 1;
+        let per_second = (1.0 / self.bridge.period()).round().max(1.0) as u64;
+        if periods % per_second == 0 {
+            let body = serde_json::to_vec(&self.stats.snapshot(&self.faults)).map_err(zerr)?;
+            self.pubs.stats.put(body).wait().map_err(zerr)?;
+        }
         Ok(())
     }
 
     /// One period per valid command, as fast as the client answers.
-    fn lockstep(
-        &mut self,
-        stop: &AtomicBool,
-        sp: &zenoh::pubsub::Publisher<'_>,
-        tp: &zenoh::pubsub::Publisher<'_>,
-    ) -> Result<(), NodeError> {
+    fn lockstep(&mut self, stop: &AtomicBool) -> Result<(), NodeError> {
         while !stop.load(Ordering::SeqCst) {
             match self.rx.recv_timeout(Duration::from_millis(50)) {
                 Ok(m) => {
                     if self.apply(m) {
-                        self.advance_and_publish(sp, tp)?;
+                        self.advance_and_publish()?;
                     }
                 }
                 Err(RecvTimeoutError::Timeout) => self.poll_estop(),
@@ -455,19 +594,14 @@ impl Loop {
     }
 
     /// Paced to the wall clock at the control period.
-    fn realtime(
-        &mut self,
-        stop: &AtomicBool,
-        sp: &zenoh::pubsub::Publisher<'_>,
-        tp: &zenoh::pubsub::Publisher<'_>,
-    ) -> Result<(), NodeError> {
+    fn realtime(&mut self, stop: &AtomicBool) -> Result<(), NodeError> {
         let period = Duration::from_secs_f64(self.bridge.period());
         let mut next = Instant::now();
         while !stop.load(Ordering::SeqCst) {
             while let Ok(m) = self.rx.try_recv() {
                 self.apply(m);
             }
-            self.advance_and_publish(sp, tp)?;
+            self.advance_and_publish()?;
             next += period;
             let now = Instant::now();
             if now < next {

@@ -23,7 +23,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     cfg.initial.base_position = [0.0, 0.0, 0.82];
     let mut bridge = Bridge::from_config(&cfg)?;
     let nominal = [0.0, -0.436, 0.96, 0.0, -0.436, 0.96];
-    let cmd = CommandMsg {
+    let mut cmd = CommandMsg {
         version: 1,
         seq: 1,
         state_seq: 0,
@@ -35,7 +35,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let periods = (seconds / bridge.period()).round() as u64;
     let steps = periods * (bridge.period() / cfg.physics.dt).round() as u64;
     let start = Instant::now();
-    for _ in 0..periods {
+    for seq in 1..=periods {
+        cmd.seq = seq;
         bridge.submit(&cmd)?;
         std::hint::black_box(bridge.advance());
     }

@@ -40,6 +40,8 @@ pub struct Bridge {
     pending: Vec<PendingCommand>,
     active_seq: u64,
     last_command_period: Option<u64>,
+    /// `seq` of the newest accepted command and the period it came in.
+    newest_command: Option<(u64, u64)>,
     estop: bool,
     mode: ActuatorMode,
     history: Vec<HardwareState>,
@@ -88,6 +90,7 @@ impl Bridge {
             pending,
             active_seq: 0,
             last_command_period: None,
+            newest_command: None,
             estop: false,
             mode: ActuatorMode::DampingWatchdog,
             history: (0..=MAX_DELAY).map(|_| Sensors::empty_state(na)).collect(),
@@ -114,6 +117,15 @@ impl Bridge {
     /// (wrong version, length, non-finite values) without changing anything.
     pub fn submit(&mut self, cmd: &CommandMsg) -> Result<(), BridgeError> {
         cmd.validate(self.actuators())?;
+        // Sequence numbers rise within a stream of commands. A stream ends when
+        // the watchdog would fire: a restarted controller may start again at 1.
+        if let Some((newest, at)) = self.newest_command
+            && cmd.seq <= newest
+            && self.period_count.saturating_sub(at) <= self.watchdog_periods
+        {
+            return Err(BridgeError::StaleCommand { seq: cmd.seq, newest });
+        }
+        self.newest_command = Some((cmd.seq, self.period_count));
         let due = self.period_count + self.command_latency as u64;
         // Reuse the slot with the same due period, else a free one, else the oldest.
         let idx = self
@@ -186,6 +198,12 @@ impl Bridge {
                     ));
                 }
                 self.drop_probability = *probability;
+            }
+            Disturbance::LinkFaults(_) => {
+                return Err(BridgeError::message(
+                    "disturbance.kind",
+                    "link_faults act on a bridge node's Zenoh link; this bridge has none",
+                ));
             }
             Disturbance::FrictionScale { scale } => {
                 if !(scale.is_finite() && *scale >= 0.0) {
@@ -301,6 +319,7 @@ impl Bridge {
         let q = self.initial_q.clone();
         self.sim.reset(&q, &v)?;
         self.last_command_period = None;
+        self.newest_command = None;
         self.period_count = 0;
         for p in self.pending.iter_mut() {
             p.used = false;

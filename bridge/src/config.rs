@@ -383,11 +383,113 @@ pub struct FaultConfig {
     pub drop_probability: f64,
     /// Command latency, in control periods.
     pub command_latency: usize,
+    /// Faults of the Zenoh link between the bridge node and the server
+    /// (`pointfoot bridge` only: an embedded bridge has no link).
+    pub link: LinkFaults,
 }
 
 impl Default for FaultConfig {
     fn default() -> Self {
-        Self { sensor_delay: 0, drop_probability: 0.0, command_latency: 0 }
+        Self {
+            sensor_delay: 0,
+            drop_probability: 0.0,
+            command_latency: 0,
+            link: LinkFaults::default(),
+        }
+    }
+}
+
+/// What goes wrong on a lossy link, per direction (`[faults.link.state]`,
+/// `[faults.link.command]`), as the bridge node applies it to the messages
+/// it sends (states) and receives (commands). All zero is a perfect link.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LinkFaults {
+    pub state: DirectionFaults,
+    pub command: DirectionFaults,
+    /// Seed of the fault draws (a run is reproducible up to thread timing).
+    pub seed: u64,
+}
+
+/// Faults of one direction of the link. Each message draws independently.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DirectionFaults {
+    /// Probability that a message is lost, in [0, 1).
+    pub drop: f64,
+    /// Probability that a message arrives twice, in [0, 1].
+    pub duplicate: f64,
+    /// Probability that a message is held back `reorder_ms`, so that the
+    /// ones after it overtake it, in [0, 1].
+    pub reorder: f64,
+    /// How long a reordered message is held, ms.
+    pub reorder_ms: f64,
+    /// Delay of every message, ms.
+    pub delay_ms: f64,
+    /// Probability, per message, that the link stalls for `spike_ms`: that
+    /// message and every one after it until the stall ends wait, in order
+    /// (a latency spike, as a congested or retransmitting link gives).
+    pub spike_probability: f64,
+    /// Length of a stall, ms.
+    pub spike_ms: f64,
+}
+
+/// Longest delay, stall or hold the link faults accept, ms.
+pub const MAX_LINK_DELAY_MS: f64 = 1000.0;
+
+impl DirectionFaults {
+    /// Whether this direction passes every message untouched.
+    pub fn is_perfect(&self) -> bool {
+        self.drop == 0.0
+            && self.duplicate == 0.0
+            && self.reorder == 0.0
+            && self.delay_ms == 0.0
+            && self.spike_probability == 0.0
+    }
+
+    fn validate(&self, field: &str) -> Result<(), BridgeError> {
+        for (name, p, below_one) in [
+            ("drop", self.drop, true),
+            ("duplicate", self.duplicate, false),
+            ("reorder", self.reorder, false),
+            ("spike_probability", self.spike_probability, false),
+        ] {
+            let ok = p.is_finite() && p >= 0.0 && if below_one { p < 1.0 } else { p <= 1.0 };
+            if !ok {
+                let range = if below_one { "[0, 1)" } else { "[0, 1]" };
+                return Err(BridgeError::config(
+                    format!("{field}.{name}"),
+                    format!("{p} must be in {range}"),
+                ));
+            }
+        }
+        for (name, ms) in [
+            ("reorder_ms", self.reorder_ms),
+            ("delay_ms", self.delay_ms),
+            ("spike_ms", self.spike_ms),
+        ] {
+            if !(ms.is_finite() && (0.0..=MAX_LINK_DELAY_MS).contains(&ms)) {
+                return Err(BridgeError::config(
+                    format!("{field}.{name}"),
+                    format!("{ms} must be in [0, {MAX_LINK_DELAY_MS}] ms"),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl LinkFaults {
+    /// Whether both directions are perfect.
+    pub fn is_perfect(&self) -> bool {
+        self.state.is_perfect() && self.command.is_perfect()
+    }
+
+    /// Checks every probability and duration; `field` prefixes the names
+    /// (`faults.link` in a config file, `disturbance` on the wire).
+    pub fn validate(&self, field: &str) -> Result<(), BridgeError> {
+        self.state.validate(&format!("{field}.state"))?;
+        self.command.validate(&format!("{field}.command"))
     }
 }
 
@@ -747,6 +849,7 @@ impl BridgeConfig {
                 format!("{} must be in [0, 1)", f.drop_probability),
             ));
         }
+        f.link.validate("faults.link")?;
         if f.sensor_delay > crate::bridge::MAX_DELAY || f.command_latency > crate::bridge::MAX_DELAY
         {
             return Err(BridgeError::config(

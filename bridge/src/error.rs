@@ -21,6 +21,10 @@ pub enum BridgeError {
     /// A wire message that does not fit the robot (wrong length, wrong version, non-finite).
     #[error("{field}: {reason}")]
     Message { field: String, reason: String },
+    /// A command whose `seq` is not above the newest accepted one while that
+    /// command's stream is live: a duplicate, or a message overtaken on the link.
+    #[error("seq: {seq} is not above the newest accepted command {newest}")]
+    StaleCommand { seq: u64, newest: u64 },
 }
 
 impl BridgeError {

@@ -10,6 +10,7 @@
 //! | `<ns>/data/hw/state` | bridge → server | [`crate::wire::HardwareState`] |
 //! | `<ns>/data/hw/command` | server → bridge | [`crate::wire::CommandMsg`] |
 //! | `<ns>/data/sim/ground_truth` | bridge → evaluation | [`crate::wire::GroundTruth`] |
+//! | `<ns>/data/hw/stats` | bridge → anyone, 1 Hz | [`crate::wire::BridgeStats`] |
 //! | `<ns>/ctl/hw/estop` | anyone → bridge | [`crate::wire::EstopMsg`] |
 //! | `<ns>/ctl/sim/harness` | anyone → bridge | [`crate::wire::HarnessMsg`] |
 //! | `<ns>/ctl/sim/disturbance` | anyone → bridge | [`crate::wire::DisturbanceMsg`] |
@@ -28,6 +29,7 @@ pub struct Keys {
     pub state: String,
     pub command: String,
     pub ground_truth: String,
+    pub bridge_stats: String,
     pub estop: String,
     pub harness: String,
     pub disturbance: String,
@@ -45,6 +47,7 @@ impl Keys {
             state: k("data/hw/state"),
             command: k("data/hw/command"),
             ground_truth: k("data/sim/ground_truth"),
+            bridge_stats: k("data/hw/stats"),
             estop: k("ctl/hw/estop"),
             harness: k("ctl/sim/harness"),
             disturbance: k("ctl/sim/disturbance"),

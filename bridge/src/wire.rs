@@ -8,7 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::HarnessMode;
+use crate::config::{HarnessMode, LinkFaults};
 use crate::error::BridgeError;
 
 /// Version of every message in this module.
@@ -204,6 +204,48 @@ pub enum Disturbance {
     CommandLatency { periods: usize },
     /// Scale every terrain friction coefficient (1 restores).
     FrictionScale { scale: f64 },
+    /// Faults of a bridge node's Zenoh link (drops, delays, duplicates,
+    /// reordering), replacing the ones in force; all zero restores a perfect link.
+    LinkFaults(LinkFaults),
+}
+
+/// What a bridge node counts, published on `<ns>/data/hw/stats` once a
+/// second, so that a server reports the robot side's view of the link.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BridgeStats {
+    #[serde(default = "version")]
+    pub version: u32,
+    /// Control periods run.
+    pub periods: u64,
+    /// Real time: periods that started late.
+    pub overruns: u64,
+    /// Commands applied.
+    pub commands_accepted: u64,
+    /// Commands that did not parse or did not fit the robot.
+    pub commands_malformed: u64,
+    /// Commands refused for a sequence number at or below the newest
+    /// accepted one (a duplicate or an overtaken message).
+    pub commands_stale: u64,
+    /// Control-plane messages (e-stop, harness, disturbance) refused.
+    pub control_rejected: u64,
+    /// What the link faults did to the states sent.
+    pub state_faults: FaultCounts,
+    /// What the link faults did to the commands received.
+    pub command_faults: FaultCounts,
+}
+
+/// Messages of one direction that the link faults touched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FaultCounts {
+    pub dropped: u64,
+    pub duplicated: u64,
+    pub reordered: u64,
+    /// Messages held by a fixed delay or a stall.
+    pub delayed: u64,
+    /// Stalls begun.
+    pub spikes: u64,
 }
 
 /// A control-plane message with its version, e.g. `{"version":1,"disturbance":{...}}`.

@@ -7,10 +7,10 @@
 mod common;
 
 use common::*;
-use pointfoot_bridge::Bridge;
 use pointfoot_bridge::config::{BridgeConfig, HarnessMode};
 use pointfoot_bridge::sea::{ResolvedGains, Sea};
 use pointfoot_bridge::wire::{ActuatorMode, CommandMsg, Disturbance, GainSchedule, JointCommand};
+use pointfoot_bridge::{Bridge, BridgeError};
 use pointfoot_model::config::{Actuator, ActuatorKind, Sea as SeaSpec};
 
 /// The SEA of one of Hume's actuators (all of them are).
@@ -326,4 +326,65 @@ fn deploy_config_documents_exactly_the_defaults() {
     cfg.robot = "x".into();
     default.robot = "x".into();
     assert_eq!(cfg, default);
+}
+
+/// Sequence numbers: a duplicated or overtaken command is refused while its
+/// stream is live; after the watchdog has fired, a new controller may start
+/// again from 1.
+#[test]
+fn stale_commands_are_refused_until_the_watchdog_ends_their_stream() {
+    let cfg = held_config(1);
+    let mut bridge = Bridge::from_config(&cfg).unwrap();
+    let q = bridge.latest_state().joint_position.clone();
+    bridge.submit(&pd_command(5, &q, 0.0)).unwrap();
+    assert_eq!(bridge.advance().unwrap().command_seq, 5);
+    for seq in [5, 4, 1] {
+        match bridge.submit(&pd_command(seq, &q, 0.0)) {
+            Err(BridgeError::StaleCommand { seq: s, newest: 5 }) => assert_eq!(s, seq),
+            other => panic!("seq {seq}: {other:?}"),
+        }
+    }
+    bridge.submit(&pd_command(6, &q, 0.0)).unwrap();
+    assert_eq!(bridge.advance().unwrap().command_seq, 6);
+    // The controller goes quiet until the watchdog damps the joints ...
+    let periods = (cfg.watchdog.timeout / cfg.timing.control_period).ceil() as usize + 1;
+    for _ in 0..periods {
+        bridge.advance();
+    }
+    assert_eq!(bridge.mode(), ActuatorMode::DampingWatchdog);
+    // ... and a restarted one counts from 1 again.
+    bridge.submit(&pd_command(1, &q, 0.0)).unwrap();
+    let s = bridge.advance().unwrap();
+    assert_eq!((s.mode, s.command_seq), (ActuatorMode::Active, 1));
+}
+
+/// The link's faults travel as a disturbance; the in-process bridge, which
+/// has no link, refuses them with the reason.
+#[test]
+fn link_faults_parse_as_a_disturbance_and_an_embedded_bridge_refuses_them() {
+    let d: Disturbance = serde_json::from_str(
+        r#"{"kind": "link_faults", "state": {"drop": 0.05, "spike_probability": 0.01, "spike_ms": 2}, "seed": 3}"#,
+    )
+    .unwrap();
+    let Disturbance::LinkFaults(f) = &d else { panic!("{d:?}") };
+    assert_eq!((f.state.drop, f.state.spike_ms, f.command.drop, f.seed), (0.05, 2.0, 0.0, 3));
+    f.validate("disturbance").unwrap();
+    let mut bad = *f;
+    bad.command.drop = 1.0;
+    assert_eq!(
+        bad.validate("disturbance").unwrap_err().to_string(),
+        "disturbance.command.drop: 1 must be in [0, 1)"
+    );
+    bad = *f;
+    bad.state.spike_ms = f64::NAN;
+    assert!(
+        bad.validate("faults.link")
+            .unwrap_err()
+            .to_string()
+            .starts_with("faults.link.state.spike_ms")
+    );
+    let e: Result<Disturbance, _> = serde_json::from_str(r#"{"kind": "link_faults", "stat": {}}"#);
+    assert!(e.unwrap_err().to_string().contains("unknown field `stat`"));
+    let mut bridge = Bridge::from_config(&held_config(1)).unwrap();
+    assert!(bridge.disturb(&d).unwrap_err().to_string().contains("bridge node's Zenoh link"));
 }
