@@ -113,6 +113,24 @@ pub trait LinkMonitor: Send + Sync {
     fn alive(&self) -> bool;
     /// `embedded` or `external`, and the timing mode.
     fn describe(&self) -> Value;
+    /// What the link counted (nothing for an in-process bridge).
+    fn counters(&self) -> LinkCounters {
+        LinkCounters::default()
+    }
+}
+
+/// A link's counts, for `/metrics`: what the server saw of the robot's
+/// states, and the robot side's own counts when it reports them.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LinkCounters {
+    /// States that did not parse or did not fit the robot.
+    pub states_malformed: u64,
+    /// States at or below the newest `seq` already taken (duplicated or overtaken).
+    pub states_stale: u64,
+    /// Gaps in the states' `seq` (lost, or overtaken and then stale).
+    pub states_lost: u64,
+    /// The bridge node's newest [`BridgeStats`](pointfoot_bridge::wire::BridgeStats).
+    pub bridge: Option<pointfoot_bridge::wire::BridgeStats>,
 }
 
 /// The planner slot holds an in-process planner or a remote one.
@@ -1043,6 +1061,7 @@ impl App {
             );
             metric("record_bytes_total", "counter", "Bytes written to run logs.", r.bytes as f64);
         }
+        link_metrics(&mut out, &self.link.counters());
         out
     }
 
@@ -1063,6 +1082,83 @@ impl App {
             }
         }
     }
+}
+
+/// One Prometheus family with labelled samples: `(labels, value)`.
+fn labelled(out: &mut String, name: &str, kind: &str, help: &str, samples: &[(&str, u64)]) {
+    use std::fmt::Write;
+    let _ = writeln!(out, "# HELP pointfoot_{name} {help}\n# TYPE pointfoot_{name} {kind}");
+    for (labels, v) in samples {
+        let _ = if labels.is_empty() {
+            writeln!(out, "pointfoot_{name} {v}")
+        } else {
+            writeln!(out, "pointfoot_{name}{{{labels}}} {v}")
+        };
+    }
+}
+
+/// The link's counters: the server's view of the states, and the bridge
+/// node's view of the commands and of the faults it injected.
+fn link_metrics(out: &mut String, c: &LinkCounters) {
+    labelled(
+        out,
+        "link_states_rejected_total",
+        "counter",
+        "Robot states refused by the server's link, by reason.",
+        &[(r#"reason="malformed""#, c.states_malformed), (r#"reason="stale""#, c.states_stale)],
+    );
+    labelled(
+        out,
+        "link_states_lost_total",
+        "counter",
+        "Gaps in the robot states' sequence numbers.",
+        &[("", c.states_lost)],
+    );
+    let Some(b) = c.bridge else { return };
+    labelled(
+        out,
+        "bridge_commands_total",
+        "counter",
+        "Commands the bridge received, by outcome (as it last reported).",
+        &[
+            (r#"outcome="accepted""#, b.commands_accepted),
+            (r#"outcome="malformed""#, b.commands_malformed),
+            (r#"outcome="stale""#, b.commands_stale),
+        ],
+    );
+    let mut faults = Vec::new();
+    let labels: Vec<String> = [("state", b.state_faults), ("command", b.command_faults)]
+        .iter()
+        .flat_map(|(dir, f)| {
+            [
+                ("drop", f.dropped),
+                ("duplicate", f.duplicated),
+                ("reorder", f.reordered),
+                ("delay", f.delayed),
+                ("spike", f.spikes),
+            ]
+            .map(|(kind, v)| {
+                faults.push(v);
+                format!(r#"direction="{dir}",fault="{kind}""#)
+            })
+        })
+        .collect();
+    let samples: Vec<(&str, u64)> =
+        labels.iter().map(String::as_str).zip(faults.iter().copied()).collect();
+    labelled(
+        out,
+        "bridge_link_faults_total",
+        "counter",
+        "Messages the bridge node's link fault layer dropped, duplicated, reordered or delayed, and stalls begun.",
+        &samples,
+    );
+    labelled(
+        out,
+        "bridge_overruns_total",
+        "counter",
+        "Bridge periods that started late.",
+        &[("", b.overruns)],
+    );
 }
 
 /// The planning service: serves the loop's plan requests and keeps the walk

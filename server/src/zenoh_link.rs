@@ -12,8 +12,8 @@ use std::time::{Duration, Instant};
 
 use pointfoot_bridge::keys::Keys;
 use pointfoot_bridge::wire::{
-    self, CommandMsg, Disturbance, DisturbanceMsg, EstopMsg, HardwareState, HarnessAction,
-    HarnessCommand, HarnessMsg, WIRE_VERSION,
+    self, BridgeStats, CommandMsg, Disturbance, DisturbanceMsg, EstopMsg, HardwareState,
+    HarnessAction, HarnessCommand, HarnessMsg, WIRE_VERSION,
 };
 use pointfoot_control::walking::HarnessRequest;
 use pointfoot_control::{JointCommand, Measurement};
@@ -23,7 +23,7 @@ use zenoh::Wait;
 use zenoh::qos::{CongestionControl, Priority};
 use zenoh::sample::SampleKind;
 
-use crate::app::{BridgeSink, LinkMonitor};
+use crate::app::{BridgeSink, LinkCounters, LinkMonitor};
 use crate::hardware::{actuator_legs, fill_command, fill_measurement, harness_action};
 use crate::rt::{Hardware, HardwareError, Link, Timing};
 
@@ -60,10 +60,28 @@ pub fn server_zenoh_config(
     pointfoot_net::zenoh_config(&spec).map_err(|e| anyhow::anyhow!("zenoh.config: {e}"))
 }
 
+/// A state this far (in periods) below the newest is a new stream (a
+/// restarted bridge), not a late message.
+const RESTART_GAP: u64 = 1000;
+
 #[derive(Debug)]
 struct Shared {
     alive: AtomicBool,
+    /// States that do not parse or do not fit the robot.
     rejected: AtomicU64,
+    /// States at or below `newest_seq` (duplicated, or overtaken on the link).
+    stale: AtomicU64,
+    /// Gaps in `seq` between consecutive states taken.
+    lost: AtomicU64,
+    /// `seq` of the newest state taken.
+    newest_seq: AtomicU64,
+    /// Bumped (after the sample is in the buffer) when a new stream begins:
+    /// the control thread then forgets the old stream's `seq`.
+    stream: AtomicU64,
+    /// The bridge's liveliness token went away since the newest state.
+    bridge_lost: AtomicBool,
+    /// The bridge node's newest counters.
+    bridge_stats: Mutex<Option<BridgeStats>>,
     /// When the newest sample was handed over, ns since `epoch`.
     arrived_ns: AtomicU64,
     epoch: Instant,
@@ -71,10 +89,32 @@ struct Shared {
     rt_thread: std::sync::OnceLock<Thread>,
 }
 
+impl Shared {
+    /// Orders an arriving state (the subscriber's callbacks run one at a
+    /// time): `None` if it is stale, else whether it begins a new stream.
+    /// Gaps in `seq` are counted as lost.
+    fn order(&self, seq: u64) -> Option<bool> {
+        let newest = self.newest_seq.load(Ordering::Acquire);
+        let new_stream = seq <= newest
+            && (self.bridge_lost.load(Ordering::Acquire) || newest - seq > RESTART_GAP);
+        if seq <= newest && !new_stream {
+            return None;
+        }
+        if !new_stream && newest > 0 {
+            self.lost.fetch_add(seq - newest - 1, Ordering::Relaxed);
+        }
+        self.bridge_lost.store(false, Ordering::Release);
+        self.newest_seq.store(seq, Ordering::Release);
+        Some(new_stream)
+    }
+}
+
 /// The server's end of the link: what the control thread holds.
 pub struct ZenohHardware {
     latest: triple_buffer::Output<HardwareState>,
     last_seq: u64,
+    /// The `Shared::stream` that `last_seq` belongs to.
+    stream: u64,
     last_fresh: Instant,
     commands: rtrb::Producer<CommandFrame>,
     /// Harness moves for the publisher thread.
@@ -106,6 +146,7 @@ pub struct ZenohSession {
     publisher: Option<JoinHandle<()>>,
     _state_sub: zenoh::pubsub::Subscriber<()>,
     _alive_sub: zenoh::pubsub::Subscriber<()>,
+    _stats_sub: zenoh::pubsub::Subscriber<()>,
 }
 
 impl std::fmt::Debug for ZenohSession {
@@ -173,7 +214,18 @@ impl LinkMonitor for ZenohMonitor {
             "timing": self.timing,
             "namespace": self.namespace,
             "rejected_samples": self.shared.rejected.load(Ordering::Relaxed),
+            "stale_samples": self.shared.stale.load(Ordering::Relaxed),
+            "lost_samples": self.shared.lost.load(Ordering::Relaxed),
         })
+    }
+    fn counters(&self) -> LinkCounters {
+        let s = &self.shared;
+        LinkCounters {
+            states_malformed: s.rejected.load(Ordering::Relaxed),
+            states_stale: s.stale.load(Ordering::Relaxed),
+            states_lost: s.lost.load(Ordering::Relaxed),
+            bridge: *s.bridge_stats.lock().unwrap_or_else(|e| e.into_inner()),
+        }
     }
 }
 
@@ -205,6 +257,12 @@ pub fn connect(
     let shared = Arc::new(Shared {
         alive: AtomicBool::new(false),
         rejected: AtomicU64::new(0),
+        stale: AtomicU64::new(0),
+        lost: AtomicU64::new(0),
+        newest_seq: AtomicU64::new(0),
+        stream: AtomicU64::new(0),
+        bridge_lost: AtomicBool::new(false),
+        bridge_stats: Mutex::new(None),
         arrived_ns: AtomicU64::new(0),
         epoch: Instant::now(),
         rt_thread: std::sync::OnceLock::new(),
@@ -220,9 +278,17 @@ pub fn connect(
                         && s.joint_position.len() == n
                         && s.joint_velocity.len() == n =>
                 {
+                    let Some(new_stream) = sh.order(s.seq) else {
+                        sh.stale.fetch_add(1, Ordering::Relaxed);
+                        return;
+                    };
                     let mut input = input.lock().unwrap_or_else(|e| e.into_inner());
                     *input.input_buffer_mut() = s;
                     input.publish();
+                    drop(input);
+                    if new_stream {
+                        sh.stream.fetch_add(1, Ordering::AcqRel);
+                    }
                     let ns = u64::try_from(sh.epoch.elapsed().as_nanos()).unwrap_or(u64::MAX);
                     sh.arrived_ns.store(ns, Ordering::Release);
                     if let Some(t) = sh.rt_thread.get() {
@@ -241,9 +307,26 @@ pub fn connect(
         .liveliness()
         .declare_subscriber(&keys.bridge_alive)
         .history(true)
-        .callback(move |sample| sh.alive.store(sample.kind() == SampleKind::Put, Ordering::Release))
+        .callback(move |sample| {
+            let put = sample.kind() == SampleKind::Put;
+            if !put {
+                sh.bridge_lost.store(true, Ordering::Release);
+            }
+            sh.alive.store(put, Ordering::Release);
+        })
         .wait()
         .map_err(|e| anyhow::anyhow!("watching {}: {e}", keys.bridge_alive))?;
+    let sh = shared.clone();
+    let stats_sub = session
+        .declare_subscriber(&keys.bridge_stats)
+        .callback(move |sample| {
+            // Informational: a sample that does not parse is ignored.
+            if let Ok(s) = serde_json::from_slice::<BridgeStats>(&sample.payload().to_bytes()) {
+                *sh.bridge_stats.lock().unwrap_or_else(|e| e.into_inner()) = Some(s);
+            }
+        })
+        .wait()
+        .map_err(|e| anyhow::anyhow!("subscribing to {}: {e}", keys.bridge_stats))?;
     if n > MAX_ACTUATORS {
         anyhow::bail!("the robot has {n} actuators; a Zenoh link carries at most {MAX_ACTUATORS}");
     }
@@ -303,10 +386,12 @@ pub fn connect(
         publisher: Some(publisher),
         _state_sub: state_sub,
         _alive_sub: alive_sub,
+        _stats_sub: stats_sub,
     });
     let hw = ZenohHardware {
         latest: output,
         last_seq: 0,
+        stream: 0,
         last_fresh: Instant::now(),
         commands: tx,
         harness: harness_tx,
@@ -354,6 +439,12 @@ impl ZenohHardware {
     }
 
     fn newest(&mut self) -> Option<&HardwareState> {
+        let stream = self.shared.stream.load(Ordering::Acquire);
+        if stream != self.stream {
+            // A restarted bridge counts from 1 again.
+            self.stream = stream;
+            self.last_seq = 0;
+        }
         let last = self.last_seq;
         let s = self.latest.read();
         (s.seq > last).then_some(s)

@@ -30,7 +30,9 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use pointfoot_control::tuning::Tuning;
-use pointfoot_control::walking::{Event, FallReason, GaitParams, ModeCommand, Phase, PlanTicket};
+use pointfoot_control::walking::{
+    Event, FallReason, GaitParams, HarnessRequest, ModeCommand, Phase, PlanTicket,
+};
 use pointfoot_control::{ControlStack, JointCommand, Measurement, WholeBodyController};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::surface::Flat;
@@ -586,6 +588,22 @@ impl ControlLoop {
             return false;
         }
         if self.mode != LoopMode::Active {
+            match self.mode {
+                // Whatever the robot did while the loop only damped it, it
+                // does not resume a walk by itself: the harness catches it
+                // (a no-op when it is already held).
+                LoopMode::Safe(_) => {
+                    let _ = self.stack.command(ModeCommand::Hold);
+                }
+                // The robot may hang in the rope (a previous server died
+                // mid-walk) or be held where a fresh bridge put it: start-up
+                // begins with it held where it is, then at the held height.
+                LoopMode::Starting => {
+                    self.hardware.harness(HarnessRequest::HoldHere);
+                    self.hardware.harness(HarnessRequest::Raise);
+                }
+                LoopMode::Active => {}
+            }
             self.mode = LoopMode::Active;
             if let Some(r) = &mut self.record {
                 r.send_loop_mode(self.measurement.time, self.mode);

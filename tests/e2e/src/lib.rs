@@ -84,7 +84,11 @@ pub struct Server {
 impl Server {
     /// `pointfoot serve` on free loopback ports, with extra arguments.
     pub fn start(extra: &[&str]) -> Server {
-        let (http, zenoh) = (free_port(), free_port());
+        Server::start_on(free_port(), free_port(), extra)
+    }
+
+    /// `pointfoot serve` on the given loopback ports (a restart on the same ones).
+    pub fn start_on(http: u16, zenoh: u16, extra: &[&str]) -> Server {
         let bind = format!("127.0.0.1:{http}");
         let listen = format!("tcp/127.0.0.1:{zenoh}");
         let mut args = vec!["serve", "--http", &bind, "--zenoh-listen", &listen];
@@ -171,13 +175,26 @@ impl Server {
 
 /// `pointfoot bridge` connected to a server's Zenoh port, for `seconds`.
 pub fn start_bridge(zenoh_port: u16, timing: &str, seconds: f64) -> Proc {
-    let dir = scratch(&format!("bridge-{zenoh_port}"));
+    start_bridge_with(zenoh_port, timing, seconds, None, "")
+}
+
+/// The same, also listening on loopback port `listen` (for a client of the
+/// bridge itself), with more bridge config (TOML tables) appended.
+pub fn start_bridge_with(
+    zenoh_port: u16,
+    timing: &str,
+    seconds: f64,
+    listen: Option<u16>,
+    more_toml: &str,
+) -> Proc {
+    let dir = scratch(&format!("bridge-{zenoh_port}-{}", free_port()));
     let cfg = dir.join("bridge.toml");
     let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/robots/hume/hume.toml");
+    let listen = listen.map(|p| format!("\"tcp/127.0.0.1:{p}\"")).unwrap_or_default();
     std::fs::write(
         &cfg,
         format!(
-            "robot = \"{robot}\"\n[timing]\nmode = \"{timing}\"\n[network]\nlisten = []\nconnect = [\"tcp/127.0.0.1:{zenoh_port}\"]\n"
+            "robot = \"{robot}\"\n{more_toml}\n[timing]\nmode = \"{timing}\"\n[network]\nlisten = [{listen}]\nconnect = [\"tcp/127.0.0.1:{zenoh_port}\"]\n"
         ),
     )
     .unwrap();
