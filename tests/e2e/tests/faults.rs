@@ -132,7 +132,7 @@ fn killing_the_bridge_mid_step_means_safe_mode_and_a_new_bridge_finds_it_held() 
 type Trace = Arc<Mutex<Vec<(f64, String, u64)>>>;
 
 /// The server killed mid-step: the bridge's watchdog damps the joints
-/// within its 20 ms timeout of the last command, stays damping, and the
+/// within its 20 ms timeout of the first missing command, stays damping, and the
 /// rope catches the robot; a restarted server holds it again in the harness.
 #[test]
 fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes_over() {
@@ -189,8 +189,9 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
         .iter()
         .find(|s| s.0 > t_last && s.1 == "damping_watchdog")
         .unwrap_or_else(|| panic!("no damping after the last command at {t_last}"));
-    let delay_ms = (first_damp.0 - t_last) * 1e3;
-    assert!(delay_ms <= 20.0 + 1.0 + 1e-6, "damping {delay_ms} ms after the last command");
+    // The first command missing was due one period (1 ms) after the last one.
+    let delay_ms = (first_damp.0 - t_last - 1e-3) * 1e3;
+    assert!(delay_ms <= 20.0 + 1e-6, "damping {delay_ms} ms after the first missing command");
     // Damping from then on, never active again.
     let after: Vec<_> = samples.iter().filter(|s| s.0 >= first_damp.0).collect();
     assert!(after.len() > 2000, "{} samples after the watchdog", after.len());
@@ -213,5 +214,5 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
         second.wait_status("2 s held", Duration::from_secs(30), |s| robot_time(s) > t_held + 2.0);
     assert_eq!((&settled["phase"], &settled["mode"]), (&"held".into(), &"active".into()));
     assert_eq!(settled["walking"], false, "{settled}");
-    eprintln!("damping {delay_ms:.1} ms after the last command");
+    eprintln!("damping {delay_ms:.1} ms after the first missing command");
 }
