@@ -156,6 +156,34 @@ pub struct HardwareState {
     pub fallen: bool,
 }
 
+impl HardwareState {
+    /// Checks version, array lengths against a robot with `actuators`
+    /// joints, and the time stamp: what a receiver must know before it
+    /// copies a sample into fixed-size buffers.
+    pub fn validate(&self, actuators: usize) -> Result<(), BridgeError> {
+        check_version(self.version)?;
+        for (field, v) in [
+            ("joint_position", &self.joint_position),
+            ("joint_velocity", &self.joint_velocity),
+            ("motor_position", &self.motor_position),
+            ("motor_velocity", &self.motor_velocity),
+            ("spring_torque", &self.spring_torque),
+            ("motor_torque", &self.motor_torque),
+        ] {
+            if v.len() != actuators {
+                return Err(BridgeError::message(
+                    field,
+                    format!("expected {actuators} entries, got {}", v.len()),
+                ));
+            }
+        }
+        if !self.t.is_finite() {
+            return Err(BridgeError::message("t", format!("{} is not finite", self.t)));
+        }
+        Ok(())
+    }
+}
+
 /// Ground truth of one foot, world frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct FootTruth {

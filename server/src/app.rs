@@ -158,6 +158,9 @@ pub struct Counters {
     pub zenoh_rejected: AtomicU64,
     /// Pushes sent to the robot's bridge.
     pub pushes: AtomicU64,
+    /// State file writes, and the ones that failed.
+    pub state_writes: AtomicU64,
+    pub state_write_failures: AtomicU64,
 }
 
 /// The `/status` body.
@@ -283,6 +286,9 @@ pub struct App {
     pub dashboard: crate::dashboard::Assets,
     /// The run log, when recording (`serve --record`).
     recorder: Mutex<Option<Recorder>>,
+    /// Where the configuration is kept across restarts (`[state] file`);
+    /// the lock orders the writes.
+    state_file: Mutex<Option<std::path::PathBuf>>,
 }
 
 impl std::fmt::Debug for App {
@@ -375,6 +381,7 @@ impl App {
             service_stop: Arc::new(AtomicBool::new(false)),
             dashboard: crate::dashboard::Assets::Embedded,
             recorder: Mutex::new(None),
+            state_file: Mutex::new(None),
         })
     }
 
@@ -721,7 +728,67 @@ impl App {
         };
         self.counters.swaps_applied.fetch_add(1, Ordering::Relaxed);
         self.log_event("swap", serde_json::json!({"slot": slot, "active": &active}));
+        self.save_state();
         Ok(SwapResult { result: "applied".into(), slot: slot.into(), active })
+    }
+
+    /// Keeps the configuration in `path` from now on (and writes it now).
+    pub fn set_state_file(&self, path: std::path::PathBuf) {
+        *lock(&self.state_file) = Some(path);
+        self.save_state();
+    }
+
+    /// What the state file holds, now.
+    pub fn saved_state(&self) -> crate::persist::Saved {
+        let s = lock(&self.slots);
+        crate::persist::Saved {
+            version: crate::persist::STATE_VERSION,
+            robot: self.robot.config.name.clone(),
+            surface: s.surface.0.clone(),
+            planner: s.planner.0.clone(),
+            controller: s.controller.clone(),
+            gait: serde_json::to_value(self.gait()).unwrap_or(Value::Null),
+            goal: self.goal(),
+        }
+    }
+
+    /// Writes the state file, if there is one, after a change. A failure is
+    /// logged and counted; the change itself stands.
+    fn save_state(&self) {
+        let file = lock(&self.state_file);
+        let Some(path) = file.as_ref() else { return };
+        let saved = self.saved_state();
+        match saved.store(path) {
+            Ok(()) => self.counters.state_writes.fetch_add(1, Ordering::Relaxed),
+            Err(e) => {
+                tracing::error!("{e}");
+                self.counters.state_write_failures.fetch_add(1, Ordering::Relaxed)
+            }
+        };
+    }
+
+    /// Puts a saved configuration back: plugins, gait, goal, through the
+    /// same validation as the API. The walking mode is not part of it.
+    pub fn restore(&self, saved: &crate::persist::Saved) -> Result<(), ApiError> {
+        let named = |slot: &str, e: ApiError| {
+            let field = e.body.field.clone().map_or(slot.to_owned(), |f| format!("{slot}.{f}"));
+            ApiError::new(e.status, &e.body.error, e.body.detail, Some(field))
+        };
+        for (slot, spec) in [
+            ("surface", &saved.surface),
+            ("planner", &saved.planner),
+            ("controller", &saved.controller),
+        ] {
+            self.swap(slot, spec.clone()).map_err(|e| named(slot, e))?;
+        }
+        self.set_gait(&saved.gait).map_err(|e| named("gait", e))?;
+        match &saved.goal {
+            Some(g) => {
+                self.set_goal(g.clone()).map_err(|e| named("goal", e))?;
+            }
+            None => self.clear_goal(),
+        }
+        Ok(())
     }
 
     /// The active surface and planner, for a planning event. A remote
@@ -788,12 +855,14 @@ impl App {
         let now = self.loop_status().time;
         *lock(&self.goal) = Some((goal.clone(), now));
         self.log_event("goal", &goal);
+        self.save_state();
         Ok(goal)
     }
 
     pub fn clear_goal(&self) {
         *lock(&self.goal) = None;
         self.log_event("goal", Value::Null);
+        self.save_state();
     }
 
     /// The gait parameters, every default filled in.
@@ -815,6 +884,7 @@ impl App {
             .map_err(swap_error)?;
         *lock(&self.gait) = gait;
         self.log_event("gait", params);
+        self.save_state();
         Ok(gait)
     }
 
@@ -855,6 +925,7 @@ impl App {
                     *goal = Some((here.clone(), s.time));
                     drop(goal);
                     self.log_event("goal", &here);
+                    self.save_state();
                 }
             }
             crate::api::ModeName::Hold => self.command(ModeCommand::Hold)?,
@@ -864,6 +935,7 @@ impl App {
                         Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
                     *lock(&self.goal) = Some((here.clone(), s.time));
                     self.log_event("goal", &here);
+                    self.save_state();
                 }
             }
         }
@@ -1125,6 +1197,13 @@ fn link_metrics(out: &mut String, c: &LinkCounters) {
             (r#"outcome="malformed""#, b.commands_malformed),
             (r#"outcome="stale""#, b.commands_stale),
         ],
+    );
+    labelled(
+        out,
+        "bridge_control_rejected_total",
+        "counter",
+        "E-stop, harness and disturbance messages the bridge refused.",
+        &[("", b.control_rejected)],
     );
     let mut faults = Vec::new();
     let labels: Vec<String> = [("state", b.state_faults), ("command", b.command_faults)]

@@ -36,6 +36,17 @@ pub struct ServeConfig {
     /// Overrides of the walking state machine's parameters (the keys of the
     /// `/api/v1/params` body) over the robot's own ([`Tuning`]).
     pub gait: toml::Table,
+    pub state: StateSection,
+}
+
+/// What survives a restart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct StateSection {
+    /// The state file: active plugins with their parameters, gait
+    /// parameters and goal, rewritten atomically on every change and
+    /// restored on start (over the config's plugins and gait). Empty: nothing kept.
+    pub file: PathBuf,
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -60,6 +71,7 @@ impl Default for ServeConfig {
             zenoh: ZenohSection::default(),
             terrain: PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) },
             gait: toml::Table::new(),
+            state: StateSection::default(),
         }
     }
 }
@@ -204,7 +216,12 @@ impl ServeConfig {
         let mut cfg = Self::from_toml_str(&text, &file)?;
         // Paths in the file are relative to it.
         let dir = path.parent().unwrap_or(Path::new("."));
-        for p in [&mut cfg.robot.config, &mut cfg.bridge.config, &mut cfg.zenoh.config] {
+        for p in [
+            &mut cfg.robot.config,
+            &mut cfg.bridge.config,
+            &mut cfg.zenoh.config,
+            &mut cfg.state.file,
+        ] {
             if !p.as_os_str().is_empty() && p.is_relative() {
                 *p = dir.join(&*p);
             }

@@ -41,6 +41,9 @@ struct CommandFrame {
     joints: [wire::JointCommand; MAX_ACTUATORS],
 }
 
+/// Samples stopped this long (s) with the bridge's liveliness token gone: the link is down.
+const LIVELINESS_GRACE: f64 = 0.003;
+
 /// How long a lockstep exchange waits for the bridge's answer.
 pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_millis(50);
 
@@ -60,9 +63,11 @@ pub fn server_zenoh_config(
     pointfoot_net::zenoh_config(&spec).map_err(|e| anyhow::anyhow!("zenoh.config: {e}"))
 }
 
-/// A state this far (in periods) below the newest is a new stream (a
-/// restarted bridge), not a late message.
-const RESTART_GAP: u64 = 1000;
+/// With no state taken for this long (ns), a sample at or below the newest
+/// `seq` begins a new stream (a bridge restarted before its old liveliness
+/// token expired). While a bridge streams, a stale or forged sample is never
+/// one: at worst a forged high `seq` costs this long of samples.
+const RESTART_SILENCE_NS: u64 = 100_000_000;
 
 #[derive(Debug)]
 struct Shared {
@@ -95,8 +100,10 @@ impl Shared {
     /// Gaps in `seq` are counted as lost.
     fn order(&self, seq: u64) -> Option<bool> {
         let newest = self.newest_seq.load(Ordering::Acquire);
-        let new_stream = seq <= newest
-            && (self.bridge_lost.load(Ordering::Acquire) || newest - seq > RESTART_GAP);
+        let now = u64::try_from(self.epoch.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        let silent =
+            now.saturating_sub(self.arrived_ns.load(Ordering::Acquire)) > RESTART_SILENCE_NS;
+        let new_stream = seq <= newest && (self.bridge_lost.load(Ordering::Acquire) || silent);
         if seq <= newest && !new_stream {
             return None;
         }
@@ -273,11 +280,7 @@ pub fn connect(
         .callback(move |sample| {
             let parsed = serde_json::from_slice::<HardwareState>(&sample.payload().to_bytes());
             match parsed {
-                Ok(s)
-                    if s.version == WIRE_VERSION
-                        && s.joint_position.len() == n
-                        && s.joint_velocity.len() == n =>
-                {
+                Ok(s) if s.validate(n).is_ok() => {
                     let Some(new_stream) = sh.order(s.seq) else {
                         sh.stale.fetch_add(1, Ordering::Relaxed);
                         return;
@@ -480,7 +483,9 @@ impl Hardware for ZenohHardware {
             }
             if self.timing == Timing::RealTime || Instant::now() >= deadline {
                 let age = self.last_fresh.elapsed().as_secs_f64();
-                if !self.shared.alive.load(Ordering::Acquire) && age > 0.1 {
+                // A bridge that died (its token gone, its samples stopped) is
+                // down at once, without waiting for the stale timeout.
+                if !self.shared.alive.load(Ordering::Acquire) && age > LIVELINESS_GRACE {
                     return Err(HardwareError::Down(
                         "the bridge's liveliness token is gone".into(),
                     ));

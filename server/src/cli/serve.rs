@@ -49,8 +49,30 @@ pub struct ServeArgs {
     /// built in (to edit the page without a rebuild).
     #[arg(long, value_name = "DIR")]
     dashboard_dir: Option<PathBuf>,
+    /// State file kept across restarts (plugins, gait, goal), overriding `state.file`.
+    #[arg(long, value_name = "FILE")]
+    state_file: Option<PathBuf>,
     #[command(flatten)]
     record: super::RecordArgs,
+}
+
+/// Restores the state file, if there is one, then keeps it from now on.
+/// The robot comes up holding whatever the file says: the mode is not kept.
+fn restore_state(app: &App, path: &std::path::Path) -> anyhow::Result<()> {
+    use pointfoot_server::persist::Saved;
+    if let Some(saved) = Saved::load(path, &app.robot.config.name)? {
+        app.restore(&saved).map_err(|e| {
+            anyhow::anyhow!(
+                "state file {}: {}: {} (remove it to start from the config alone)",
+                path.display(),
+                e.body.field.unwrap_or_default(),
+                e.body.detail
+            )
+        })?;
+        tracing::info!(path = %path.display(), "state restored");
+    }
+    app.set_state_file(path.to_owned());
+    Ok(())
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -66,6 +88,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     };
     if let Some(bind) = args.http {
         cfg.http.bind = bind;
+    }
+    if let Some(file) = args.state_file {
+        cfg.state.file = file;
     }
     if let Some(token) = args.api_token {
         cfg.http.api_token = token;
@@ -216,6 +241,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     let app = Arc::new(app);
     app.start_service().context("starting the planning service")?;
+    if !cfg.state.file.as_os_str().is_empty() {
+        restore_state(&app, &cfg.state.file)?;
+    }
     let runtime =
         tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     let _zenoh_api = zenoh_api::serve(

@@ -589,12 +589,13 @@ impl ControlLoop {
         }
         if self.mode != LoopMode::Active {
             match self.mode {
-                // Whatever the robot did while the loop only damped it, it
-                // does not resume a walk by itself: the harness catches it
-                // (a no-op when it is already held).
-                LoopMode::Safe(_) => {
+                // A robot on its own feet that the loop only damped does not
+                // resume its walk: the harness catches it. Held (or being
+                // lowered in the harness), it carries on.
+                LoopMode::Safe(_) if self.stack.machine().phase().is_walking() => {
                     let _ = self.stack.command(ModeCommand::Hold);
                 }
+                LoopMode::Safe(_) => {}
                 // The robot may hang in the rope (a previous server died
                 // mid-walk) or be held where a fresh bridge put it: start-up
                 // begins with it held where it is, then at the held height.

@@ -216,3 +216,47 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
     assert_eq!(settled["walking"], false, "{settled}");
     eprintln!("damping {delay_ms:.1} ms after the first missing command");
 }
+
+/// A remote planner process that dies mid-walk: every later plan is late,
+/// the LIPM fallback lands each step, and the walk goes on (lockstep, so
+/// the count of steps is the machine's speed, not the wall clock's).
+#[test]
+fn a_remote_planner_that_dies_mid_walk_leaves_the_lipm_fallback_walking() {
+    let dir = pointfoot_e2e::scratch(&format!("remote-dies-{}", free_port()));
+    let cfg = dir.join("server.toml");
+    std::fs::write(&cfg, "[bridge]\ntiming = \"lockstep\"\n").unwrap();
+    let server = Server::start(&["--config", cfg.to_str().unwrap()]);
+    server.wait_ready(Duration::from_secs(10));
+    let connect = format!("tcp/127.0.0.1:{}", server.zenoh);
+    let mut planner = Proc(
+        std::process::Command::new(pointfoot_e2e::bin())
+            .args(["plan", "--serve", "hume/planner/newton", "--connect", &connect])
+            .args(["--run-for", "600"])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap(),
+    );
+    let body = json!({"kind": "remote", "params": {"key": "hume/planner/newton", "timeout": 0.02}});
+    let (code, text) = server.http("PUT", "/api/v1/plugins/planner", Some(&body.to_string()), None);
+    assert_eq!(code, 200, "{text}");
+    start_walking(&server);
+    let s = server.wait_status("20 steps", Duration::from_secs(120), |s| {
+        s["steps"].as_u64().unwrap_or(0) >= 20 || s["fall"].is_object()
+    });
+    assert!(s["fall"].is_null(), "{s}");
+    assert_eq!(s["last_plan"]["source"], "planner", "the remote planner answers: {s}");
+    let fallbacks = s["planner_fallbacks"].as_u64().unwrap();
+    planner.kill();
+    let end = server.wait_status("200 steps", Duration::from_secs(600), |s| {
+        s["steps"].as_u64().unwrap_or(0) >= 200 || s["fall"].is_object()
+    });
+    assert!(end["fall"].is_null(), "the robot fell on the fallback: {end}");
+    assert_eq!(end["walking"], true, "{end}");
+    let after = end["planner_fallbacks"].as_u64().unwrap() - fallbacks;
+    // Every plan after the death is a fallback (one or more per step).
+    let steps = end["steps"].as_u64().unwrap() - s["steps"].as_u64().unwrap();
+    assert!(after + 2 >= steps, "{after} fallbacks in {steps} steps");
+    assert_ne!(end["last_plan"]["source"], "planner", "{end}");
+    eprintln!("{fallbacks} fallbacks while the planner lived, {after} in {steps} steps after");
+}

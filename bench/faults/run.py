@@ -1,0 +1,272 @@
+#!/usr/bin/env python3
+"""Faults while walking, long versions (docs/reliability.md).
+
+The server and the bridge run as separate release processes on loopback,
+real time, Hume walking on flat ground. Standard library only.
+
+    python3 bench/faults/run.py lossy  [--steps 500] [--repeat N]  # 5 % loss + 2 ms stalls, both ways
+    python3 bench/faults/run.py perfect [--steps 500] [--repeat N] # the same walk on a perfect link
+    python3 bench/faults/run.py sweep  [--seconds 60]     # heavier faults: where it stops walking
+    python3 bench/faults/run.py bridge-kill [--trials 20] # safe-mode latency after the bridge dies
+
+Each prints one JSON line per run and a table at the end.
+"""
+
+import argparse
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+import urllib.request
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+BIN = os.environ.get("POINTFOOT_BIN", os.path.join(ROOT, "target", "release", "pointfoot"))
+ROBOT = os.path.join(ROOT, "deploy", "robots", "hume", "hume.toml")
+PACER = os.path.join(os.path.dirname(BIN), "examples", "pacer")
+
+
+class Pacer:
+    """The machine's own misses in the same window: an empty paced 1 kHz loop
+    (server/examples/pacer.rs), if it is built."""
+
+    def __init__(self, seconds):
+        self.p = None
+        if os.path.exists(PACER):
+            self.p = subprocess.Popen([PACER, "--seconds", str(int(seconds))],
+                                      stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+
+    def result(self, full):
+        """Its figures if the run lasted its whole window, else none (it is stopped)."""
+        if not self.p:
+            return {}
+        if not full:
+            self.p.kill()
+            self.p.wait()
+            return {"pacer_misses": None, "pacer_stalled_ms": None}
+        out, _ = self.p.communicate(timeout=60)
+        r = json.loads(out.strip().splitlines()[-1])["pacer"]
+        return {"pacer_misses": r["deadline_misses"], "pacer_stalled_ms": r["stalled_ms"]}
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def get(port, path):
+    with urllib.request.urlopen(f"http://127.0.0.1:{port}{path}", timeout=10) as r:
+        body = r.read().decode()
+    return json.loads(body) if path != "/metrics" else body
+
+
+def put(port, path, body):
+    req = urllib.request.Request(
+        f"http://127.0.0.1:{port}{path}", data=json.dumps(body).encode(), method="PUT",
+        headers={"Content-Type": "application/json"})
+    with urllib.request.urlopen(req, timeout=10) as r:
+        return json.loads(r.read().decode())
+
+
+def wait(port, what, cond, within):
+    t0 = time.time()
+    last = None
+    while time.time() - t0 < within:
+        try:
+            last = get(port, "/api/v1/status")
+            if cond(last):
+                return last
+        except OSError:
+            pass
+        time.sleep(0.05)
+    raise RuntimeError(f"waited {within} s for {what}; last {json.dumps(last)[:400]}")
+
+
+def faults_toml(loss, spike_p, spike_ms, seed=1):
+    side = f"drop = {loss}\nspike_probability = {spike_p}\nspike_ms = {spike_ms}\n"
+    return f"[faults.link]\nseed = {seed}\n[faults.link.state]\n{side}[faults.link.command]\n{side}"
+
+
+class Pair:
+    """`pointfoot serve` (external bridge, real time) and `pointfoot bridge`."""
+
+    def __init__(self, tmp, bridge_toml=""):
+        self.tmp = tmp
+        self.http, self.zenoh = free_port(), free_port()
+        cfg = os.path.join(tmp, "server.toml")
+        with open(cfg, "w") as f:
+            f.write('[bridge]\nmode = "external"\ntiming = "real_time"\n')
+        self.server = subprocess.Popen(
+            [BIN, "serve", "--config", cfg, "--http", f"127.0.0.1:{self.http}",
+             "--zenoh-listen", f"tcp/127.0.0.1:{self.zenoh}"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        self.bridge_toml = bridge_toml
+        self.bridge = None
+        wait(self.http, "the server", lambda s: True, 20)
+        self.start_bridge()
+
+    def start_bridge(self):
+        cfg = os.path.join(self.tmp, "bridge.toml")
+        with open(cfg, "w") as f:
+            f.write(f'robot = "{ROBOT}"\n{self.bridge_toml}\n[timing]\nmode = "real_time"\n'
+                    f'[network]\nlisten = []\nconnect = ["tcp/127.0.0.1:{self.zenoh}"]\n')
+        self.bridge = subprocess.Popen(
+            [BIN, "bridge", "--config", cfg, "--run-for", "3600"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+
+    def start_walking(self):
+        wait(self.http, "the posture", lambda s: s["mode"] == "active" and s["phase"] == "held"
+             and s["robot"]["time"] > 2.5, 60)
+        put(self.http, "/api/v1/mode", {"mode": "start"})
+        return wait(self.http, "walking", lambda s: s["steps"] >= 2 or s.get("fall"), 60)
+
+    def close(self):
+        for p in (self.bridge, self.server):
+            if p and p.poll() is None:
+                p.send_signal(signal.SIGKILL)
+                p.wait()
+
+
+def metric(text, name):
+    for line in text.splitlines():
+        if line.startswith(name + " "):
+            return float(line.split()[-1])
+    return None
+
+
+def faults_of(text):
+    out = {}
+    for d in ("state", "command"):
+        for k in ("drop", "duplicate", "reorder", "delay", "spike"):
+            v = metric(text, f'pointfoot_bridge_link_faults_total{{direction="{d}",fault="{k}"}}')
+            out[f"{d}_{k}"] = int(v or 0)
+    out["commands_stale"] = int(metric(text, 'pointfoot_bridge_commands_total{outcome="stale"}') or 0)
+    out["states_lost"] = int(metric(text, "pointfoot_link_states_lost_total") or 0)
+    return out
+
+
+def walk(loss, spike_p, spike_ms, seconds=None, steps=None):
+    """One walk on a faulty link: until `steps`, `seconds` of walking, a fall or safe mode."""
+    with tempfile.TemporaryDirectory() as tmp:
+        pair = Pair(tmp, faults_toml(loss, spike_p, spike_ms))
+        try:
+            try:
+                s0 = pair.start_walking()
+            except RuntimeError as e:
+                s = get(pair.http, "/api/v1/status")
+                return {"loss": loss, "spike_probability": spike_p, "spike_ms": spike_ms,
+                        "steps": 0, "walking_s": 0, "fell": bool(s.get("fall")),
+                        "safe_entries": s["safe_entries"], "safe_reason": s.get("safe_reason"),
+                        "safe_after_fresh_ms": s.get("safe_entry_after_fresh_ms"),
+                        "ended_in": f"never walked: {s['mode']}/{s['phase']}",
+                        "deadline_misses": s["ticks"]["deadline_misses"], "pacer_misses": None,
+                        "pacer_stalled_ms": None, **faults_of(get(pair.http, "/metrics")),
+                        "error": str(e)[:200]}
+            # The pacer covers the walk's window (for a step count, its first 80 %).
+            window = seconds or min(600, steps / 2.8)
+            pacer = Pacer(window)
+            safe0, t0 = s0["safe_entries"], time.time()
+            ticks0 = s0["ticks"]
+            while True:
+                s = get(pair.http, "/api/v1/status")
+                done = (steps and s["steps"] >= steps) or (seconds and time.time() - t0 > seconds)
+                if done or s.get("fall") or s["safe_entries"] > safe0 or not s["walking"]:
+                    break
+                time.sleep(0.2)
+            full = not (s.get("fall") or s["safe_entries"] > safe0 or not s["walking"])
+            machine = pacer.result(full and time.time() - t0 >= window - 1)
+            time.sleep(1.5)  # one more report of the bridge's counts
+            end = get(pair.http, "/api/v1/status")
+            m = get(pair.http, "/metrics")
+            return {
+                "loss": loss, "spike_probability": spike_p, "spike_ms": spike_ms,
+                "steps": s["steps"], "walking_s": round(time.time() - t0, 1),
+                "fell": bool(s.get("fall")), "safe_entries": end["safe_entries"] - safe0,
+                "safe_reason": s.get("safe_reason") or end.get("safe_reason"),
+                "safe_after_fresh_ms": end.get("safe_entry_after_fresh_ms"),
+                "ended_in": end["mode"] + "/" + end["phase"],
+                "deadline_misses": end["ticks"]["deadline_misses"] - ticks0["deadline_misses"],
+                "jitter_p99_us": end["ticks"]["jitter_p99_us"],
+                "planner_fallbacks": end["planner_fallbacks"],
+                **machine,
+                **faults_of(m),
+            }
+        finally:
+            pair.close()
+
+
+def bridge_kill(trials):
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        pair = Pair(tmp)
+        try:
+            for k in range(trials):
+                s = pair.start_walking()
+                wait(pair.http, "a lift", lambda s: s["phase"] == "lift" and s["steps"] >= 3, 60)
+                entries = get(pair.http, "/api/v1/status")["safe_entries"]
+                pair.bridge.send_signal(signal.SIGKILL)
+                pair.bridge.wait()
+                safe = wait(pair.http, "safe mode",
+                            lambda s: s["mode"] == "safe" and s["safe_entries"] > entries, 10)
+                pair.start_bridge()
+                held = wait(pair.http, "held again", lambda s: s["mode"] == "active"
+                            and s["bridge"]["alive"] and s["phase"] == "held", 60)
+                row = {"trial": k, "safe_after_fresh_ms": safe["safe_entry_after_fresh_ms"],
+                       "reason": safe.get("safe_reason"), "back_to": held["phase"],
+                       "walking_after": held["walking"]}
+                print(json.dumps(row), flush=True)
+                rows.append(row)
+        finally:
+            pair.close()
+    lat = sorted(r["safe_after_fresh_ms"] for r in rows)
+    p99 = lat[min(len(lat) - 1, int(round(0.99 * (len(lat) - 1))))]
+    print(f"\n{trials} trials: safe mode after the last fresh sample, ms: "
+          f"min {lat[0]:.2f}, median {lat[len(lat) // 2]:.2f}, p99 {p99:.2f}, max {lat[-1]:.2f}; "
+          f"every trial back to held: {all(r['back_to'] == 'held' and not r['walking_after'] for r in rows)}")
+
+
+def table(rows):
+    cols = ["loss", "spike_probability", "spike_ms", "steps", "walking_s", "fell", "safe_entries",
+            "safe_reason", "safe_after_fresh_ms", "ended_in", "deadline_misses",
+            "pacer_misses", "pacer_stalled_ms", "state_drop", "command_drop", "state_spike",
+            "commands_stale", "states_lost"]
+    print("\n| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for r in rows:
+        print("| " + " | ".join(str(r[c]) for c in cols) + " |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill"])
+    ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=500)
+    ap.add_argument("--seconds", type=float, default=60)
+    ap.add_argument("--trials", type=int, default=20)
+    a = ap.parse_args()
+    if not os.path.exists(BIN):
+        sys.exit(f"{BIN} is missing: cargo build --release --bin pointfoot")
+    if a.what == "bridge-kill":
+        bridge_kill(a.trials)
+        return
+    if a.what == "lossy":
+        runs = [(0.05, 0.01, 2.0, None, a.steps)] * a.repeat
+    elif a.what == "perfect":
+        runs = [(0.0, 0.0, 0.0, None, a.steps)] * a.repeat
+    else:
+        runs = [(loss, 0.01, 2.0, a.seconds, None) for loss in (0.1, 0.2, 0.3, 0.5)]
+        runs += [(0.05, 0.01, ms, a.seconds, None) for ms in (5.0, 10.0, 20.0, 50.0)]
+    rows = []
+    for loss, p, ms, secs, steps in runs:
+        r = walk(loss, p, ms, seconds=secs, steps=steps)
+        print(json.dumps(r), flush=True)
+        rows.append(r)
+    table(rows)
+
+
+if __name__ == "__main__":
+    main()
