@@ -9,6 +9,7 @@ real time, Hume walking on flat ground. Standard library only.
     python3 bench/faults/run.py sweep  [--seconds 60]     # heavier faults: where it stops walking
     python3 bench/faults/run.py bridge-kill [--trials 20] # safe-mode latency after the bridge dies
 
+`--stale-timeout S` sets the server's control.stale_timeout (default 10 ms).
 Each prints one JSON line per run and a table at the end.
 """
 
@@ -27,6 +28,8 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.environ.get("POINTFOOT_BIN", os.path.join(ROOT, "target", "release", "pointfoot"))
 ROBOT = os.path.join(ROOT, "deploy", "robots", "hume", "hume.toml")
 PACER = os.path.join(os.path.dirname(BIN), "examples", "pacer")
+# control.stale_timeout of the server, s (None: its default, 10 ms).
+STALE_TIMEOUT = None
 
 
 class Pacer:
@@ -100,6 +103,8 @@ class Pair:
         cfg = os.path.join(tmp, "server.toml")
         with open(cfg, "w") as f:
             f.write('[bridge]\nmode = "external"\ntiming = "real_time"\n')
+            if STALE_TIMEOUT:
+                f.write(f"[control]\nstale_timeout = {STALE_TIMEOUT}\n")
         self.server = subprocess.Popen(
             [BIN, "serve", "--config", cfg, "--http", f"127.0.0.1:{self.http}",
              "--zenoh-listen", f"tcp/127.0.0.1:{self.zenoh}"],
@@ -244,10 +249,13 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill"])
     ap.add_argument("--repeat", type=int, default=1)
+    ap.add_argument("--stale-timeout", type=float, help="the server's control.stale_timeout, s")
     ap.add_argument("--steps", type=int, default=500)
     ap.add_argument("--seconds", type=float, default=60)
     ap.add_argument("--trials", type=int, default=20)
     a = ap.parse_args()
+    global STALE_TIMEOUT
+    STALE_TIMEOUT = a.stale_timeout
     if not os.path.exists(BIN):
         sys.exit(f"{BIN} is missing: cargo build --release --bin pointfoot")
     if a.what == "bridge-kill":

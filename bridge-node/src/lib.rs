@@ -570,7 +570,7 @@ impl Loop {
         self.pubs.truth.put(self.buf.clone()).wait().map_err(zerr)?;
         let periods = self.stats.periods.fetch_add(1, Ordering::Relaxed) + 1;
         let per_second = (1.0 / self.bridge.period()).round().max(1.0) as u64;
-        if periods % per_second == 0 {
+        if periods.is_multiple_of(per_second) {
             let body = serde_json::to_vec(&self.stats.snapshot(&self.faults)).map_err(zerr)?;
             self.pubs.stats.put(body).wait().map_err(zerr)?;
         }

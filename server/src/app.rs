@@ -161,6 +161,54 @@ pub struct Counters {
     /// State file writes, and the ones that failed.
     pub state_writes: AtomicU64,
     pub state_write_failures: AtomicU64,
+    /// Mutating requests refused for a missing or wrong token.
+    pub http_unauthorized: AtomicU64,
+    pub zenoh_unauthorized: AtomicU64,
+    /// Rejections worth a log line (bad tokens, bad Zenoh requests), at most one a second.
+    pub rejection_log: LogLimiter,
+}
+
+/// Lets a log line through at most once a second, and says how many it
+/// held back since the last one: a flood of bad requests is counted in
+/// full but cannot flood the log.
+#[derive(Debug)]
+pub struct LogLimiter {
+    interval: Duration,
+    epoch: Instant,
+    /// When the last line went out, ns since `epoch` (0: never).
+    last_ns: AtomicU64,
+    held: AtomicU64,
+}
+
+impl Default for LogLimiter {
+    fn default() -> Self {
+        LogLimiter::new(Duration::from_secs(1))
+    }
+}
+
+impl LogLimiter {
+    pub fn new(interval: Duration) -> Self {
+        LogLimiter {
+            interval,
+            epoch: Instant::now(),
+            last_ns: AtomicU64::new(0),
+            held: AtomicU64::new(0),
+        }
+    }
+
+    /// `Some(lines held back since the last one)` when a line may go out now.
+    pub fn allow(&self) -> Option<u64> {
+        let now = self.epoch.elapsed().as_nanos() as u64 + 1;
+        let last = self.last_ns.load(Ordering::Relaxed);
+        let due = last == 0 || now - last >= self.interval.as_nanos() as u64;
+        if due
+            && self.last_ns.compare_exchange(last, now, Ordering::AcqRel, Ordering::Relaxed).is_ok()
+        {
+            return Some(self.held.swap(0, Ordering::AcqRel));
+        }
+        self.held.fetch_add(1, Ordering::Relaxed);
+        None
+    }
 }
 
 /// The `/status` body.
@@ -1101,6 +1149,30 @@ impl App {
             c.zenoh_requests.load(Ordering::Relaxed) as f64,
         );
         metric(
+            "http_unauthorized_total",
+            "counter",
+            "HTTP mutating requests refused for a missing or wrong token.",
+            c.http_unauthorized.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "zenoh_unauthorized_total",
+            "counter",
+            "Zenoh API mutating requests refused for a missing or wrong token.",
+            c.zenoh_unauthorized.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "state_file_writes_total",
+            "counter",
+            "State file writes.",
+            c.state_writes.load(Ordering::Relaxed) as f64,
+        );
+        metric(
+            "state_file_write_failures_total",
+            "counter",
+            "State file writes that failed (the change stands; the file is the previous one).",
+            c.state_write_failures.load(Ordering::Relaxed) as f64,
+        );
+        metric(
             "zenoh_rejected_total",
             "counter",
             "Zenoh API requests answered with an error or dropped as invalid.",
@@ -1282,5 +1354,23 @@ fn side_name(side: pointfoot_plugins::Side) -> &'static str {
     match side {
         pointfoot_plugins::Side::Left => "left",
         pointfoot_plugins::Side::Right => "right",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One line per interval; the next one tells how many were held back.
+    #[test]
+    fn the_log_limiter_lets_one_line_through_per_interval_and_counts_the_rest() {
+        let limiter = LogLimiter::new(Duration::from_millis(200));
+        assert_eq!(limiter.allow(), Some(0));
+        for _ in 0..50 {
+            assert_eq!(limiter.allow(), None);
+        }
+        std::thread::sleep(Duration::from_millis(220));
+        assert_eq!(limiter.allow(), Some(50));
+        assert_eq!(limiter.allow(), None);
     }
 }

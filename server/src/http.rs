@@ -117,6 +117,10 @@ async fn require_token(
             .and_then(|v| v.to_str().ok())
             .and_then(|v| v.strip_prefix("Bearer "));
         if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
+            app.counters.http_unauthorized.fetch_add(1, Ordering::Relaxed);
+            if let Some(held) = app.counters.rejection_log.allow() {
+                tracing::warn!(method = %req.method(), path = %req.uri().path(), held_back = held, "HTTP request refused: no valid token");
+            }
             return ApiError::new(
                 401,
                 "unauthorized",

@@ -109,6 +109,7 @@ pub fn dispatch(
     {
         let given = attachment.map(|a| a.strip_prefix(b"Bearer ").unwrap_or(a));
         if !given.is_some_and(|g| constant_time_eq(g, token.as_bytes())) {
+            app.counters.zenoh_unauthorized.fetch_add(1, Ordering::Relaxed);
             return Err(ApiError::new(
                 401,
                 "unauthorized",
@@ -230,6 +231,11 @@ fn answer_query(app: &App, prefix: &str, query: Query) {
         Ok(Answer::Text(t)) => query.reply(&key, t).encoding(Encoding::TEXT_PLAIN).wait(),
         Err(e) => {
             app.counters.zenoh_rejected.fetch_add(1, Ordering::Relaxed);
+            if e.status == 401
+                && let Some(held) = app.counters.rejection_log.allow()
+            {
+                tracing::warn!(key, held_back = held, "Zenoh query refused: no valid token");
+            }
             let body = serde_json::to_vec(&ErrorReply { status: e.status, body: &e.body })
                 .unwrap_or_default();
             query.reply_err(body).encoding(Encoding::APPLICATION_JSON).wait()
@@ -254,7 +260,9 @@ fn apply_sample(app: &App, prefix: &str, sample: Sample) {
     app.counters.zenoh_requests.fetch_add(1, Ordering::Relaxed);
     if let Err(e) = dispatch(app, method, route, payload.as_deref(), attachment.as_deref()) {
         app.counters.zenoh_rejected.fetch_add(1, Ordering::Relaxed);
-        tracing::warn!(key, status = e.status, field = ?e.body.field, "rejected Zenoh {method:?}: {}", e.body.detail);
+        if let Some(held) = app.counters.rejection_log.allow() {
+            tracing::warn!(key, status = e.status, field = ?e.body.field, held_back = held, "rejected Zenoh {method:?}: {}", e.body.detail);
+        }
     }
 }
 
