@@ -10,6 +10,13 @@ use pointfoot_e2e::{Proc, Server, free_port, start_bridge_with};
 use serde_json::{Value, json};
 use zenoh::Wait;
 
+/// The server's stale timeout for these tests: 50 ms instead of 10. This VM
+/// stalls now and then for more than 10 ms, and a real-time walk on a
+/// perfect link ends at such a gap as often as on a lossy one
+/// (`docs/reliability.md`); these tests are about the faults they inject.
+/// A killed bridge is caught by its liveliness token, not by this timeout.
+const TOLERANT: &str = "[control]\nstale_timeout = 0.05\n";
+
 fn robot_time(s: &Value) -> f64 {
     s["robot"]["time"].as_f64().unwrap_or(0.0)
 }
@@ -39,7 +46,7 @@ fn sample(metrics: &str, name: &str) -> f64 {
 /// the server's `/metrics`.
 #[test]
 fn a_lossy_link_keeps_the_robot_walking_and_every_fault_is_counted() {
-    let server = Server::external("real_time", &[]);
+    let server = Server::external_with("real_time", TOLERANT, &[]);
     server.wait_ready(Duration::from_secs(10));
     let faults = "[faults.link]\nseed = 11\n\
         [faults.link.state]\ndrop = 0.05\nspike_probability = 0.01\nspike_ms = 2.0\n\
@@ -98,7 +105,7 @@ fn a_lossy_link_keeps_the_robot_walking_and_every_fault_is_counted() {
 /// catches it (it does not resume the walk on its own).
 #[test]
 fn killing_the_bridge_mid_step_means_safe_mode_and_a_new_bridge_finds_it_held() {
-    let server = Server::external("real_time", &[]);
+    let server = Server::external_with("real_time", TOLERANT, &[]);
     server.wait_ready(Duration::from_secs(10));
     let mut bridge = start_bridge_with(server.zenoh, "real_time", 300.0, None, "");
     start_walking(&server);
@@ -140,7 +147,8 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
     let server = || -> Server {
         let dir = pointfoot_e2e::scratch(&format!("serve-kill-{http}"));
         let cfg = dir.join("server.toml");
-        std::fs::write(&cfg, "[bridge]\nmode = \"external\"\ntiming = \"real_time\"\n").unwrap();
+        let text = format!("[bridge]\nmode = \"external\"\ntiming = \"real_time\"\n{TOLERANT}");
+        std::fs::write(&cfg, text).unwrap();
         Server::start_on(http, zport, &["--config", cfg.to_str().unwrap()])
     };
     let mut first = server();

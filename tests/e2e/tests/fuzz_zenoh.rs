@@ -184,7 +184,9 @@ fn first_sample(session: &zenoh::Session, key: &str) -> Value {
 fn malformed_zenoh_payloads_are_dropped_and_counted_while_the_robot_walks() {
     let per_key: usize =
         std::env::var("POINTFOOT_FUZZ_PER_KEY").ok().and_then(|v| v.parse().ok()).unwrap_or(1500);
-    let server = Server::external("real_time", &[]);
+    // A 50 ms stale timeout: the machine's own stalls are not what this tests
+    // (docs/reliability.md); a bad sample among good ones must not count at all.
+    let server = Server::external_with("real_time", "[control]\nstale_timeout = 0.05\n", &[]);
     server.wait_ready(Duration::from_secs(10));
     let bport = free_port();
     let _bridge = start_bridge_with(server.zenoh, "real_time", 600.0, Some(bport), "");
