@@ -201,6 +201,15 @@ pub fn start_bridge_with(
     spawn(&["bridge", "--config", cfg.to_str().unwrap(), "--run-for", &seconds.to_string()])
 }
 
+/// One sample of a Prometheus text exposition, by its full name with labels.
+pub fn metric(metrics: &str, name: &str) -> f64 {
+    metrics
+        .lines()
+        .find_map(|l| l.strip_prefix(name).and_then(|r| r.strip_prefix(' ')))
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("{name} is not in /metrics:\n{metrics}"))
+}
+
 /// A minimal HTTP/1.1 exchange on loopback: (status, body).
 pub fn http(
     port: u16,

@@ -6,7 +6,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use pointfoot_e2e::{Proc, Server, free_port, start_bridge_with};
+use pointfoot_e2e::{Proc, Server, free_port, metric as sample, start_bridge_with};
 use serde_json::{Value, json};
 use zenoh::Wait;
 
@@ -28,15 +28,6 @@ fn start_walking(server: &Server) {
     });
     let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
     assert_eq!(code, 200, "{text}");
-}
-
-/// One sample of a Prometheus text exposition, by its full name with labels.
-fn sample(metrics: &str, name: &str) -> f64 {
-    metrics
-        .lines()
-        .find_map(|l| l.strip_prefix(name).and_then(|r| r.strip_prefix(' ')))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("{name} is not in /metrics:\n{metrics}"))
 }
 
 /// 5 % loss and 2 ms stalls on both directions from the bridge's config, then

@@ -11,7 +11,7 @@
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use pointfoot_e2e::{Server, free_port, start_bridge_with};
+use pointfoot_e2e::{Server, free_port, metric as sample, start_bridge_with};
 use serde_json::{Value, json};
 use zenoh::Wait;
 use zenoh::qos::CongestionControl;
@@ -146,14 +146,6 @@ fn mutate(template: &Value, text: &str, sized: &[&str], rng: &mut Rng) -> Vec<u8
             }
         }
     }
-}
-
-fn sample(metrics: &str, name: &str) -> f64 {
-    metrics
-        .lines()
-        .find_map(|l| l.strip_prefix(name).and_then(|r| r.strip_prefix(' ')))
-        .and_then(|v| v.parse().ok())
-        .unwrap_or_else(|| panic!("{name} is not in /metrics"))
 }
 
 /// The first sample published on `key` (a template for the mutations).
