@@ -287,7 +287,7 @@ impl BridgeNode {
         let link = {
             let (faults, stop, state_pub) = (faults.clone(), link_stop.clone(), state_pub.clone());
             let (commands, rtt) = (tx.clone(), rtt.clone());
-            std::thread::Builder::new()
+            let handle = std::thread::Builder::new()
                 .name("bridge-link".into())
                 .spawn(move || {
                     faults::release_loop(&faults, &stop, |m| match m {
@@ -300,7 +300,9 @@ impl BridgeNode {
                         }
                     })
                 })
-                .map_err(zerr)?
+                .map_err(zerr)?;
+            // Stopped and joined however `start` ends from here on.
+            LinkThread { stop: link_stop, handle: Some(handle) }
         };
         let inputs = Inputs {
             tx: &tx,
@@ -345,9 +347,7 @@ impl BridgeNode {
                     TimingMode::Lockstep => lp.lockstep(&stop2),
                     TimingMode::Realtime => lp.realtime(&stop2),
                 };
-                link_stop.store(true, Ordering::Release);
-                link.thread().unpark();
-                let _ = link.join();
+                drop(link);
                 drop(lp);
                 drop(token);
                 drop(subs);
@@ -399,6 +399,28 @@ impl Drop for BridgeNode {
 }
 
 type Subs = Vec<zenoh::pubsub::Subscriber<()>>;
+
+/// The fault layer's releasing thread: stopped and joined when dropped.
+struct LinkThread {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<()>>,
+}
+
+impl LinkThread {
+    fn thread(&self) -> &std::thread::Thread {
+        self.handle.as_ref().expect("joined only on drop").thread()
+    }
+}
+
+impl Drop for LinkThread {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Release);
+        if let Some(h) = self.handle.take() {
+            h.thread().unpark();
+            let _ = h.join();
+        }
+    }
+}
 
 /// One input key: parse each sample as `T`, hand it to `accept`; a sample
 /// that does not parse or that `accept` refuses is counted in `counter`
