@@ -140,19 +140,16 @@ fn finite(field: &str, v: &[f64]) -> Result<(), FieldError> {
 }
 
 /// How far from the world origin a goal may lie, m: beyond it a goal is a
-/// typo or a unit error, not a place to walk to.
-pub const GOAL_RANGE: f64 = 10_000.0;
+/// typo or a unit error, not a place to walk to (the planners' own bound).
+pub const GOAL_RANGE: f64 = pointfoot_plugins::planner::MAX_REQUEST_POSITION;
+/// Largest goal speed on each axis, m/s.
+pub const GOAL_SPEED: f64 = 2.0;
+/// Most waypoints in one goal.
+pub const MAX_WAYPOINTS: usize = 10_000;
 
 /// A finite goal position within [`GOAL_RANGE`] of the origin on each axis.
 fn position(field: &str, p: &[f64]) -> Result<(), FieldError> {
-    finite(field, p)?;
-    match p.iter().position(|x| x.abs() > GOAL_RANGE) {
-        Some(i) => Err(FieldError {
-            field: format!("{field}[{i}]"),
-            reason: format!("{} m is outside ±{GOAL_RANGE} m", p[i]),
-        }),
-        None => Ok(()),
-    }
+    bounded(field, p, GOAL_RANGE, "m")
 }
 
 impl Goal {
@@ -182,13 +179,7 @@ impl Goal {
                     reason: "a velocity needs a point".into(),
                 });
             }
-            finite("velocity", v)?;
-            if v.iter().any(|x| x.abs() > 2.0) {
-                return Err(FieldError {
-                    field: "velocity".into(),
-                    reason: "each component must be within ±2 m/s".into(),
-                });
-            }
+            bounded("velocity", v, GOAL_SPEED, "m/s")?;
         }
         if let Some(w) = &self.waypoints {
             if w.is_empty() {
@@ -197,10 +188,10 @@ impl Goal {
                     reason: "at least one waypoint".into(),
                 });
             }
-            if w.len() > 10_000 {
+            if w.len() > MAX_WAYPOINTS {
                 return Err(FieldError {
                     field: "waypoints".into(),
-                    reason: "at most 10000 waypoints".into(),
+                    reason: format!("at most {MAX_WAYPOINTS} waypoints"),
                 });
             }
             let mut last = f64::NEG_INFINITY;
@@ -333,25 +324,42 @@ pub struct FootstepView {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, ToSchema)]
 #[serde(deny_unknown_fields)]
 pub struct PushBody {
-    /// World frame, N.
+    /// World frame, N, each within ±5000 N.
     pub force: [f64; 3],
     /// s, within (0, 5]: a push is a shove or an impact, not a load.
     pub duration: f64,
     /// The link pushed; default: the floating base's.
     #[serde(default)]
     pub body: Option<String>,
-    /// Where on the link, in its frame, m.
+    /// Where on the link, in its frame, m, each within ±10 m.
     #[serde(default)]
     pub point: [f64; 3],
 }
 
 /// Longest push, s.
 pub const MAX_PUSH_DURATION: f64 = 5.0;
+/// Largest push force on each axis, N: well past any shove a biped survives,
+/// short of what would blow the simulation up.
+pub const MAX_PUSH_FORCE: f64 = 5000.0;
+/// Farthest a push's point may lie from its link's origin on each axis, m.
+pub const MAX_PUSH_OFFSET: f64 = 10.0;
+
+/// Finite, and within ±`bound` on each component.
+fn bounded(field: &str, v: &[f64], bound: f64, unit: &str) -> Result<(), FieldError> {
+    finite(field, v)?;
+    match v.iter().position(|x| x.abs() > bound) {
+        Some(i) => Err(FieldError {
+            field: format!("{field}[{i}]"),
+            reason: format!("{} {unit} is outside ±{bound} {unit}", v[i]),
+        }),
+        None => Ok(()),
+    }
+}
 
 impl PushBody {
     pub fn validate(&self, robot: &Robot) -> Result<(), FieldError> {
-        finite("force", &self.force)?;
-        finite("point", &self.point)?;
+        bounded("force", &self.force, MAX_PUSH_FORCE, "N")?;
+        bounded("point", &self.point, MAX_PUSH_OFFSET, "m")?;
         if !(self.duration > 0.0 && self.duration <= MAX_PUSH_DURATION) {
             return Err(FieldError {
                 field: "duration".into(),

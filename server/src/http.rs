@@ -26,8 +26,8 @@ use serde::de::DeserializeOwned;
 use utoipa::OpenApi;
 
 use crate::api::{
-    ErrorBody, EstopBody, FallView, FootstepView, Goal, ModeName, ModeRequest, ModeView, PlanBody,
-    PluginSpecBody, PushBody, SlotView, SwapResult,
+    ErrorBody, EstopBody, FallView, FootstepView, GOAL_RANGE, Goal, ModeName, ModeRequest,
+    ModeView, PlanBody, PluginSpecBody, PushBody, SlotView, SwapResult,
 };
 use crate::app::{ApiError, App, StatusResponse, TerrainGrid};
 use crate::planning::PlanOutcome;
@@ -212,9 +212,10 @@ async fn swap_plugin(
     blocking(move || app.swap(&slot, spec)).await?.map(Json)
 }
 
-#[utoipa::path(get, path = "/api/v1/goal", responses((status = 200, body = Goal), (status = 404, body = ErrorBody)))]
-async fn get_goal(State(app): State<Arc<App>>) -> Result<Json<Goal>, ApiError> {
-    app.goal().map(Json).ok_or_else(|| ApiError::new(404, "not_found", "no goal is set", None))
+/// The goal, or `null` when none is set.
+#[utoipa::path(get, path = "/api/v1/goal", responses((status = 200, body = Goal, description = "the goal, `null` when none is set")))]
+async fn get_goal(State(app): State<Arc<App>>) -> Json<Option<Goal>> {
+    Json(app.goal())
 }
 
 #[utoipa::path(put, path = "/api/v1/goal", request_body = Goal, responses((status = 200, body = Goal), (status = 422, body = ErrorBody)))]
@@ -321,8 +322,11 @@ async fn telemetry(
         ApiError::new(400, "bad_request", text.clone(), Some(field.into()))
     })?;
     let rate = q.rate_hz.unwrap_or(20.0);
-    if !(1.0..=200.0).contains(&rate) {
-        return Err(ApiError::field("rate_hz", format!("{rate} is outside [1, 200]")));
+    if !(TELEMETRY_MIN_HZ..=TELEMETRY_MAX_HZ).contains(&rate) {
+        return Err(ApiError::field(
+            "rate_hz",
+            format!("{rate} is outside [{TELEMETRY_MIN_HZ}, {TELEMETRY_MAX_HZ}]"),
+        ));
     }
     let period = Duration::from_secs_f64(1.0 / rate);
     let stream = async_stream(app, period);
@@ -353,16 +357,17 @@ struct TerrainQuery {
 }
 
 /// Largest side of a terrain grid.
-const TERRAIN_MAX_N: usize = 200;
-/// Largest extent of a terrain grid, m.
-const TERRAIN_MAX_SPAN: f64 = 100.0;
+pub const TERRAIN_MAX_N: usize = 200;
+/// Telemetry event rates, Hz.
+pub const TELEMETRY_MIN_HZ: f64 = 1.0;
+pub const TELEMETRY_MAX_HZ: f64 = 200.0;
 
 #[utoipa::path(get, path = "/api/v1/terrain",
     params(
-        ("x0" = Option<f64>, Query, description = "west edge, m (default -2)"),
-        ("x1" = Option<f64>, Query, description = "east edge, m, > x0, at most 100 m from x0 (default 2)"),
-        ("y0" = Option<f64>, Query, description = "south edge, m (default -2)"),
-        ("y1" = Option<f64>, Query, description = "north edge, m, > y0, at most 100 m from y0 (default 2)"),
+        ("x0" = Option<f64>, Query, description = "first column's x, m (default -2)"),
+        ("x1" = Option<f64>, Query, description = "last column's x, m (default 2)"),
+        ("y0" = Option<f64>, Query, description = "first row's y, m (default -2)"),
+        ("y1" = Option<f64>, Query, description = "last row's y, m (default 2)"),
         ("n" = Option<usize>, Query, minimum = 2, maximum = 200, description = "samples per side, 2 to 200 (default 64)"),
     ),
     responses((status = 200, body = TerrainGrid, description = "ground heights on an n × n grid"), (status = 400, body = ErrorBody)))]
@@ -374,14 +379,9 @@ async fn terrain(
     let x = [q.x0.unwrap_or(-2.0), q.x1.unwrap_or(2.0)];
     let y = [q.y0.unwrap_or(-2.0), q.y1.unwrap_or(2.0)];
     let n = q.n.unwrap_or(64);
-    for (name, [lo, hi]) in [("x1", x), ("y1", y)] {
-        if !(lo.is_finite() && hi.is_finite() && hi > lo && hi - lo <= TERRAIN_MAX_SPAN) {
-            return Err(ApiError::field(
-                name,
-                format!(
-                    "the grid needs finite edges with 0 < {name} − its lower edge ≤ {TERRAIN_MAX_SPAN} m (got [{lo}, {hi}])"
-                ),
-            ));
+    for (name, v) in [("x0", x[0]), ("x1", x[1]), ("y0", y[0]), ("y1", y[1])] {
+        if !(v.abs() <= GOAL_RANGE) {
+            return Err(ApiError::field(name, format!("{v} is outside ±{GOAL_RANGE} m")));
         }
     }
     if !(2..=TERRAIN_MAX_N).contains(&n) {
@@ -464,6 +464,6 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
 )]
 pub struct ApiDoc;
 
-async fn openapi() -> impl IntoResponse {
-    Json(ApiDoc::openapi())
+async fn openapi(State(app): State<Arc<App>>) -> Json<Value> {
+    Json(crate::openapi::document(ApiDoc::openapi(), &app))
 }

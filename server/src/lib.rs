@@ -9,6 +9,7 @@ pub mod dashboard;
 pub mod generate;
 pub mod hardware;
 pub mod http;
+pub mod openapi;
 pub mod persist;
 pub mod planning;
 pub mod record;

@@ -134,10 +134,8 @@ pub fn dispatch(
     match (route, method) {
         ("status", Method::Get) => json(app.status()),
         ("plugins", Method::Get) => json(app.slots()),
-        ("goal", Method::Get) => match app.goal() {
-            Some(g) => json(g),
-            None => Err(ApiError::new(404, "not_found", "no goal is set", None)),
-        },
+        // `null` when no goal is set, as over HTTP.
+        ("goal", Method::Get) => json(app.goal()),
         ("goal", Method::Put) => json(app.set_goal(parse_json(body()?)?)?),
         ("goal", Method::Delete) => {
             app.clear_goal();

@@ -295,7 +295,8 @@ async fn bad_input_is_a_4xx_and_changes_nothing() {
     assert_eq!(router(app.clone()).oneshot(req).await.unwrap().status(), 415);
     let after = call(&app, "GET", "/api/v1/plugins", None, None).await.body;
     assert_eq!(before, after, "a bad request changed the plugins");
-    assert_eq!(call(&app, "GET", "/api/v1/goal", None, None).await.status, 404);
+    let goal = call(&app, "GET", "/api/v1/goal", None, None).await;
+    assert_eq!((goal.status.as_u16(), goal.body), (200, Value::Null), "no goal is `null`");
     assert_eq!(app.loop_status().controller, "joint_impedance");
 }
 
@@ -316,7 +317,7 @@ async fn goal_params_mode_estop_metrics_openapi() {
         json!([1.0, -0.5])
     );
     assert_eq!(call(&app, "DELETE", "/api/v1/goal", None, None).await.status, 204);
-    assert_eq!(call(&app, "GET", "/api/v1/goal", None, None).await.status, 404);
+    assert_eq!(call(&app, "GET", "/api/v1/goal", None, None).await.body, Value::Null);
 
     let r =
         call(&app, "PUT", "/api/v1/params", Some(r#"{"t_reversal": [0.21, 0.19]}"#), None).await;
@@ -375,7 +376,9 @@ async fn goal_params_mode_estop_metrics_openapi() {
     let paths = r.body["paths"].as_object().unwrap();
     for p in [
         "/api/v1/status",
-        "/api/v1/plugins/{slot}",
+        "/api/v1/plugins/surface",
+        "/api/v1/plugins/planner",
+        "/api/v1/plugins/controller",
         "/api/v1/goal",
         "/api/v1/estop",
         "/api/v1/push",
@@ -469,9 +472,7 @@ async fn the_dashboard_and_what_it_reads() {
     let heights = grid.body["heights"].as_array().unwrap();
     assert_eq!(heights.len(), 25);
     assert!(heights.iter().all(|h| h.as_f64() == Some(0.0)), "the default ground is flat at 0");
-    for (query, field) in
-        [("n=1", "n"), ("n=201", "n"), ("x0=1&x1=0", "x1"), ("y0=0&y1=1000", "y1")]
-    {
+    for (query, field) in [("n=1", "n"), ("n=201", "n"), ("x0=-2e4", "x0"), ("y0=0&y1=1e5", "y1")] {
         let r = call(&app, "GET", &format!("/api/v1/terrain?{query}"), None, None).await;
         assert_eq!(r.status, 422, "{query}: {}", r.text);
         assert_eq!(r.body["field"], field, "{query}: {}", r.text);
@@ -499,4 +500,55 @@ async fn the_dashboard_and_what_it_reads() {
     }
     assert!((lengths[6] - lengths[7]).abs() < 1e-9, "{lengths:?}");
     assert!(s["robot"]["com_height_target"].as_f64().is_some());
+}
+
+/// `/openapi.json` states the server's own rules (tests/python/test_http_fuzz.py
+/// fuzzes the server against it): one path per plugin slot listing its
+/// plugins, the goal's bounds, the gait parameters' schema, 401 and the
+/// bearer scheme only with a token.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_openapi_document_states_the_rules_the_server_enforces() {
+    use pointfoot_server::api::{GOAL_RANGE, MAX_PUSH_FORCE};
+    for token in [None, Some("tok")] {
+        let (app, _estop) = app(token);
+        let spec = call(&app, "GET", "/openapi.json", None, None).await.body;
+        let paths = spec["paths"].as_object().unwrap();
+        assert!(!paths.contains_key("/api/v1/plugins/{slot}"));
+        for view in app.slots() {
+            let put = &paths[&format!("/api/v1/plugins/{}", view.slot)]["put"];
+            let kinds: Vec<&str> =
+                put["requestBody"]["content"]["application/json"]["schema"]["oneOf"]
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|k| k["properties"]["kind"]["const"].as_str().unwrap())
+                    .collect();
+            let names: Vec<&str> = view.available.iter().map(|p| p.name.as_str()).collect();
+            assert_eq!(kinds, names, "{}", view.slot);
+            assert_eq!(put["responses"].get("401").is_some(), token.is_some());
+            assert_eq!(put.get("security").is_some(), token.is_some());
+        }
+        let goal = &spec["components"]["schemas"]["Goal"]["oneOf"];
+        let point = &goal[0]["properties"]["point"];
+        assert_eq!((point["minItems"].as_u64(), point["maxItems"].as_u64()), (Some(2), Some(2)));
+        assert_eq!(point["items"]["maximum"].as_f64(), Some(GOAL_RANGE));
+        let force = &spec["components"]["schemas"]["PushBody"]["properties"]["force"];
+        assert_eq!(force["items"]["minimum"].as_f64(), Some(-MAX_PUSH_FORCE));
+        let mut gait = app.gait_schema();
+        gait.as_object_mut().unwrap().remove("$schema");
+        let params = &paths["/api/v1/params"];
+        assert_eq!(
+            params["get"]["responses"]["200"]["content"]["application/json"]["schema"],
+            gait
+        );
+        for (path, op) in
+            [("/api/v1/goal", "put"), ("/api/v1/plan", "post"), ("/api/v1/push", "post")]
+        {
+            let r = &paths[path][op]["responses"];
+            for code in ["400", "413", "415", "422"] {
+                assert!(r.get(code).is_some(), "{op} {path} lacks {code}");
+            }
+        }
+        assert!(paths["/api/v1/estop"]["post"].is_object(), "POST /estop is served, so documented");
+    }
 }

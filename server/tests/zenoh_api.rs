@@ -132,7 +132,7 @@ fn every_resource_round_trips() {
     .unwrap();
     assert_eq!(swap["active"]["params"]["slope_x"], 0.05, "{swap}");
 
-    assert_eq!(query(c, "goal", None, None, None).unwrap_err()["status"], 404);
+    assert_eq!(query(c, "goal", None, None, None).unwrap(), Value::Null, "no goal is `null`");
     let goal = query(c, "goal", Some(r#"{"point": [1.0, 0.5]}"#), None, None).unwrap();
     assert_eq!(query(c, "goal", None, None, None).unwrap(), goal);
     assert_eq!(query(c, "goal", None, Some("DELETE"), None).unwrap(), Value::Null);

@@ -536,7 +536,7 @@ def test_the_token_field(page: Page, server: Server) -> None:
     page_wait(
         page, "the request with the token", "document.getElementById('goal-error').textContent === ''", 5
     )
-    assert call(server, "GET", "/api/v1/goal")[0] == 404
+    assert call(server, "GET", "/api/v1/goal") == (200, None)
     # Kept in the browser: a reload has it.
     page.page.reload(wait_until="load")
     page_wait(page, "the live status", "document.getElementById('conn').textContent === 'live'", 15)

@@ -233,11 +233,9 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
 
     // goal
     c(&["goal", "clear"]).ok(&tag("goal clear"));
-    c(&["goal", "get"]).fails(
-        1,
-        &tag("goal get without a goal"),
-        "error: not_found: no goal is set",
-    );
+    let none = c(&["goal", "get"]).ok(&tag("goal get without a goal")).stdout;
+    assert!(none.contains("none"), "{none}");
+    assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal get without a goal")), Value::Null);
     let g = c(&["--json", "goal", "set", "1.5", "-0.5"]).json(&tag("goal set"));
     assert_eq!(g["point"], json!([1.5, -0.5]), "{g}");
     assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal get")), g);
@@ -265,13 +263,13 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
     c(&["goal", "set", "0", "0", "--velocity", "5", "0"]).fails(
         1,
         &tag("goal too fast"),
-        "error: invalid_field: each component must be within ±2 m/s (field velocity)",
+        "error: invalid_field: 5 m/s is outside ±2 m/s (field velocity[0])",
     );
     assert_eq!(c(&["--json", "goal", "get"]).json(&tag("goal kept"))["waypoints"], list);
     assert_eq!(c(&["--json", "goal", "clear"]).json(&tag("goal clear --json")), Value::Null);
     c(&["goal", "set", "1", "1"]).ok(&tag("goal set"));
     assert!(c(&["goal", "clear"]).ok(&tag("goal clear")).stdout.contains("goal cleared"));
-    c(&["goal", "get"]).fails(1, &tag("goal cleared"), "not_found");
+    assert!(c(&["goal", "get"]).ok(&tag("goal cleared")).stdout.contains("none"));
 
     // plugins
     let slots = c(&["--json", "plugins", "list"]).json(&tag("plugins list"));

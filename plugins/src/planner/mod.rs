@@ -266,6 +266,14 @@ pub struct Problem<'a> {
     pub max_iterations: u32,
 }
 
+/// Largest |coordinate| of a request's CoM, stance foot and goal, m: beyond
+/// it a request is a unit error, not a place a robot walks to.
+pub const MAX_REQUEST_POSITION: f64 = 1e4;
+/// Largest |CoM velocity| of a request, m/s: a biped that fast has fallen.
+pub const MAX_REQUEST_SPEED: f64 = 10.0;
+/// Largest |bound| of a request's kinematic limits, m (as the planners' own `step_x`, `step_y`).
+pub const MAX_REQUEST_STEP: f64 = 10.0;
+
 fn finite(field: &'static str, v: f64) -> Result<(), PlanError> {
     if v.is_finite() {
         Ok(())
@@ -274,19 +282,32 @@ fn finite(field: &'static str, v: f64) -> Result<(), PlanError> {
     }
 }
 
+/// Finite and within ±`bound` (`unit` names it in the error).
+fn within(field: &'static str, v: f64, bound: f64, unit: &str) -> Result<(), PlanError> {
+    finite(field, v)?;
+    if v.abs() > bound {
+        return Err(PlanError::InvalidRequest {
+            field,
+            reason: format!("{v} is outside ±{bound} {unit}"),
+        });
+    }
+    Ok(())
+}
+
 impl PlanRequest {
     /// Check ranges that serde cannot (finite numbers, positive times, ordered limits).
     pub fn validate(&self) -> Result<(), PlanError> {
         for (f, v) in [
             ("state.x", self.state.x),
-            ("state.xd", self.state.xd),
             ("state.y", self.state.y),
-            ("state.yd", self.state.yd),
             ("stance[0]", self.stance[0]),
             ("stance[1]", self.stance[1]),
             ("stance[2]", self.stance[2]),
         ] {
-            finite(f, v)?;
+            within(f, v, MAX_REQUEST_POSITION, "m")?;
+        }
+        for (f, v) in [("state.xd", self.state.xd), ("state.yd", self.state.yd)] {
+            within(f, v, MAX_REQUEST_SPEED, "m/s")?;
         }
         if !(0.0..=10.0).contains(&self.time_to_switch) {
             return Err(PlanError::InvalidRequest {
@@ -306,8 +327,8 @@ impl PlanRequest {
         }
         if let Some(l) = self.limits {
             for (f, v) in [("limits.step_x", l.step_x), ("limits.step_y", l.step_y)] {
-                finite(f, v[0])?;
-                finite(f, v[1])?;
+                within(f, v[0], MAX_REQUEST_STEP, "m")?;
+                within(f, v[1], MAX_REQUEST_STEP, "m")?;
                 if v[0] > v[1] {
                     return Err(PlanError::InvalidRequest {
                         field: f,
@@ -317,8 +338,8 @@ impl PlanRequest {
             }
         }
         if let Some(g) = self.goal {
-            finite("goal[0]", g[0])?;
-            finite("goal[1]", g[1])?;
+            within("goal[0]", g[0], MAX_REQUEST_POSITION, "m")?;
+            within("goal[1]", g[1], MAX_REQUEST_POSITION, "m")?;
         }
         Ok(())
     }

@@ -320,13 +320,16 @@ pub fn parse_samples(text: &str) -> Result<Vec<[f64; 3]>, (usize, String)> {
             return Err((k + 1, format!("expected 3 numbers `x y z`, got {}", fields.len())));
         }
         let mut p = [0.0f64; 3];
-        for (v, f) in p.iter_mut().zip(&fields) {
-            *v = f.parse().map_err(|_| (k + 1, format!("`{f}` is not a number")))?;
+        // Errors name the column, never the text: a file named over the API
+        // must not have its content echoed back.
+        for (c, (v, f)) in p.iter_mut().zip(&fields).enumerate() {
+            let column = ["x", "y", "z"][c];
+            *v = f.parse().map_err(|_| (k + 1, format!("{column} is not a number")))?;
             if !v.is_finite() {
-                return Err((k + 1, format!("`{f}` is not finite")));
+                return Err((k + 1, format!("{column} is not finite")));
             }
             if v.abs() > MAX_COORDINATE {
-                return Err((k + 1, format!("`{f}` is beyond ±{MAX_COORDINATE:e} m")));
+                return Err((k + 1, format!("{column} is beyond ±{MAX_COORDINATE:e} m")));
             }
         }
         out.push(p);
@@ -1154,7 +1157,7 @@ mod tests {
     fn bad_files_are_named_with_the_line() {
         let cases = [
             ("short.txt", "0 0 1\n# fine\n0.1 0.2\n", "line 3", "expected 3 numbers"),
-            ("word.txt", "0 0 1\n1 0 1\n0 1 abc\n", "line 3", "`abc` is not a number"),
+            ("word.txt", "0 0 1\n1 0 1\n0 1 abc\n", "line 3", "z is not a number"),
             ("nan.txt", "0 0 1\n\n1 0 NaN\n0 1 1\n", "line 3", "not finite"),
             ("inf.txt", "0,0,1\n1,inf,1\n", "line 2", "not finite"),
             ("far.txt", "0 0 1\n1 0 1\n0 1 2e7\n", "line 3", "beyond"),

@@ -126,7 +126,8 @@ fn every_route_round_trips_over_http_and_zenoh() {
     let goal = put("/api/v1/goal", r#"{"point": [1.0, 0.2], "velocity": [0.1, 0.0]}"#);
     assert_eq!(zq("goal", None, None), goal);
     assert_eq!(zq("goal", None, Some("DELETE")), Value::Null);
-    assert_eq!(server.http("GET", "/api/v1/goal", None, None).0, 404);
+    assert_eq!(server.get("/api/v1/goal"), Value::Null);
+    assert_eq!(zq("goal", None, None), Value::Null);
     let goal = zq(
         "goal",
         Some(
@@ -219,7 +220,7 @@ fn every_route_round_trips_over_http_and_zenoh() {
     assert!(text.as_str().unwrap().contains("\npointfoot_pushes_total 2\n"), "{text}");
     let (code, openapi) = server.http("GET", "/openapi.json", None, None);
     assert_eq!(code, 200);
-    assert!(openapi.contains("/api/v1/plugins/{slot}"));
+    assert!(openapi.contains("/api/v1/plugins/controller"));
     // Telemetry: server-sent events; read a few and hang up.
     let mut s = std::net::TcpStream::connect(("127.0.0.1", server.http)).unwrap();
     s.set_read_timeout(Some(Duration::from_secs(5))).unwrap();
@@ -292,7 +293,7 @@ fn bad_inputs_are_4xx_change_nothing_and_a_token_guards_mutations() {
     }
     assert_eq!(server.get("/api/v1/plugins"), before);
     assert_eq!(server.get("/api/v1/params"), params);
-    assert_eq!(server.http("GET", "/api/v1/goal", None, None).0, 404);
+    assert_eq!(server.get("/api/v1/goal"), Value::Null);
     assert_eq!(server.get("/api/v1/mode")["phase"], "held");
 
     // Without the token (or with a wrong one) every mutation is 401, over both transports.

@@ -13,7 +13,6 @@ import abc
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeVar
 
-from .errors import NotFound
 from .types import GaitParams, Goal, ModeView, PlanOutcome, SlotView, Status, SwapResult
 
 _C = TypeVar("_C", bound="Client")
@@ -101,11 +100,9 @@ class Client(abc.ABC):
         return SlotView.from_json(self._request("GET", f"plugins/{slot}"))
 
     def goal(self) -> Goal | None:
-        """The goal, or ``None`` when none is set (the server's 404 on this route means just that)."""
-        try:
-            return Goal.from_json(self._request("GET", "goal"))
-        except NotFound:
-            return None
+        """The goal, or ``None`` when none is set (the server answers ``null``)."""
+        body = self._request("GET", "goal")
+        return None if body is None else Goal.from_json(body)
 
     def params(self) -> GaitParams:
         """The gait parameters of the walking state machine."""

@@ -51,7 +51,7 @@ class Unauthorized(PointfootError):
 
 
 class NotFound(PointfootError):
-    """404: no such resource, slot, plugin, or no goal set."""
+    """404: no such resource, slot or plugin."""
 
 
 class Conflict(PointfootError):
