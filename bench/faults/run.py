@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Faults while walking, long versions (docs/reliability.md).
+"""Faults and load while walking, long versions (docs/reliability.md).
 
 The server and the bridge run as separate release processes on loopback,
 real time, Hume walking on flat ground. Standard library only.
@@ -8,6 +8,8 @@ real time, Hume walking on flat ground. Standard library only.
     python3 bench/faults/run.py perfect [--steps 500] [--repeat N] # the same walk on a perfect link
     python3 bench/faults/run.py sweep  [--seconds 60]     # heavier faults: where it stops walking
     python3 bench/faults/run.py bridge-kill [--trials 20] # safe-mode latency after the bridge dies
+    python3 bench/faults/run.py load [--seconds 60] [--clients 200] [--streams 50] [--stalled 10]
+        # HTTP clients and SSE streams (some never read) against an embedded walking robot
 
 `--stale-timeout S` sets the server's control.stale_timeout (default 10 ms).
 Each prints one JSON line per run and a table at the end.
@@ -28,6 +30,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 BIN = os.environ.get("POINTFOOT_BIN", os.path.join(ROOT, "target", "release", "pointfoot"))
 ROBOT = os.path.join(ROOT, "deploy", "robots", "hume", "hume.toml")
 PACER = os.path.join(os.path.dirname(BIN), "examples", "pacer")
+HTTP_LOAD = os.path.join(os.path.dirname(BIN), "examples", "http_load")
 # control.stale_timeout of the server, s (None: its default, 10 ms).
 STALE_TIMEOUT = None
 
@@ -234,6 +237,68 @@ def bridge_kill(trials):
           f"every trial back to held: {all(r['back_to'] == 'held' and not r['walking_after'] for r in rows)}")
 
 
+def rss_kib(pid):
+    with open(f"/proc/{pid}/status") as f:
+        return int(next(line for line in f if line.startswith("VmRSS:")).split()[1])
+
+
+def load(clients, streams, stalled, seconds):
+    """`clients` keep-alive status pollers and `streams` telemetry streams (the
+    first `stalled` never read) for `seconds` against `pointfoot serve` with its
+    embedded robot walking in real time; the server's RSS every second."""
+    if not os.path.exists(HTTP_LOAD):
+        sys.exit(f"{HTTP_LOAD} is missing: cargo build --release -p pointfoot --example http_load")
+    with tempfile.TemporaryDirectory() as tmp:
+        port, zport = free_port(), free_port()
+        cfg = os.path.join(tmp, "server.toml")
+        with open(cfg, "w") as f:
+            if STALE_TIMEOUT:
+                f.write(f"[control]\nstale_timeout = {STALE_TIMEOUT}\n")
+        server = subprocess.Popen(
+            [BIN, "serve", "--config", cfg, "--http", f"127.0.0.1:{port}",
+             "--zenoh-listen", f"tcp/127.0.0.1:{zport}"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            wait(port, "the posture", lambda s: s["mode"] == "active" and s["phase"] == "held"
+                 and s["robot"]["time"] > 2.5, 60)
+            put(port, "/api/v1/mode", {"mode": "start"})
+            s0 = wait(port, "walking", lambda s: s["steps"] >= 3 or s.get("fall"), 60)
+            falls0 = metric(get(port, "/metrics"), "pointfoot_falls_total")
+            pacer = Pacer(seconds)
+            gen = subprocess.Popen(
+                [HTTP_LOAD, "--addr", f"127.0.0.1:{port}", "--clients", str(clients), "--sse", str(streams),
+                 "--stalled", str(stalled), "--seconds", str(seconds), "--threads", "1"],
+                stdout=subprocess.PIPE, text=True)
+            time.sleep(2)
+            rss = []
+            while gen.poll() is None:
+                rss.append(rss_kib(server.pid))
+                time.sleep(1)
+            gl = json.loads(gen.stdout.read().strip().splitlines()[-1])["http_load"]
+            machine = pacer.result(True)
+            s1 = get(port, "/api/v1/status")
+            falls = metric(get(port, "/metrics"), "pointfoot_falls_total") - falls0
+        finally:
+            if server.poll() is None:
+                server.send_signal(signal.SIGKILL)
+                server.wait()
+    misses = s1["ticks"]["deadline_misses"] - s0["ticks"]["deadline_misses"]
+    row = {"clients": clients, "streams": streams, "stalled": stalled, "seconds": round(gl["seconds"], 1),
+           "requests": gl["requests"], "rps": round(gl["rps"]), "errors": gl["errors"], "non_200": gl["non_200"],
+           "p50_us": round(gl["p50_us"]), "p99_us": round(gl["p99_us"]), "max_us": round(gl["max_us"]),
+           "sse_events": gl["sse"]["events"], "sse_min_events": gl["sse"]["min_events"],
+           "sse_errors": gl["sse"]["errors"], "steps": s1["steps"] - s0["steps"], "falls": falls,
+           "walking": s1["walking"], "deadline_misses": misses, **machine,
+           "rss_kib_first": rss[0], "rss_kib_last": rss[-1], "rss_kib_max": max(rss)}
+    print(json.dumps(row), flush=True)
+    print(f"\n{clients} HTTP clients + {streams} SSE streams ({stalled} never read), {row['seconds']} s: "
+          f"{row['requests']} requests ({row['rps']} req/s, p99 {row['p99_us']} µs), errors {row['errors']}, "
+          f"non-200 {row['non_200']}; reading streams got ≥ {row['sse_min_events']} events each; "
+          f"{row['steps']} steps, {falls:.0f} falls, walking {s1['walking']}; deadline misses {misses} "
+          f"(empty paced loop beside it: {machine.get('pacer_misses')}); server RSS {rss[0]} → {rss[-1]} KiB "
+          f"(max {max(rss)})")
+
+
 def table(rows):
     cols = ["loss", "spike_probability", "spike_ms", "steps", "walking_s", "fell", "safe_entries",
             "safe_reason", "safe_after_fresh_ms", "ended_in", "deadline_misses",
@@ -247,7 +312,10 @@ def table(rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill"])
+    ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill", "load"])
+    ap.add_argument("--clients", type=int, default=200)
+    ap.add_argument("--streams", type=int, default=50)
+    ap.add_argument("--stalled", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=1)
     ap.add_argument("--stale-timeout", type=float, help="the server's control.stale_timeout, s")
     ap.add_argument("--steps", type=int, default=500)
@@ -260,6 +328,9 @@ def main():
         sys.exit(f"{BIN} is missing: cargo build --release --bin pointfoot")
     if a.what == "bridge-kill":
         bridge_kill(a.trials)
+        return
+    if a.what == "load":
+        load(a.clients, a.streams, a.stalled, a.seconds)
         return
     if a.what == "lossy":
         runs = [(0.05, 0.01, 2.0, None, a.steps)] * a.repeat

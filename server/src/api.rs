@@ -144,8 +144,8 @@ fn finite(field: &str, v: &[f64]) -> Result<(), FieldError> {
 pub const GOAL_RANGE: f64 = pointfoot_plugins::planner::MAX_REQUEST_POSITION;
 /// Largest goal speed on each axis, m/s.
 pub const GOAL_SPEED: f64 = 2.0;
-/// Most waypoints in one goal.
-pub const MAX_WAYPOINTS: usize = 10_000;
+/// Most waypoints in one goal (as many as fit in a body, [`BODY_LIMIT`](crate::http::BODY_LIMIT)).
+pub const MAX_WAYPOINTS: usize = 1_000;
 
 /// A finite goal position within [`GOAL_RANGE`] of the origin on each axis.
 fn position(field: &str, p: &[f64]) -> Result<(), FieldError> {

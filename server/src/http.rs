@@ -420,10 +420,8 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
 
 #[derive(Debug, OpenApi)]
 #[openapi(
-    info(
-        title = "Pointfoot control server",
-        description = "Goals, status, plugin swaps and e-stop for a point-foot biped."
-    ),
+    // The description, with the body limit, is `openapi::document`'s.
+    info(title = "Pointfoot control server"),
     paths(
         status,
         plugins,

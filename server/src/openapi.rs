@@ -22,6 +22,10 @@ use pointfoot_plugins::planner::{MAX_REQUEST_SPEED, MAX_REQUEST_STEP};
 /// The whole document: `base` (utoipa's) with the server's rules added.
 pub fn document(base: utoipa::openapi::OpenApi, app: &App) -> Value {
     let mut doc = serde_json::to_value(base).unwrap_or_default();
+    doc["info"]["description"] = json!(format!(
+        "Goals, status, plugin swaps and e-stop for a point-foot biped. Request bodies are at most {} KiB (413 beyond).",
+        crate::http::BODY_LIMIT / 1024
+    ));
     schemas(&mut doc, app);
     plugin_paths(&mut doc, app);
     gait_paths(&mut doc, app);
