@@ -317,6 +317,8 @@ pub struct App {
     estop_engaged: AtomicBool,
     link: Arc<dyn LinkMonitor>,
     pub token: Option<String>,
+    /// The observer's token: reads only (`http.read_token`).
+    pub read_token: Option<String>,
     started: Instant,
     pub counters: Counters,
     planning: PlanningWorker,
@@ -413,6 +415,7 @@ impl App {
             estop_engaged: AtomicBool::new(false),
             link,
             token,
+            read_token: None,
             started: Instant::now(),
             counters: Counters::default(),
             planning: PlanningWorker::new(),
@@ -778,6 +781,11 @@ impl App {
         self.log_event("swap", serde_json::json!({"slot": slot, "active": &active}));
         self.save_state();
         Ok(SwapResult { result: "applied".into(), slot: slot.into(), active })
+    }
+
+    /// With a read token, reading the API needs it (or the API token).
+    pub fn set_read_token(&mut self, token: Option<String>) {
+        self.read_token = token;
     }
 
     /// Keeps the configuration in `path` from now on (and writes it now).

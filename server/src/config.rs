@@ -109,11 +109,19 @@ pub struct HttpSection {
     pub bind: String,
     /// Bearer token required by mutating routes; empty: no auth.
     pub api_token: String,
+    /// The observer's token: with it set, reading the API (status, plugins,
+    /// telemetry, metrics …) needs this token or `api_token`, and this one
+    /// changes nothing. Empty: reads are open. Needs `api_token`.
+    pub read_token: String,
 }
 
 impl Default for HttpSection {
     fn default() -> Self {
-        HttpSection { bind: "127.0.0.1:8080".into(), api_token: String::new() }
+        HttpSection {
+            bind: "127.0.0.1:8080".into(),
+            api_token: String::new(),
+            read_token: String::new(),
+        }
     }
 }
 
@@ -130,6 +138,8 @@ pub struct ControlSection {
     pub plan_deadline: f64,
     /// SCHED_FIFO priority of the control thread in real-time timing (1-99; 0: off).
     pub rt_priority: u8,
+    /// Healthy samples the loop waits for in safe mode before it leaves it, s.
+    pub safe_exit: f64,
 }
 
 impl Default for ControlSection {
@@ -140,6 +150,7 @@ impl Default for ControlSection {
             max_joint_speed: 100.0,
             plan_deadline: 0.02,
             rt_priority: 80,
+            safe_exit: 0.5,
         }
     }
 }
@@ -287,6 +298,16 @@ impl ServeConfig {
                 format!("{} s is outside [0.0001, 1]", c.plan_deadline),
             );
         }
+        let h = &self.http;
+        if !h.read_token.is_empty() && (h.api_token.is_empty() || h.read_token == h.api_token) {
+            return err(
+                "http.read_token",
+                "needs an `http.api_token`, and must differ from it (a read token that could also write is no observer)".into(),
+            );
+        }
+        if !(c.safe_exit.is_finite() && (0.0..=10.0).contains(&c.safe_exit)) {
+            return err("control.safe_exit", format!("{} s is outside [0, 10]", c.safe_exit));
+        }
         if c.rt_priority > 99 {
             return err("control.rt_priority", format!("{} is outside [0, 99]", c.rt_priority));
         }
@@ -341,6 +362,7 @@ impl ServeConfig {
             max_joint_speed: self.control.max_joint_speed,
             rt_priority: self.control.rt_priority,
             lockstep_plan_delay: self.control.plan_deadline,
+            safe_exit_ticks: (self.control.safe_exit / self.control.period).round() as u32,
         }
     }
 
@@ -370,6 +392,10 @@ mod tests {
         assert_eq!(e.to_string(), "s.toml: control.period: 5 s is outside [0.0001, 0.1]");
         let e = ServeConfig::from_toml_str("[http]\nbind = \"localhost\"\n", "s.toml").unwrap_err();
         assert_eq!(e.key, "http.bind");
+        for http in ["read_token = \"r\"", "api_token = \"a\"\nread_token = \"a\""] {
+            let e = ServeConfig::from_toml_str(&format!("[http]\n{http}\n"), "s.toml").unwrap_err();
+            assert_eq!(e.key, "http.read_token", "{http}");
+        }
         let e = ServeConfig::from_toml_str("[contrl]\n", "s.toml").unwrap_err();
         assert!(e.reason.contains("unknown field `contrl`"), "{e}");
         let documented =

@@ -3,7 +3,11 @@
 //!
 //! Every error is JSON `{error, detail, field?}` with its 4xx/5xx code.
 //! Bodies are limited in size; with an API token configured, every mutating
-//! route (PUT, POST, DELETE) needs `Authorization: Bearer TOKEN`.
+//! route (PUT, POST, DELETE) needs `Authorization: Bearer TOKEN`. With a read
+//! token too (the observer's), reading `/api/...` and `/metrics` needs one of
+//! the two (as a header, or `?access_token=` for an `EventSource`), and the
+//! read token's mutations are 403. The page, its files and `/openapi.json`
+//! stay open.
 
 use std::convert::Infallible;
 
@@ -103,6 +107,23 @@ pub fn parse_json<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, ApiError> {
     })
 }
 
+/// The bearer token of a request: the `Authorization` header, or for a read
+/// the `access_token` query parameter (RFC 6750 §2.3: an `EventSource`
+/// cannot set headers).
+fn bearer(headers: &HeaderMap, req: &Request, read: bool) -> Option<String> {
+    let header = headers
+        .get(header::AUTHORIZATION)
+        .and_then(|v| v.to_str().ok())
+        .and_then(|v| v.strip_prefix("Bearer "))
+        .map(str::to_owned);
+    let query = || {
+        let Query(mut q) =
+            Query::<std::collections::HashMap<String, String>>::try_from_uri(req.uri()).ok()?;
+        q.remove("access_token")
+    };
+    header.or_else(|| if read { query() } else { None })
+}
+
 async fn require_token(
     State(app): State<Arc<App>>,
     headers: HeaderMap,
@@ -111,24 +132,46 @@ async fn require_token(
 ) -> Response {
     app.counters.http_requests.fetch_add(1, Ordering::Relaxed);
     let mutating = !matches!(*req.method(), Method::GET | Method::HEAD | Method::OPTIONS);
-    if let (true, Some(token)) = (mutating, app.token.as_deref()) {
-        let given = headers
-            .get(header::AUTHORIZATION)
-            .and_then(|v| v.to_str().ok())
-            .and_then(|v| v.strip_prefix("Bearer "));
-        if !given.is_some_and(|g| constant_time_eq(g.as_bytes(), token.as_bytes())) {
-            app.counters.http_unauthorized.fetch_add(1, Ordering::Relaxed);
-            if let Some(held) = app.counters.rejection_log.allow() {
-                tracing::warn!(method = %req.method(), path = %req.uri().path(), held_back = held, "HTTP request refused: no valid token");
-            }
-            return ApiError::new(
+    let path = req.uri().path();
+    let guarded_read = path.starts_with("/api/") || path == "/metrics";
+    let is = |given: Option<&str>, token: Option<&str>| {
+        given.zip(token).is_some_and(|(g, t)| constant_time_eq(g.as_bytes(), t.as_bytes()))
+    };
+    let given = bearer(&headers, &req, !mutating);
+    let given = given.as_deref();
+    let (write, read) = (app.token.as_deref(), app.read_token.as_deref());
+    let refusal = if mutating && write.is_some() && !is(given, write) {
+        Some(if is(given, read) {
+            ApiError::new(
+                403,
+                "forbidden",
+                "the read token changes nothing: use the API token",
+                None,
+            )
+        } else {
+            ApiError::new(
                 401,
                 "unauthorized",
                 "this route needs `Authorization: Bearer <token>`",
                 None,
             )
-            .into_response();
+        })
+    } else if !mutating && guarded_read && read.is_some() && !is(given, read) && !is(given, write) {
+        Some(ApiError::new(
+            401,
+            "unauthorized",
+            "reading needs `Authorization: Bearer <token>` (the read or the API token)",
+            None,
+        ))
+    } else {
+        None
+    };
+    if let Some(e) = refusal {
+        app.counters.http_unauthorized.fetch_add(1, Ordering::Relaxed);
+        if let Some(held) = app.counters.rejection_log.allow() {
+            tracing::warn!(method = %req.method(), path = %req.uri().path(), held_back = held, status = e.status, "HTTP request refused: no valid token");
         }
+        return e.into_response();
     }
     next.run(req).await
 }
@@ -304,6 +347,9 @@ async fn post_push(
 struct TelemetryQuery {
     /// Events per second, 1..=200 (default 20).
     rate_hz: Option<f64>,
+    /// The bearer token, for an `EventSource` (read by `require_token`).
+    #[serde(rename = "access_token")]
+    _access_token: Option<String>,
 }
 
 #[utoipa::path(get, path = "/api/v1/telemetry", params(("rate_hz" = Option<f64>, Query, description = "events per second, 1 to 200 (default 20)")),
@@ -354,6 +400,9 @@ struct TerrainQuery {
     y0: Option<f64>,
     y1: Option<f64>,
     n: Option<usize>,
+    /// The bearer token in the query (read by `require_token`).
+    #[serde(rename = "access_token")]
+    _access_token: Option<String>,
 }
 
 /// Largest side of a terrain grid.

@@ -31,7 +31,7 @@ pub fn document(base: utoipa::openapi::OpenApi, app: &App) -> Value {
     gait_paths(&mut doc, app);
     estop_post(&mut doc);
     query_bounds(&mut doc);
-    error_answers(&mut doc, app.token.is_some());
+    error_answers(&mut doc, app.token.is_some(), app.read_token.is_some());
     doc
 }
 
@@ -255,8 +255,9 @@ fn query_bounds(doc: &mut Value) {
 
 /// The answers any route can give besides its own: a malformed or wrongly
 /// typed body or query (400, 413, 415, 422) and, with a token configured,
-/// 401 on every mutating route, which then also names the bearer scheme.
-fn error_answers(doc: &mut Value, token: bool) {
+/// 401 on every mutating route, which then also names the bearer scheme;
+/// with a read token, 401 on every read and 403 for its mutations.
+fn error_answers(doc: &mut Value, token: bool, read_token: bool) {
     let error = |text: &str| json!({"description": text, "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}});
     if token {
         doc["components"]["securitySchemes"] =
@@ -280,12 +281,15 @@ fn error_answers(doc: &mut Value, token: bool) {
                 answers.push(("400", "the query does not parse"));
                 answers.push(("422", "a field breaks a rule; `field` names it"));
             }
-            if mutating && token {
+            if (mutating && token) || (!mutating && read_token) {
                 answers.push(("401", "no valid `Authorization: Bearer` token"));
                 op["security"] = json!([{"bearer": []}]);
             }
+            if mutating && read_token {
+                answers.push(("403", "the read token changes nothing"));
+            }
             let Some(r) = op["responses"].as_object_mut() else { continue };
-            if !token {
+            if !(token && mutating || read_token && !mutating) {
                 r.remove("401");
             }
             for (code, text) in answers {

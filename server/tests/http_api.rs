@@ -552,3 +552,41 @@ async fn the_openapi_document_states_the_rules_the_server_enforces() {
         assert!(paths["/api/v1/estop"]["post"].is_object(), "POST /estop is served, so documented");
     }
 }
+
+/// The observer: with a read token, reads need it or the API token (a
+/// header, or `access_token` in the query for an `EventSource`), its
+/// mutations are 403 and change nothing; the page and the document stay open.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_read_token_reads_and_changes_nothing() {
+    let (app, _estop) = common::app_with(common::hume(), Some("write"), Some("read"));
+    for path in ["/api/v1/status", "/api/v1/plugins", "/api/v1/goal", "/metrics"] {
+        assert_eq!(call(&app, "GET", path, None, None).await.status, 401, "{path}");
+        assert_eq!(call(&app, "GET", path, None, Some("wrong")).await.status, 401, "{path}");
+        assert_eq!(call(&app, "GET", path, None, Some("read")).await.status, 200, "{path}");
+        assert_eq!(call(&app, "GET", path, None, Some("write")).await.status, 200, "{path}");
+    }
+    for path in ["/", "/openapi.json"] {
+        assert_eq!(call(&app, "GET", path, None, None).await.status, 200, "{path}");
+    }
+    let q = "/api/v1/terrain?n=4&access_token=read";
+    assert_eq!(call(&app, "GET", q, None, None).await.status, 200);
+    let q = "/api/v1/terrain?n=4&access_token=nope";
+    assert_eq!(call(&app, "GET", q, None, None).await.status, 401);
+    let goal = Some(r#"{"point": [1.0, 0.0]}"#);
+    let r = call(&app, "PUT", "/api/v1/goal", goal, Some("read")).await;
+    assert_eq!(
+        (r.status.as_u16(), r.body["error"].as_str()),
+        (403, Some("forbidden")),
+        "{}",
+        r.text
+    );
+    // A token in the query never authorizes a mutation.
+    let r = call(&app, "PUT", "/api/v1/goal?access_token=write", goal, None).await;
+    assert_eq!(r.status, 401, "{}", r.text);
+    assert_eq!(call(&app, "GET", "/api/v1/goal", None, Some("read")).await.body, Value::Null);
+    assert_eq!(call(&app, "PUT", "/api/v1/goal", goal, Some("write")).await.status, 200);
+    let spec = call(&app, "GET", "/openapi.json", None, None).await.body;
+    let status = &spec["paths"]["/api/v1/status"]["get"];
+    assert!(status["responses"]["401"].is_object() && status["security"].is_array(), "{status}");
+    assert!(spec["paths"]["/api/v1/goal"]["put"]["responses"]["403"].is_object());
+}

@@ -227,7 +227,8 @@ fn recording_allocates_nothing_on_the_control_thread() {
     wait_for(&mut handle, "safe mode", |s| matches!(s.mode, LoopMode::Safe(_)));
     link.store(HEALTHY, Ordering::Release);
     wait_for(&mut handle, "recovery", |s| s.mode == LoopMode::Active);
-    let end = wait_for(&mut handle, "another second", |s| s.time >= t0 + 1.0);
+    // Past the half second the loop waits in safe mode on healthy samples.
+    let end = wait_for(&mut handle, "another 1.6 s", |s| s.time >= t0 + 1.6);
     let allocs = RT_ALLOCS.load(Ordering::Relaxed) - allocs0;
     let frees = RT_FREES.load(Ordering::Relaxed) - frees0;
     handle.stop();

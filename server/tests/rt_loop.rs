@@ -86,7 +86,10 @@ fn safe_mode_on_a_stale_insane_or_lost_link_and_back() {
         assert!(damped.load(Ordering::Relaxed) > damped_before, "damping was not commanded");
         link.store(HEALTHY, Ordering::Release);
         let t0 = s.time;
-        wait_for(&mut handle, "recovery", |s| s.mode == LoopMode::Active && s.time > t0 + 0.05);
+        let back = wait_for(&mut handle, "recovery", |s| s.mode == LoopMode::Active);
+        // Left only after `safe_exit_ticks` (500) healthy ticks, 1 ms each.
+        assert!(back.time - t0 >= 0.5 - 1e-9, "{fault}: left safe mode {} s after", back.time - t0);
+        assert_eq!(back.safe_entries, entries + 1);
     }
     handle.stop();
 }

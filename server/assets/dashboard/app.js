@@ -26,7 +26,8 @@
   async function api(method, path, body) {
     const headers = {};
     const token = $('token').value.trim();
-    if (token && method !== 'GET') headers.Authorization = 'Bearer ' + token;
+    // Reads too: a server with an observer's read token wants one on every request.
+    if (token) headers.Authorization = 'Bearer ' + token;
     if (body !== undefined) headers['Content-Type'] = 'application/json';
     const ctrl = new AbortController();
     const timer = setTimeout(() => ctrl.abort(), 10000);
@@ -51,6 +52,7 @@
     const d = r.data || {};
     let t = (d.error ? d.error + ': ' : '') + (d.detail || ('HTTP ' + r.status));
     if (r.status === 401) t += ' (set the API token below)';
+    if (r.status === 403) t += ' (this is the read token: set the API token below)';
     return t;
   }
 
@@ -102,7 +104,10 @@
 
   function openStream() {
     if (es) es.close();
-    es = new EventSource(url(`api/v1/telemetry?rate_hz=${RATE_HZ}`));
+    // An EventSource cannot send headers: the token goes in the query.
+    const token = $('token').value.trim();
+    const auth = token ? `&access_token=${encodeURIComponent(token)}` : '';
+    es = new EventSource(url(`api/v1/telemetry?rate_hz=${RATE_HZ}${auth}`));
     es.addEventListener('status', (ev) => {
       let s;
       try { s = JSON.parse(ev.data); } catch (_) { return; }

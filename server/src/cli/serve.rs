@@ -29,6 +29,9 @@ pub struct ServeArgs {
     /// Bearer token for mutating routes, overriding `http.api_token`.
     #[arg(long, env = "POINTFOOT_API_TOKEN", value_name = "TOKEN", hide_env_values = true)]
     api_token: Option<String>,
+    /// The observer's token (reads only), overriding `http.read_token`.
+    #[arg(long, env = "POINTFOOT_READ_TOKEN", value_name = "TOKEN", hide_env_values = true)]
+    read_token: Option<String>,
     /// Where the robot is: `embedded` (simulated, in this process) or `external` (over Zenoh).
     #[arg(long, value_enum, value_name = "MODE")]
     bridge: Option<BridgeArg>,
@@ -94,6 +97,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     if let Some(token) = args.api_token {
         cfg.http.api_token = token;
+    }
+    if let Some(token) = args.read_token {
+        cfg.http.read_token = token;
     }
     if let Some(b) = args.bridge {
         cfg.bridge.mode = match b {
@@ -204,6 +210,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         config: {
             let mut shown = cfg.clone();
             shown.http.api_token = String::new();
+            shown.http.read_token = String::new();
             serde_json::to_value(&shown)?
         },
     };
@@ -229,6 +236,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
     app.set_lockstep(lockstep);
     app.set_gait_initial(gait);
+    app.set_read_token((!cfg.http.read_token.is_empty()).then(|| cfg.http.read_token.clone()));
     app.set_terrain(terrain_spec, world);
     if let Some(r) = recorder {
         app.set_recorder(r);

@@ -80,6 +80,11 @@ pub struct LoopConfig {
     /// Lockstep: robot time from a plan request to the tick that applies its
     /// reply (the loop waits for the reply there), s.
     pub lockstep_plan_delay: f64,
+    /// Healthy ticks the loop waits in safe mode before it leaves it: a link
+    /// that stalls again and again is then held in safe mode, not entered
+    /// and left at every stall. Counted in ticks, so lockstep stays
+    /// reproducible.
+    pub safe_exit_ticks: u32,
 }
 
 impl Default for LoopConfig {
@@ -90,6 +95,7 @@ impl Default for LoopConfig {
             max_joint_speed: 100.0,
             rt_priority: 0,
             lockstep_plan_delay: 0.02,
+            safe_exit_ticks: 500,
         }
     }
 }
@@ -440,6 +446,7 @@ pub fn spawn_stack(
         mode: LoopMode::Starting,
         safe_entries: 0,
         safe_entry_after_fresh: 0.0,
+        healthy_in_safe: 0,
         last_fresh: Instant::now(),
         ticks: 0,
         delivered: 0,
@@ -506,6 +513,8 @@ struct ControlLoop {
     mode: LoopMode,
     safe_entries: u64,
     safe_entry_after_fresh: f64,
+    /// Healthy ticks in a row since the last unhealthy one, in safe mode.
+    healthy_in_safe: u32,
     last_fresh: Instant,
     ticks: u64,
     /// Id of the last plan reply handed to the state machine.
@@ -577,22 +586,35 @@ impl ControlLoop {
             {
                 Err(SafeReason::StaleState)
             }
+            // A sample late by less than the stale timeout is tolerated,
+            // in safe mode too: it neither ends nor restarts the wait below.
             Ok(Link::Stale { .. }) => match self.mode {
-                LoopMode::Active => Ok(()),
+                LoopMode::Active | LoopMode::Safe(_) => Ok(()),
                 LoopMode::Starting => return false,
-                LoopMode::Safe(reason) => Err(reason),
             },
         };
         if let Err(reason) = healthy {
             self.enter_safe(reason, now);
             return false;
         }
+        if matches!(self.mode, LoopMode::Safe(_)) {
+            self.healthy_in_safe = self.healthy_in_safe.saturating_add(1);
+            if self.healthy_in_safe <= self.config.safe_exit_ticks {
+                self.command.torque.fill(0.0);
+                self.hardware.damp();
+                return false;
+            }
+        }
         if self.mode != LoopMode::Active {
             match self.mode {
-                // A robot on its own feet that the loop only damped does not
-                // resume its walk: the harness catches it. Held (or being
+                // A robot the loop only damped does not resume its walk, nor
+                // a hand-over half done: the harness catches it, and start-up
+                // begins again on the next `mode start`. Held (or being
                 // lowered in the harness), it carries on.
-                LoopMode::Safe(_) if self.stack.machine().phase().is_walking() => {
+                LoopMode::Safe(_)
+                    if self.stack.machine().phase().is_walking()
+                        || self.stack.machine().phase() == Phase::Handover =>
+                {
                     let _ = self.stack.command(ModeCommand::Hold);
                 }
                 LoopMode::Safe(_) => {}
@@ -640,6 +662,7 @@ impl ControlLoop {
 
     fn enter_safe(&mut self, reason: SafeReason, now: Instant) {
         let entering = !matches!(self.mode, LoopMode::Safe(_));
+        self.healthy_in_safe = 0;
         if entering {
             self.safe_entries += 1;
             self.safe_entry_after_fresh = now.duration_since(self.last_fresh).as_secs_f64();

@@ -67,6 +67,15 @@ pub fn app(token: Option<&str>) -> (Arc<App>, Arc<RecordingSink>) {
 
 /// An app serving `robot` (held legs, a posture controller in the slot).
 pub fn app_for(robot: Robot, token: Option<&str>) -> (Arc<App>, Arc<RecordingSink>) {
+    app_with(robot, token, None)
+}
+
+/// The same, with an observer's read token.
+pub fn app_with(
+    robot: Robot,
+    token: Option<&str>,
+    read_token: Option<&str>,
+) -> (Arc<App>, Arc<RecordingSink>) {
     let (hw, _, _) = HeldLegs::new(robot.clone());
     let ctrl = JointImpedance::new(JointImpedanceParams::default()).unwrap();
     let handle =
@@ -84,6 +93,8 @@ pub fn app_for(robot: Robot, token: Option<&str>) -> (Arc<App>, Arc<RecordingSin
         None,
     )
     .unwrap();
+    let mut app = app;
+    app.set_read_token(read_token.map(str::to_owned));
     let app = Arc::new(app);
     app.start_service().unwrap();
     (app, estop)
