@@ -19,7 +19,6 @@ import math
 import os
 import queue
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
@@ -33,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from loopback import free_port
 import zenoh
 from pointfoot_client import (
     Client,
@@ -63,12 +63,6 @@ G = 9.81
 # flaky. The fallback path is tested by killing the planner, not by lateness.
 PLAN_DEADLINE_S = 0.25
 
-
-def free_port() -> int:
-    """A TCP port free on 127.0.0.1 now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass
@@ -369,7 +363,7 @@ def test_bad_goal_is_invalid_field(client: Client) -> None:
     client.clear_goal()
     with pytest.raises(InvalidField) as e:
         client.set_goal(1.0, 0.0, velocity=[3.0, 0.0])  # over ±2 m/s
-    assert e.value.field == "velocity"
+    assert e.value.field == "velocity[0]"
     with pytest.raises(InvalidField) as e:
         client.set_goal(waypoints=[(1.0, 0.0, 0.0), (1.0, 1.0, 0.0)])  # times not increasing
     assert e.value.field == "waypoints[1].t"

@@ -32,7 +32,6 @@ import os
 import re
 import shutil
 import signal
-import socket
 import subprocess
 import tempfile
 import time
@@ -44,6 +43,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from loopback import free_port
 
 ROOT = Path(__file__).resolve().parents[2]
 BIN = os.environ.get("POINTFOOT_BIN", str(ROOT / "target" / "debug" / "pointfoot"))
@@ -70,12 +70,6 @@ PLAN_DEADLINE_S = 0.25
 WALK_TIMEOUT_S = 60.0
 VIEWPORT = {"width": 1600, "height": 1000}
 
-
-def free_port() -> int:
-    """A TCP port free on 127.0.0.1 now (the OS picks it)."""
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 @dataclass

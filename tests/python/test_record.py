@@ -18,7 +18,6 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import time
 import urllib.request
@@ -26,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from loopback import free_port
 from mcap.reader import make_reader
 from mcap.stream_reader import StreamReader
 from mcap.records import Message
@@ -104,11 +104,6 @@ def test_a_recorded_walk_has_every_channel_and_one_message_per_tick(tmp_path: Pa
     phases = [m["phase"] for m in messages["/phase"]]
     assert "lift" in phases and "land" in phases
 
-
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
 
 
 def start_server(tmp: Path, log: Path) -> tuple[subprocess.Popen[bytes], str]:
