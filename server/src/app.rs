@@ -1090,24 +1090,38 @@ impl App {
             "1 while the loop is in safe mode.",
             f64::from(u8::from(matches!(s.mode, crate::rt::LoopMode::Safe(_)))),
         );
-        metric(
-            "plugin_swaps_total",
-            "counter",
-            "Plugin swaps applied.",
-            c.swaps_applied.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "plugin_swaps_refused_total",
-            "counter",
-            "Plugin swaps refused.",
-            c.swaps_refused.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "pushes_total",
-            "counter",
-            "Pushes sent to the simulated robot.",
-            c.pushes.load(Ordering::Relaxed) as f64,
-        );
+        // The plain counters: name, help, value.
+        let counters: [(&str, &str, &AtomicU64); 10] = [
+            ("plugin_swaps_total", "Plugin swaps applied.", &c.swaps_applied),
+            ("plugin_swaps_refused_total", "Plugin swaps refused.", &c.swaps_refused),
+            ("pushes_total", "Pushes sent to the simulated robot.", &c.pushes),
+            ("http_requests_total", "HTTP requests served.", &c.http_requests),
+            ("zenoh_requests_total", "Zenoh API queries and samples handled.", &c.zenoh_requests),
+            (
+                "http_unauthorized_total",
+                "HTTP requests refused: no valid token, or a mutation with the read token.",
+                &c.http_unauthorized,
+            ),
+            (
+                "zenoh_unauthorized_total",
+                "Zenoh API mutating requests refused for a missing or wrong token.",
+                &c.zenoh_unauthorized,
+            ),
+            ("state_file_writes_total", "State file writes.", &c.state_writes),
+            (
+                "state_file_write_failures_total",
+                "State file writes that failed (the change stands; the file is the previous one).",
+                &c.state_write_failures,
+            ),
+            (
+                "zenoh_rejected_total",
+                "Zenoh API requests answered with an error or dropped as invalid.",
+                &c.zenoh_rejected,
+            ),
+        ];
+        for (name, help, value) in counters {
+            metric(name, "counter", help, value.load(Ordering::Relaxed) as f64);
+        }
         metric(
             "planner_fallbacks_total",
             "counter",
@@ -1143,48 +1157,6 @@ impl App {
             "counter",
             "State machine events dropped on a full ring.",
             s.events_dropped as f64,
-        );
-        metric(
-            "http_requests_total",
-            "counter",
-            "HTTP requests served.",
-            c.http_requests.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "zenoh_requests_total",
-            "counter",
-            "Zenoh API queries and samples handled.",
-            c.zenoh_requests.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "http_unauthorized_total",
-            "counter",
-            "HTTP mutating requests refused for a missing or wrong token.",
-            c.http_unauthorized.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "zenoh_unauthorized_total",
-            "counter",
-            "Zenoh API mutating requests refused for a missing or wrong token.",
-            c.zenoh_unauthorized.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "state_file_writes_total",
-            "counter",
-            "State file writes.",
-            c.state_writes.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "state_file_write_failures_total",
-            "counter",
-            "State file writes that failed (the change stands; the file is the previous one).",
-            c.state_write_failures.load(Ordering::Relaxed) as f64,
-        );
-        metric(
-            "zenoh_rejected_total",
-            "counter",
-            "Zenoh API requests answered with an error or dropped as invalid.",
-            c.zenoh_rejected.load(Ordering::Relaxed) as f64,
         );
         metric(
             "bridge_alive",

@@ -137,9 +137,10 @@ async fn require_token(
     let is = |given: Option<&str>, token: Option<&str>| {
         given.zip(token).is_some_and(|(g, t)| constant_time_eq(g.as_bytes(), t.as_bytes()))
     };
-    let given = bearer(&headers, &req, !mutating);
-    let given = given.as_deref();
     let (write, read) = (app.token.as_deref(), app.read_token.as_deref());
+    // The query is parsed only where a read token could be in it.
+    let given = bearer(&headers, &req, !mutating && read.is_some());
+    let given = given.as_deref();
     let refusal = if mutating && write.is_some() && !is(given, write) {
         Some(if is(given, read) {
             ApiError::new(
