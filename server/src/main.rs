@@ -27,6 +27,8 @@ enum Command {
     Pipwalk(cli::pipwalk::PipwalkArgs),
     /// The whole robot walking in lockstep (simulated bridge, control stack, planner), from a TOML scenario; prints a JSON summary.
     Walk(cli::walk::WalkArgs),
+    /// Many lockstep walks of one scenario over seeds and a parameter grid, on a pool of threads; a JSON line per run and a summary table.
+    Fleet(cli::fleet::FleetArgs),
     /// The figures of `walk --plot` from a run log (`--record FILE.mcap` of `walk` or `serve`).
     Plot(cli::plot::PlotArgs),
     /// Open-loop simulation of the bridge's physics (no networking), as JSON lines {t, q, v}.
@@ -55,6 +57,7 @@ fn main() -> std::process::ExitCode {
         Command::Plan(args) => cli::plan::run(args),
         Command::Pipwalk(args) => cli::pipwalk::run(args),
         Command::Walk(args) => cli::walk::run(args),
+        Command::Fleet(args) => cli::fleet::run(args),
         Command::Plot(args) => cli::plot::run(args),
         Command::Simulate(args) => cli::simulate::run(args),
         Command::Bridge(args) => cli::bridge::run(args),

@@ -9,6 +9,7 @@ use clap::Args;
 
 pub mod bridge;
 pub mod dynamics;
+pub mod fleet;
 pub mod pipwalk;
 pub mod plan;
 pub mod plot;

@@ -22,6 +22,10 @@ pub struct WalkArgs {
     /// Override the scenario's seed.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Set a scenario key: a dotted path and a TOML value (`gait.lift=0.2`,
+    /// `push.0.force=[60.0, 0.0, 0.0]`, `controller.kind=wbic`); repeatable.
+    #[arg(long, value_name = "KEY=VALUE", value_parser = walk::fleet::parse_set)]
+    pub set: Vec<(String, toml::Value)>,
     /// Override the scenario's planner (`kind`, default parameters).
     #[arg(long, value_name = "KIND")]
     pub planner: Option<String>,
@@ -45,7 +49,7 @@ pub struct WalkArgs {
 }
 
 pub fn run(args: WalkArgs) -> Result<()> {
-    let (mut scenario, dir) = Scenario::from_file(&args.scenario)?;
+    let (mut scenario, dir) = Scenario::from_file_with(&args.scenario, &args.set)?;
     if let Some(n) = args.steps {
         scenario.steps = Some(n);
     }
@@ -80,6 +84,7 @@ pub fn run(args: WalkArgs) -> Result<()> {
         "planner": &resolved.scenario.planner,
         "controller": &resolved.scenario.controller,
         "ideal_actuators": args.ideal_actuators,
+        "set": args.set.iter().map(|(k, v)| format!("{k}={v}")).collect::<Vec<_>>(),
     });
     let info = pointfoot_server::record::RunInfo {
         source: "walk".into(),

@@ -12,6 +12,7 @@
 //! keeps the last seconds for the plots (`plot`).
 
 pub mod elevation;
+pub mod fleet;
 pub mod plot;
 pub mod push;
 pub mod scenario;
@@ -384,141 +385,266 @@ impl std::fmt::Debug for Hooks<'_> {
 }
 
 /// [`run`] with a run log and a progress report.
-pub fn run_with(r: &Resolved, mut hooks: Hooks<'_>) -> Result<WalkResult> {
-    let s = &r.scenario;
-    let (surface, terrain) = (r.surface.clone(), r.terrain.clone());
-    let planner: Arc<dyn FootstepPlanner> = Arc::from(
-        PLANNERS
-            .build(&PluginSpec::with_params(&s.planner.kind, s.planner.params.clone()))
-            .context("scenario [planner]")?,
-    );
-    let controller = CONTROLLERS
-        .build(&PluginSpec::with_params(&s.controller.kind, s.controller.params.clone()))
-        .context("scenario [controller]")?;
-    let mut stack =
-        ControlStack::new(r.robot.clone(), controller, r.gait, surface.clone(), terrain.clone())
+pub fn run_with(r: &Resolved, hooks: Hooks<'_>) -> Result<WalkResult> {
+    let mut walk = Walk::new(Arc::new(r.clone()), hooks, Arc::new(PlanningWorker::new()))?;
+    while !walk.tick()? {}
+    Ok(walk.finish())
+}
+
+/// Where the scenario's goal is at robot time `t`, once it has started.
+fn goal_at(r: &Resolved, t: f64) -> Option<[f64; 2]> {
+    r.goal.as_ref().filter(|(_, t0)| t >= *t0).map(|(g, t0)| g.position_at(t - t0))
+}
+
+/// One walking robot in lockstep, a tick at a time: the embedded bridge, the
+/// control stack, its plans and the statistics of the summary. [`run_with`]
+/// ticks one to its end; a fleet thread (`fleet`) ticks several in turn.
+pub struct Walk<'h> {
+    r: Arc<Resolved>,
+    hooks: Hooks<'h>,
+    surface: Arc<dyn HeightSurface>,
+    terrain: Arc<dyn HeightSurface>,
+    planner: Arc<dyn FootstepPlanner>,
+    stack: ControlStack,
+    hw: EmbeddedBridge,
+    _sink: crate::hardware::EmbeddedSink,
+    worker: Arc<PlanningWorker>,
+    n: usize,
+    m: Measurement,
+    cmd: JointCommand,
+    max_steps: u64,
+    duration: f64,
+    compute: Histogram<u64>,
+    plan_us: Vec<f64>,
+    host_fallbacks: u64,
+    trace: Trace,
+    fall: Option<(f64, String)>,
+    started: bool,
+    start_time: f64,
+    h_err2: f64,
+    h_n: u64,
+    e_p2: f64,
+    e_rel2: f64,
+    e_v2: f64,
+    e_n: u64,
+    yaw_max: f64,
+    last_yaw: f64,
+    reversals: [Vec<f64>; 2],
+    moving_steps: [u64; 2],
+    current: Option<Reversal>,
+    pending_switch: Option<f64>,
+    lengths: Vec<f64>,
+    widths: Vec<f64>,
+    last_landing: Option<[f64; 3]>,
+    /// (step, time, the true CoM averaged over the step that ended there).
+    touchdowns: Vec<(u64, f64, [f64; 2])>,
+    step_sum: Vector3<f64>,
+    step_n: u32,
+    /// The same in the estimator's frame (the one the goal and planner use).
+    est_touchdowns: Vec<[f64; 2]>,
+    est_sum: Vector3<f64>,
+    last_plan: Option<(PipState, [f64; 3])>,
+    root_residuals: Vec<[f64; 2]>,
+    left_map: Option<f64>,
+    slip0: Option<f64>,
+    slip_end: f64,
+    end_after: Option<f64>,
+    steps: u64,
+    tick: u64,
+    pushes: push::PushSchedule,
+    placement: PlacementError,
+}
+
+impl std::fmt::Debug for Walk<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Walk")
+            .field("steps", &self.steps)
+            .field("tick", &self.tick)
+            .finish_non_exhaustive()
+    }
+}
+
+impl<'h> Walk<'h> {
+    /// Builds the robot of a resolved scenario; its plans go to `worker`
+    /// (one worker can serve every robot a thread ticks).
+    pub fn new(r: Arc<Resolved>, hooks: Hooks<'h>, worker: Arc<PlanningWorker>) -> Result<Self> {
+        let s = &r.scenario;
+        let (surface, terrain) = (r.surface.clone(), r.terrain.clone());
+        let planner: Arc<dyn FootstepPlanner> = Arc::from(
+            PLANNERS
+                .build(&PluginSpec::with_params(&s.planner.kind, s.planner.params.clone()))
+                .context("scenario [planner]")?,
+        );
+        let controller = CONTROLLERS
+            .build(&PluginSpec::with_params(&s.controller.kind, s.controller.params.clone()))
             .context("scenario [controller]")?;
-    stack.machine_mut().set_plan_delay(PLAN_DELAY);
-    let bridge = Bridge::new(r.robot.clone(), &r.bridge).context("scenario [bridge]")?;
-    let (mut hw, _estop) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
-    let worker = PlanningWorker::new();
-    let n = r.robot.config.actuators.len();
-    let mut m = Measurement::zeros(n);
-    let mut cmd = JointCommand::zeros(n);
-    let max_steps = s.steps.unwrap_or(u64::MAX);
-    let duration = s.duration.unwrap_or(f64::INFINITY);
-    let goal_at = |t: f64| -> Option<[f64; 2]> {
-        r.goal.as_ref().filter(|(_, t0)| t >= *t0).map(|(g, t0)| g.position_at(t - t0))
-    };
+        let mut stack = ControlStack::new(
+            r.robot.clone(),
+            controller,
+            r.gait,
+            surface.clone(),
+            terrain.clone(),
+        )
+        .context("scenario [controller]")?;
+        stack.machine_mut().set_plan_delay(PLAN_DELAY);
+        let bridge = Bridge::new(r.robot.clone(), &r.bridge).context("scenario [bridge]")?;
+        let (hw, sink) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
+        let n = r.robot.config.actuators.len();
+        let pushes = push::PushSchedule::new(&s.pushes, &r.robot, r.gait);
+        let placement = PlacementError::new(s.foot_placement_error, s.seed);
+        Ok(Walk {
+            hooks,
+            surface,
+            terrain,
+            planner,
+            stack,
+            hw,
+            _sink: sink,
+            worker,
+            n,
+            m: Measurement::zeros(n),
+            cmd: JointCommand::zeros(n),
+            max_steps: s.steps.unwrap_or(u64::MAX),
+            duration: s.duration.unwrap_or(f64::INFINITY),
+            compute: Histogram::<u64>::new_with_bounds(1, 60_000_000, 3)?,
+            plan_us: Vec::new(),
+            host_fallbacks: 0,
+            trace: Trace { t_reversal: r.gait.t_reversal, ..Trace::default() },
+            fall: None,
+            started: false,
+            start_time: f64::NAN,
+            h_err2: 0.0,
+            h_n: 0,
+            e_p2: 0.0,
+            e_rel2: 0.0,
+            e_v2: 0.0,
+            e_n: 0,
+            yaw_max: 0.0,
+            last_yaw: 0.0,
+            reversals: [Vec::new(), Vec::new()],
+            moving_steps: [0; 2],
+            current: None,
+            pending_switch: None,
+            lengths: Vec::new(),
+            widths: Vec::new(),
+            last_landing: None,
+            touchdowns: Vec::new(),
+            step_sum: Vector3::zeros(),
+            step_n: 0,
+            est_touchdowns: Vec::new(),
+            est_sum: Vector3::zeros(),
+            last_plan: None,
+            root_residuals: Vec::new(),
+            left_map: None,
+            slip0: None,
+            slip_end: 0.0,
+            end_after: None,
+            steps: 0,
+            tick: 0,
+            pushes,
+            placement,
+            r,
+        })
+    }
 
-    let mut compute = Histogram::<u64>::new_with_bounds(1, 60_000_000, 3)?;
-    let mut plan_us = Vec::new();
-    let mut host_fallbacks = 0u64;
-    let mut trace = Trace { t_reversal: r.gait.t_reversal, ..Trace::default() };
-    let mut fall: Option<(f64, String)> = None;
-    let mut started = false;
-    let mut start_time = f64::NAN;
-    let (mut h_err2, mut h_n) = (0.0, 0u64);
-    let (mut e_p2, mut e_rel2, mut e_v2, mut e_n) = (0.0, 0.0, 0.0, 0u64);
-    let mut yaw_max: f64 = 0.0;
-    let mut last_yaw: f64 = 0.0;
-    let mut reversals: [Vec<f64>; 2] = [Vec::new(), Vec::new()];
-    let mut moving_steps = [0u64; 2];
-    let mut current: Option<Reversal> = None;
-    let mut pending_switch: Option<f64> = None;
-    let mut lengths = Vec::new();
-    let mut widths = Vec::new();
-    let mut last_landing: Option<[f64; 3]> = None;
-    // (step, time, the true CoM averaged over the step that ended there).
-    let mut touchdowns: Vec<(u64, f64, [f64; 2])> = Vec::new();
-    let (mut step_sum, mut step_n) = (Vector3::<f64>::zeros(), 0u32);
-    // The same in the estimator's frame (the one the goal and planner use).
-    let mut est_touchdowns: Vec<[f64; 2]> = Vec::new();
-    let mut est_sum = Vector3::<f64>::zeros();
-    let mut last_plan: Option<(PipState, [f64; 3])> = None;
-    let mut root_residuals: Vec<[f64; 2]> = Vec::new();
-    let mut left_map: Option<f64> = None;
-    let mut slip0: Option<f64> = None;
-    let mut slip_end = 0.0;
-    let mut end_after: Option<f64> = None;
-    let mut steps = 0u64;
-    let mut tick = 0u64;
-    let mut pushes = push::PushSchedule::new(&s.pushes, &r.robot, r.gait);
-    let mut placement = PlacementError::new(s.foot_placement_error, s.seed);
+    /// Steps taken (touchdowns since the start).
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
 
-    loop {
-        tick += 1;
-        let link = hw.exchange(&cmd, &mut m).context("the embedded bridge refused a command")?;
-        let t = m.time;
-        if !started && t >= r.start_time {
-            stack.command(ModeCommand::Start).map_err(|e| anyhow::anyhow!("mode start: {e}"))?;
-            started = true;
-            start_time = t;
+    /// Robot time, s.
+    pub fn time(&self) -> f64 {
+        self.m.time
+    }
+
+    /// Advances one control period; true once the run is over (its steps,
+    /// its duration, or half a second after a fall).
+    pub fn tick(&mut self) -> Result<bool> {
+        let r: &Resolved = &self.r;
+        let s = &r.scenario;
+        self.tick += 1;
+        let link = self
+            .hw
+            .exchange(&self.cmd, &mut self.m)
+            .context("the embedded bridge refused a command")?;
+        let t = self.m.time;
+        if !self.started && t >= r.start_time {
+            self.stack
+                .command(ModeCommand::Start)
+                .map_err(|e| anyhow::anyhow!("mode start: {e}"))?;
+            self.started = true;
+            self.start_time = t;
         }
         // A dropped sample (a bridge fault) leaves the last measurement in place, as the server does.
         let _ = link;
         let clock = Instant::now();
-        stack.tick(&m, &mut cmd).context("the controller failed a tick")?;
+        self.stack.tick(&self.m, &mut self.cmd).context("the controller failed a tick")?;
         let compute_ns = clock.elapsed().as_nanos().max(1) as u64;
-        compute.record(compute_ns).ok();
-        let machine = stack.machine_mut();
+        self.compute.record(compute_ns).ok();
+        let machine = self.stack.machine_mut();
         while let Some(h) = machine.take_harness_request() {
-            hw.harness(h);
+            self.hw.harness(h);
         }
         if let Some(ticket) = machine.take_plan_request() {
             // Served at once with a deadline no planner reaches in lockstep;
             // applied PLAN_DELAY later in robot time (the state machine holds it).
             let outcome = serve_ticket(
-                &worker,
+                &self.worker,
                 &ticket,
-                goal_at(ticket.time),
-                surface.clone(),
-                terrain.clone(),
-                planner.clone(),
+                goal_at(r, ticket.time),
+                self.surface.clone(),
+                self.terrain.clone(),
+                self.planner.clone(),
                 Duration::from_secs(5),
             );
             if let Ok(mut o) = outcome {
-                plan_us.push(o.elapsed_us);
+                self.plan_us.push(o.elapsed_us);
                 let fallback = matches!(o.source, PlanSource::Fallback { .. });
-                host_fallbacks += u64::from(fallback);
+                self.host_fallbacks += u64::from(fallback);
                 if s.foot_placement_error > 0.0 {
-                    placement.displace(&mut o.plan.footstep, terrain.as_ref());
+                    self.placement.displace(&mut o.plan.footstep, self.terrain.as_ref());
                 }
                 machine.deliver_plan(ticket.id, o.plan, fallback);
             }
         }
-        let truth = hw.bridge_mut().ground_truth().clone();
+        let truth = self.hw.bridge_mut().ground_truth().clone();
         let true_com = Vector3::from(truth.com);
         let true_vel = Vector3::from(truth.com_velocity);
-        while let Some(ev) = stack.machine_mut().take_event() {
-            if let Some(rec) = hooks.record.as_deref_mut() {
+        while let Some(ev) = self.stack.machine_mut().take_event() {
+            if let Some(rec) = self.hooks.record.as_deref_mut() {
                 rec.send_event(ev);
             }
             match ev {
                 Event::Touchdown { step, switch_time, position, target, .. } => {
-                    steps = step;
-                    pending_switch = Some(switch_time);
+                    self.steps = step;
+                    self.pending_switch = Some(switch_time);
                     // The landing foot is the one that just touched: the truth's.
-                    let side = stack.machine().stance().other();
+                    let side = self.stack.machine().stance().other();
                     let foot = truth.feet[pointfoot_control::reference::foot_index(side)];
                     let landed = foot.position;
-                    if let Some(prev) = last_landing {
-                        let (sy, cy) = last_yaw.sin_cos();
+                    if let Some(prev) = self.last_landing {
+                        let (sy, cy) = self.last_yaw.sin_cos();
                         let d = [landed[0] - prev[0], landed[1] - prev[1]];
-                        lengths.push((cy * d[0] + sy * d[1]).abs());
-                        widths.push((-sy * d[0] + cy * d[1]).abs());
+                        self.lengths.push((cy * d[0] + sy * d[1]).abs());
+                        self.widths.push((-sy * d[0] + cy * d[1]).abs());
                     }
-                    last_landing = Some(landed);
-                    let mean = if step_n > 0 { step_sum / f64::from(step_n) } else { true_com };
-                    touchdowns.push((step, t, [mean.x, mean.y]));
-                    let est_mean = if step_n > 0 { est_sum / f64::from(step_n) } else { mean };
-                    est_touchdowns.push([est_mean.x, est_mean.y]);
-                    (step_sum, est_sum, step_n) = (Vector3::zeros(), Vector3::zeros(), 0);
-                    trace.steps.push(StepRecord {
+                    self.last_landing = Some(landed);
+                    let mean = if self.step_n > 0 {
+                        self.step_sum / f64::from(self.step_n)
+                    } else {
+                        true_com
+                    };
+                    self.touchdowns.push((step, t, [mean.x, mean.y]));
+                    let est_mean =
+                        if self.step_n > 0 { self.est_sum / f64::from(self.step_n) } else { mean };
+                    self.est_touchdowns.push([est_mean.x, est_mean.y]);
+                    (self.step_sum, self.est_sum, self.step_n) =
+                        (Vector3::zeros(), Vector3::zeros(), 0);
+                    self.trace.steps.push(StepRecord {
                         step,
                         switch_time,
-                        planned_switch: last_plan.map(|p| p.0),
-                        planned_footstep: last_plan.map(|p| p.1),
+                        planned_switch: self.last_plan.map(|p| p.0),
+                        planned_footstep: self.last_plan.map(|p| p.1),
                         target: Some(target),
                         landed,
                         landed_estimate: position,
@@ -530,110 +656,110 @@ pub fn run_with(r: &Resolved, mut hooks: Hooks<'_>) -> Result<WalkResult> {
                 }
                 Event::Plan { switch_state, footstep, root_residual, .. } => {
                     let [x, xd, y, yd] = switch_state;
-                    last_plan = Some((PipState::new(x, xd, y, yd), footstep));
-                    root_residuals.push(root_residual.map(f64::abs));
+                    self.last_plan = Some((PipState::new(x, xd, y, yd), footstep));
+                    self.root_residuals.push(root_residual.map(f64::abs));
                 }
                 Event::Fall { time, reason, .. } => {
                     let reason = serde_json::to_value(reason)
                         .ok()
                         .and_then(|v| v.as_str().map(str::to_owned))
                         .unwrap_or_default();
-                    fall.get_or_insert((time, reason));
-                    end_after.get_or_insert(time + 0.5);
+                    self.fall.get_or_insert((time, reason));
+                    self.end_after.get_or_insert(time + 0.5);
                 }
                 _ => {}
             }
         }
-        let phase = stack.machine().phase();
+        let phase = self.stack.machine().phase();
         let walking = phase.is_walking();
-        let machine = stack.machine();
+        let machine = self.stack.machine();
         let since = t - machine.phase_start();
-        for d in pushes.due(t, phase, since, machine.stance(), steps) {
-            hw.bridge_mut().disturb(&d).context("scenario [[push]]")?;
+        for d in self.pushes.due(t, phase, since, machine.stance(), self.steps) {
+            self.hw.bridge_mut().disturb(&d).context("scenario [[push]]")?;
         }
         // Reversal: from each switch, the first sign change of each axis's velocity.
-        if let Some(sw) = pending_switch
+        if let Some(sw) = self.pending_switch
             && t >= sw
         {
-            pending_switch = None;
+            self.pending_switch = None;
             let rev = Reversal::start(sw, [true_vel.x, true_vel.y]);
             for k in 0..2 {
-                moving_steps[k] += u64::from(rev.moving()[k]);
+                self.moving_steps[k] += u64::from(rev.moving()[k]);
             }
-            current = Some(rev);
-            if let Some(rec) = trace.steps.last_mut() {
-                let e = stack.estimate();
+            self.current = Some(rev);
+            if let Some(rec) = self.trace.steps.last_mut() {
+                let e = self.stack.estimate();
                 rec.switch_truth =
                     Some(PipState::new(true_com.x, true_vel.x, true_com.y, true_vel.y));
                 rec.switch_estimate =
                     Some(PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y));
             }
         }
-        if let Some(rev) = &mut current {
+        if let Some(rev) = &mut self.current {
             let found = rev.observe(t, [true_vel.x, true_vel.y]);
             for k in 0..2 {
                 if let Some(dt) = found[k] {
-                    reversals[k].push(dt - r.gait.t_reversal[k]);
-                    if let Some(rec) = trace.steps.last_mut() {
+                    self.reversals[k].push(dt - r.gait.t_reversal[k]);
+                    if let Some(rec) = self.trace.steps.last_mut() {
                         rec.reversal[k] = Some(dt);
                     }
                 }
             }
         }
-        if left_map.is_none()
+        if self.left_map.is_none()
             && r.ground_map.is_some_and(|h| true_com.x.abs() > h || true_com.y.abs() > h)
         {
-            left_map = Some(t);
+            self.left_map = Some(t);
         }
-        step_sum += true_com;
-        est_sum += stack.estimate().com;
-        step_n += 1;
+        self.step_sum += true_com;
+        self.est_sum += self.stack.estimate().com;
+        self.step_n += 1;
         if walking {
             let y = yaw(&truth.q[3..7]);
-            last_yaw = y;
-            yaw_max = yaw_max.max(y.abs());
-            let e = stack.estimate();
-            let stance = pointfoot_control::reference::foot_index(stack.machine().stance());
+            self.last_yaw = y;
+            self.yaw_max = self.yaw_max.max(y.abs());
+            let e = self.stack.estimate();
+            let stance = pointfoot_control::reference::foot_index(self.stack.machine().stance());
             let true_stance = Vector3::from(truth.feet[stance].position);
-            e_p2 += (e.com - true_com).norm_squared();
-            e_rel2 += ((e.com - e.feet[stance]) - (true_com - true_stance)).norm_squared();
-            e_v2 += (e.com_velocity - true_vel).norm_squared();
-            e_n += 1;
-            if steps >= 3 {
-                let target = surface.height(true_com.x, true_com.y);
-                h_err2 += (true_com.z - target).powi(2);
-                h_n += 1;
+            self.e_p2 += (e.com - true_com).norm_squared();
+            self.e_rel2 += ((e.com - e.feet[stance]) - (true_com - true_stance)).norm_squared();
+            self.e_v2 += (e.com_velocity - true_vel).norm_squared();
+            self.e_n += 1;
+            if self.steps >= 3 {
+                let target = self.surface.height(true_com.x, true_com.y);
+                self.h_err2 += (true_com.z - target).powi(2);
+                self.h_n += 1;
             }
             let slip = truth.feet[0].slip_distance + truth.feet[1].slip_distance;
-            slip0.get_or_insert(slip);
-            slip_end = slip;
+            self.slip0.get_or_insert(slip);
+            self.slip_end = slip;
         }
-        if walking && tick.is_multiple_of(10) {
-            trace.path.push(true_com.into());
-            if let Some(g) = goal_at(t) {
-                trace.goal_path.push(g);
+        if walking && self.tick.is_multiple_of(10) {
+            self.trace.path.push(true_com.into());
+            if let Some(g) = goal_at(r, t) {
+                self.trace.goal_path.push(g);
             }
         }
-        let state = hw.bridge().latest_state();
+        let state = self.hw.bridge().latest_state();
         let mut sample = Sample {
             t,
             phase,
             com: true_com,
             com_velocity: true_vel,
-            height_target: surface.height(true_com.x, true_com.y),
+            height_target: self.surface.height(true_com.x, true_com.y),
             torque: [0.0; 6],
             spring_torque: [0.0; 6],
         };
-        for k in 0..n.min(6) {
-            sample.torque[k] = cmd.torque[k];
+        for k in 0..self.n.min(6) {
+            sample.torque[k] = self.cmd.torque[k];
             sample.spring_torque[k] = state.spring_torque[k];
         }
-        if let Some(rec) = hooks.record.as_deref_mut() {
+        if let Some(rec) = self.hooks.record.as_deref_mut() {
             let f = rec.frame_mut();
-            f.capture(tick, &stack, &m, &cmd, compute_ns);
-            f.goal = goal_at(t);
+            f.capture(self.tick, &self.stack, &self.m, &self.cmd, compute_ns);
+            f.goal = goal_at(r, t);
             let mut spring = [0.0; crate::record::MAX_ACTUATORS];
-            let k = n.min(spring.len());
+            let k = self.n.min(spring.len());
             spring[..k].copy_from_slice(&state.spring_torque[..k]);
             let mut base = [0.0; 7];
             base.copy_from_slice(&truth.q[..7]);
@@ -647,146 +773,158 @@ pub fn run_with(r: &Resolved, mut hooks: Hooks<'_>) -> Result<WalkResult> {
             });
             rec.send_frame();
         }
-        if tick.is_multiple_of(100)
-            && let Some(p) = hooks.progress.as_deref_mut()
+        if self.tick.is_multiple_of(100)
+            && let Some(p) = self.hooks.progress.as_deref_mut()
         {
-            p(steps, t);
+            p(self.steps, t);
         }
-        trace.recent.push_back(sample);
-        while trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
-            trace.recent.pop_front();
+        self.trace.recent.push_back(sample);
+        while self.trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
+            self.trace.recent.pop_front();
         }
-        let done = steps >= max_steps
-            || (started && t - start_time >= duration)
-            || end_after.is_some_and(|e| t >= e)
-            || (!started && t > r.start_time + 1.0);
-        if done {
-            break;
-        }
+        let done = self.steps >= self.max_steps
+            || (self.started && t - self.start_time >= self.duration)
+            || self.end_after.is_some_and(|e| t >= e)
+            || (!self.started && t > r.start_time + 1.0);
+        Ok(done)
     }
 
-    let t_end = m.time;
-    let goal_now = goal_at(t_end);
-    let true_end = match touchdowns.as_slice() {
-        [.., a, b] => [0.5 * (a.2[0] + b.2[0]), 0.5 * (a.2[1] + b.2[1])],
-        [a] => a.2,
-        [] => [0.0, 0.0],
-    };
-    let distance =
-        |p: [f64; 2]| goal_now.map(|g| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt());
-    let distance_to_goal = distance(true_end);
-    let est_end = match est_touchdowns.as_slice() {
-        [.., a, b] => [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])],
-        [a] => *a,
-        [] => [0.0, 0.0],
-    };
-    let distance_to_goal_estimate = distance(est_end);
-    let goal = r.goal.as_ref().map(|_| {
-        let tolerance = 0.15;
-        // The last run of steps within tolerance that lasts to the end, the
-        // position averaged over a stride (two steps: the sway cancels).
-        // In the estimator's frame, where the goal is set: the controller's
-        // doing; the truth's distance adds the odometry drift.
-        let strides: Vec<(u64, f64, [f64; 2])> = touchdowns
-            .windows(2)
-            .zip(est_touchdowns.windows(2))
-            .map(|(w, e)| (w[1].0, w[1].1, [0.5 * (e[0][0] + e[1][0]), 0.5 * (e[0][1] + e[1][1])]))
-            .collect();
-        let mut reached = None;
-        for &(step, t, c) in &strides {
-            let inside = goal_at(t).is_some_and(|g| {
-                ((g[0] - c[0]).powi(2) + (g[1] - c[1]).powi(2)).sqrt() <= tolerance
-            });
-            match (inside, reached) {
-                (true, None) => reached = Some(step),
-                (false, _) => reached = None,
-                _ => {}
+    /// The summary and the trace of the run so far.
+    pub fn finish(mut self) -> WalkResult {
+        let r: &Resolved = &self.r;
+        let s = &r.scenario;
+
+        let t_end = self.m.time;
+        let goal_now = goal_at(r, t_end);
+        let true_end = match self.touchdowns.as_slice() {
+            [.., a, b] => [0.5 * (a.2[0] + b.2[0]), 0.5 * (a.2[1] + b.2[1])],
+            [a] => a.2,
+            [] => [0.0, 0.0],
+        };
+        let distance =
+            |p: [f64; 2]| goal_now.map(|g| ((g[0] - p[0]).powi(2) + (g[1] - p[1]).powi(2)).sqrt());
+        let distance_to_goal = distance(true_end);
+        let est_end = match self.est_touchdowns.as_slice() {
+            [.., a, b] => [0.5 * (a[0] + b[0]), 0.5 * (a[1] + b[1])],
+            [a] => *a,
+            [] => [0.0, 0.0],
+        };
+        let distance_to_goal_estimate = distance(est_end);
+        let goal = r.goal.as_ref().map(|_| {
+            let tolerance = 0.15;
+            // The last run of steps within tolerance that lasts to the end, the
+            // position averaged over a stride (two steps: the sway cancels).
+            // In the estimator's frame, where the goal is set: the controller's
+            // doing; the truth's distance adds the odometry drift.
+            let strides: Vec<(u64, f64, [f64; 2])> = self
+                .touchdowns
+                .windows(2)
+                .zip(self.est_touchdowns.windows(2))
+                .map(|(w, e)| {
+                    (w[1].0, w[1].1, [0.5 * (e[0][0] + e[1][0]), 0.5 * (e[0][1] + e[1][1])])
+                })
+                .collect();
+            let mut reached = None;
+            for &(step, t, c) in &strides {
+                let inside = goal_at(r, t).is_some_and(|g| {
+                    ((g[0] - c[0]).powi(2) + (g[1] - c[1]).powi(2)).sqrt() <= tolerance
+                });
+                match (inside, reached) {
+                    (true, None) => reached = Some(step),
+                    (false, _) => reached = None,
+                    _ => {}
+                }
             }
-        }
-        GoalSummary {
-            reached_step: reached,
-            held_steps: reached.map_or(0, |k| steps - k),
-            tolerance,
-        }
-    });
-    let speed = {
-        let window = 200u64.min(steps.saturating_sub(10));
-        let last = touchdowns.last();
-        let first = touchdowns.iter().rev().nth(window as usize);
-        match (first, last, window > 0) {
-            (Some(a), Some(b), true) if b.1 > a.1 => {
-                let dt = b.1 - a.1;
-                let mean = [(b.2[0] - a.2[0]) / dt, (b.2[1] - a.2[1]) / dt];
-                let g = r.goal.as_ref().and_then(|(g, _)| g.velocity);
-                let error = g.map(|g| ((mean[0] - g[0]).powi(2) + (mean[1] - g[1]).powi(2)).sqrt());
-                Some(SpeedSummary { steps: window, mean, goal: g, error })
+            GoalSummary {
+                reached_step: reached,
+                held_steps: reached.map_or(0, |k| self.steps - k),
+                tolerance,
             }
-            _ => None,
-        }
-    };
-    let axis = |k: usize| {
-        let e = &reversals[k];
-        let abs = sorted(e.iter().map(|x| x.abs()).collect());
-        AxisReversal {
-            signed_median: quantile(&sorted(e.clone()), 0.5),
-            median: quantile(&abs, 0.5),
-            p95: quantile(&abs, 0.95),
-            reversed: e.len() as u64,
-            steps: moving_steps[k],
-        }
-    };
-    let pooled = sorted(reversals.iter().flatten().map(|x| x.abs()).collect());
-    let plan_sorted = sorted(plan_us.clone());
-    let slip_total = slip_end - slip0.unwrap_or(slip_end);
-    let fall_at = fall.as_ref().map(|f| f.0);
-    let summary = Summary {
-        seed: s.seed,
-        actuators: actuator_label(r),
-        steps,
-        fell: fall.is_some(),
-        fall_time: fall.as_ref().map(|f| f.0),
-        fall_reason: fall.map(|f| f.1),
-        walked_s: if started { t_end - start_time } else { 0.0 },
-        distance_to_goal,
-        distance_to_goal_estimate,
-        goal,
-        speed,
-        com_height_error_rms: if h_n > 0 { (h_err2 / h_n as f64).sqrt() } else { f64::NAN },
-        reversal_time_error: ReversalSummary {
-            median: quantile(&pooled, 0.5),
-            p95: quantile(&pooled, 0.95),
-            x: axis(0),
-            y: axis(1),
-        },
-        step_length: stats(&lengths),
-        step_width: stats(&widths),
-        yaw: YawSummary { max_abs: yaw_max, last: last_yaw },
-        estimator_error: EstimatorSummary {
-            com_rms: (e_p2 / e_n.max(1) as f64).sqrt(),
-            com_relative_rms: (e_rel2 / e_n.max(1) as f64).sqrt(),
-            com_velocity_rms: (e_v2 / e_n.max(1) as f64).sqrt(),
-        },
-        tick_compute_us: quantiles_us(&compute),
-        planner_time_us: quantiles(&plan_sorted),
-        planner_fallbacks: host_fallbacks + stack.machine().lift_deadline_fallbacks(),
-        controller_fallbacks: stack.controller_fallbacks(),
-        plan_root_residual: [0, 1].map(|k| {
-            quantiles(&sorted(
-                root_residuals.iter().map(|r| r[k]).filter(|r| r.is_finite()).collect(),
-            ))
-        }),
-        deviation_replans: stack.machine().deviation_replans(),
-        retimed_plans: stack.machine().retimed_plans(),
-        slip: SlipSummary {
-            total: slip_total,
-            per_step: if steps > 0 { slip_total / steps as f64 } else { 0.0 },
-        },
-        caught: hw.bridge_mut().ground_truth().fallen,
-        pushes: pushes.finish(fall_at),
-        left_ground_map: left_map,
-        elevation_fit: r.elevation_fit,
-    };
-    Ok(WalkResult { summary, trace })
+        });
+        let speed = {
+            let window = 200u64.min(self.steps.saturating_sub(10));
+            let last = self.touchdowns.last();
+            let first = self.touchdowns.iter().rev().nth(window as usize);
+            match (first, last, window > 0) {
+                (Some(a), Some(b), true) if b.1 > a.1 => {
+                    let dt = b.1 - a.1;
+                    let mean = [(b.2[0] - a.2[0]) / dt, (b.2[1] - a.2[1]) / dt];
+                    let g = r.goal.as_ref().and_then(|(g, _)| g.velocity);
+                    let error =
+                        g.map(|g| ((mean[0] - g[0]).powi(2) + (mean[1] - g[1]).powi(2)).sqrt());
+                    Some(SpeedSummary { steps: window, mean, goal: g, error })
+                }
+                _ => None,
+            }
+        };
+        let axis = |k: usize| {
+            let e = &self.reversals[k];
+            let abs = sorted(e.iter().map(|x| x.abs()).collect());
+            AxisReversal {
+                signed_median: quantile(&sorted(e.clone()), 0.5),
+                median: quantile(&abs, 0.5),
+                p95: quantile(&abs, 0.95),
+                reversed: e.len() as u64,
+                steps: self.moving_steps[k],
+            }
+        };
+        let pooled = sorted(self.reversals.iter().flatten().map(|x| x.abs()).collect());
+        let plan_sorted = sorted(self.plan_us.clone());
+        let slip_total = self.slip_end - self.slip0.unwrap_or(self.slip_end);
+        let fall_at = self.fall.as_ref().map(|f| f.0);
+        let summary = Summary {
+            seed: s.seed,
+            actuators: actuator_label(r),
+            steps: self.steps,
+            fell: self.fall.is_some(),
+            fall_time: self.fall.as_ref().map(|f| f.0),
+            fall_reason: self.fall.map(|f| f.1),
+            walked_s: if self.started { t_end - self.start_time } else { 0.0 },
+            distance_to_goal,
+            distance_to_goal_estimate,
+            goal,
+            speed,
+            com_height_error_rms: if self.h_n > 0 {
+                (self.h_err2 / self.h_n as f64).sqrt()
+            } else {
+                f64::NAN
+            },
+            reversal_time_error: ReversalSummary {
+                median: quantile(&pooled, 0.5),
+                p95: quantile(&pooled, 0.95),
+                x: axis(0),
+                y: axis(1),
+            },
+            step_length: stats(&self.lengths),
+            step_width: stats(&self.widths),
+            yaw: YawSummary { max_abs: self.yaw_max, last: self.last_yaw },
+            estimator_error: EstimatorSummary {
+                com_rms: (self.e_p2 / self.e_n.max(1) as f64).sqrt(),
+                com_relative_rms: (self.e_rel2 / self.e_n.max(1) as f64).sqrt(),
+                com_velocity_rms: (self.e_v2 / self.e_n.max(1) as f64).sqrt(),
+            },
+            tick_compute_us: quantiles_us(&self.compute),
+            planner_time_us: quantiles(&plan_sorted),
+            planner_fallbacks: self.host_fallbacks + self.stack.machine().lift_deadline_fallbacks(),
+            controller_fallbacks: self.stack.controller_fallbacks(),
+            plan_root_residual: [0, 1].map(|k| {
+                quantiles(&sorted(
+                    self.root_residuals.iter().map(|r| r[k]).filter(|r| r.is_finite()).collect(),
+                ))
+            }),
+            deviation_replans: self.stack.machine().deviation_replans(),
+            retimed_plans: self.stack.machine().retimed_plans(),
+            slip: SlipSummary {
+                total: slip_total,
+                per_step: if self.steps > 0 { slip_total / self.steps as f64 } else { 0.0 },
+            },
+            caught: self.hw.bridge_mut().ground_truth().fallen,
+            pushes: self.pushes.finish(fall_at),
+            left_ground_map: self.left_map,
+            elevation_fit: r.elevation_fit,
+        };
+        WalkResult { summary, trace: self.trace }
+    }
 }
 
 /// `ideal` (torque sources), else the robot's drives: `sea`, `geared` or `mixed`.

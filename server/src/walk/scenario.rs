@@ -25,7 +25,7 @@ use serde::Deserialize;
 use serde_json::Value;
 
 use super::elevation::{ElevationMap, FitReport};
-use super::push::PushSpec;
+use super::push::{PushSpec, RandomPushes};
 use crate::api::{Goal, PluginSpecBody};
 
 /// The scenario as written.
@@ -102,6 +102,9 @@ pub struct Scenario {
     /// `[[push]]` entries: forces on the robot at a time or a step's phase.
     #[serde(default, rename = "push")]
     pub pushes: Vec<PushSpec>,
+    /// Pushes drawn from `seed` at random points of steps, added to `[[push]]`.
+    #[serde(default)]
+    pub random_pushes: Option<RandomPushes>,
 }
 
 /// `[sensor_bias]`: calibration errors of the simulated sensors.
@@ -278,10 +281,26 @@ pub fn raised(spec: &PluginSpecBody, dz: f64) -> Result<PluginSpecBody> {
 
 impl Scenario {
     pub fn from_file(path: &Path) -> Result<(Scenario, PathBuf)> {
+        Self::from_file_with(path, &[])
+    }
+
+    /// [`Scenario::from_file`] with dotted keys set over the file's
+    /// (`pointfoot walk --set`, a fleet's grid point).
+    pub fn from_file_with(
+        path: &Path,
+        sets: &[(String, toml::Value)],
+    ) -> Result<(Scenario, PathBuf)> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("reading the scenario {}", path.display()))?;
-        let scenario: Scenario =
+        let mut table: toml::Table =
             toml::from_str(&text).with_context(|| format!("scenario {}", path.display()))?;
+        for (key, value) in sets {
+            super::fleet::set_path(&mut table, key, value.clone())
+                .with_context(|| format!("--set {key}"))?;
+        }
+        let scenario: Scenario = toml::Value::Table(table)
+            .try_into()
+            .with_context(|| format!("scenario {}", path.display()))?;
         let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
         Ok((scenario, dir))
     }
@@ -399,6 +418,17 @@ impl Scenario {
                 tuning.gait.merged(&v).map_err(|e| anyhow::anyhow!("scenario [gait]: {e}"))?
             }
         };
+        if let Some(random) = &self.random_pushes {
+            let drawn = random.expand(self.seed, &gait)?;
+            let first = self.pushes.len();
+            for (k, p) in drawn.iter().enumerate() {
+                p.validate(first + k, &robot)
+                    .with_context(|| format!("scenario [random_pushes], push {k}"))?;
+            }
+            self.pushes.extend(drawn);
+            // Drawn once: a resolved scenario resolves again to the same pushes.
+            self.random_pushes = None;
+        }
         let goal = match &self.goal {
             None => None,
             Some(g) => {
