@@ -10,6 +10,8 @@ real time, Hume walking on flat ground. Standard library only.
     python3 bench/faults/run.py bridge-kill [--trials 20] # safe-mode latency after the bridge dies
     python3 bench/faults/run.py load [--seconds 60] [--clients 200] [--streams 50] [--stalled 10]
         # HTTP clients and SSE streams (some never read) against an embedded walking robot
+    python3 bench/faults/run.py soak [--seconds 3600] [--every 5] [--seed 1]
+        # random swaps, goals, gait changes and pushes while walking; falls caught and restarted
 
 `--stale-timeout S` sets the server's control.stale_timeout (default 10 ms).
 Each prints one JSON line per run and a table at the end.
@@ -17,6 +19,7 @@ Each prints one JSON line per run and a table at the end.
 
 import argparse
 import json
+import math
 import os
 import signal
 import socket
@@ -24,6 +27,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import urllib.error
 import urllib.request
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -70,12 +74,14 @@ def get(port, path):
     return json.loads(body) if path != "/metrics" else body
 
 
-def put(port, path, body):
+def put(port, path, body, method="PUT"):
+    data = None if body is None else json.dumps(body).encode()
     req = urllib.request.Request(
-        f"http://127.0.0.1:{port}{path}", data=json.dumps(body).encode(), method="PUT",
+        f"http://127.0.0.1:{port}{path}", data=data, method=method,
         headers={"Content-Type": "application/json"})
     with urllib.request.urlopen(req, timeout=10) as r:
-        return json.loads(r.read().decode())
+        text = r.read().decode()
+    return json.loads(text) if text else None
 
 
 def wait(port, what, cond, within):
@@ -299,6 +305,98 @@ def load(clients, streams, stalled, seconds):
           f"(max {max(rss)})")
 
 
+def soak(seconds, every, seed):
+    """`seconds` of walking, server and bridge as separate processes (real
+    time, loopback), with a random action every `every` s: a planner or
+    controller swap, a goal (a point near the start, a slow velocity, none),
+    a gait change, a push of 1.5 N·s. A fall is caught (`hold`) and walking
+    restarted. The processes' memory at the start, the end and its peak."""
+    import random
+    rng = random.Random(seed)
+    actions = {k: 0 for k in ("planner", "controller", "goal", "params", "push")}
+    refused = []
+    falls, restarts = [], 0
+    with tempfile.TemporaryDirectory() as tmp:
+        pair = Pair(tmp)
+        try:
+            s0 = pair.start_walking()
+            m0 = get(pair.http, "/metrics")
+            params0 = get(pair.http, "/api/v1/params")
+            pacer = Pacer(seconds)
+            rss = {"server": [rss_kib(pair.server.pid)], "bridge": [rss_kib(pair.bridge.pid)]}
+            t0 = time.time()
+            next_action = t0 + every
+            while time.time() - t0 < seconds:
+                s = get(pair.http, "/api/v1/status")
+                if s.get("fall") and (not falls or falls[-1]["time"] != s["fall"]["time"]):
+                    falls.append({"time": s["fall"]["time"], "reason": s["fall"]["reason"],
+                                  "steps": s["steps"], "after_s": round(time.time() - t0, 1)})
+                if s["phase"] == "fallen":
+                    put(pair.http, "/api/v1/mode", {"mode": "hold"})
+                elif s["phase"] == "held" and time.time() - t0 > 1.0:
+                    # Caught and held (a fall, or safe mode ended in hold): walk again.
+                    time.sleep(1.0)
+                    put(pair.http, "/api/v1/mode", {"mode": "start"})
+                    restarts += 1
+                    time.sleep(1.0)
+                if time.time() >= next_action and s["walking"]:
+                    next_action += every
+                    what = rng.choice(list(actions))
+                    try:
+                        if what == "planner":
+                            put(pair.http, "/api/v1/plugins/planner", {"kind": rng.choice(["bisection", "newton", "qp"])})
+                        elif what == "controller":
+                            put(pair.http, "/api/v1/plugins/controller", {"kind": rng.choice(["wbosc", "wbic"])})
+                        elif what == "goal":
+                            u = rng.random()
+                            if u < 0.6:
+                                put(pair.http, "/api/v1/goal", {"point": [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)]})
+                            elif u < 0.8:
+                                put(pair.http, "/api/v1/goal", {"velocity": [rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05)]})
+                            else:
+                                put(pair.http, "/api/v1/goal", None, method="DELETE")
+                        elif what == "params":
+                            p = dict(params0)
+                            p["t_reversal"] = rng.choice([[0.24, 0.25], [0.23, 0.24], [0.25, 0.26]])
+                            put(pair.http, "/api/v1/params", p)
+                        else:
+                            a = rng.uniform(0, 6.283185)
+                            put(pair.http, "/api/v1/push", {"force": [15 * math.cos(a), 15 * math.sin(a), 0.0],
+                                                            "duration": 0.1}, method="POST")
+                        actions[what] += 1
+                    except urllib.error.HTTPError as e:
+                        refused.append(f"{what}: {e.code} {e.read().decode()[:120]}")
+                if int(time.time() - t0) % 10 == 0:
+                    rss["server"].append(rss_kib(pair.server.pid))
+                    rss["bridge"].append(rss_kib(pair.bridge.pid))
+                time.sleep(0.25)
+            machine = pacer.result(True)
+            s1 = get(pair.http, "/api/v1/status")
+            m1 = get(pair.http, "/metrics")
+            rss["server"].append(rss_kib(pair.server.pid))
+            rss["bridge"].append(rss_kib(pair.bridge.pid))
+        finally:
+            pair.close()
+    count = lambda m, name: (metric(m, name) or 0)
+    row = {"seconds": seconds, "actions": actions, "refused": refused, "steps": s1["steps"] - s0["steps"],
+           "falls": falls, "restarts": restarts, "safe_entries": s1["safe_entries"] - s0["safe_entries"],
+           "deadline_misses": s1["ticks"]["deadline_misses"] - s0["ticks"]["deadline_misses"],
+           "swap_max_us": s1["ticks"].get("swap_max_us"),
+           "planner_fallbacks": s1["planner_fallbacks"] - s0["planner_fallbacks"],
+           "controller_fallbacks": count(m1, "pointfoot_controller_fallbacks_total") - count(m0, "pointfoot_controller_fallbacks_total"),
+           **machine,
+           "server_rss_kib": [rss["server"][0], rss["server"][-1], max(rss["server"])],
+           "bridge_rss_kib": [rss["bridge"][0], rss["bridge"][-1], max(rss["bridge"])],
+           "walking_at_end": s1["walking"]}
+    print(json.dumps(row), flush=True)
+    print(f"\nsoak {seconds:.0f} s: {sum(actions.values())} actions {actions}, {len(refused)} refused; "
+          f"{row['steps']} steps, {len(falls)} falls, {restarts} restarts, {row['safe_entries']} safe entries; "
+          f"deadline misses {row['deadline_misses']} (empty paced loop: {machine.get('pacer_misses')}); "
+          f"planner fallbacks {row['planner_fallbacks']}, controller fallbacks {row['controller_fallbacks']:.0f}; "
+          f"server RSS {row['server_rss_kib'][0]} → {row['server_rss_kib'][1]} KiB (max {row['server_rss_kib'][2]}), "
+          f"bridge {row['bridge_rss_kib'][0]} → {row['bridge_rss_kib'][1]} KiB")
+
+
 def table(rows):
     cols = ["loss", "spike_probability", "spike_ms", "steps", "walking_s", "fell", "safe_entries",
             "safe_reason", "safe_after_fresh_ms", "ended_in", "deadline_misses",
@@ -312,7 +410,9 @@ def table(rows):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill", "load"])
+    ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill", "load", "soak"])
+    ap.add_argument("--every", type=float, default=5.0, help="soak: seconds between actions")
+    ap.add_argument("--seed", type=int, default=1, help="soak: seed of the actions")
     ap.add_argument("--clients", type=int, default=200)
     ap.add_argument("--streams", type=int, default=50)
     ap.add_argument("--stalled", type=int, default=10)
@@ -328,6 +428,9 @@ def main():
         sys.exit(f"{BIN} is missing: cargo build --release --bin pointfoot")
     if a.what == "bridge-kill":
         bridge_kill(a.trials)
+        return
+    if a.what == "soak":
+        soak(a.seconds, a.every, a.seed)
         return
     if a.what == "load":
         load(a.clients, a.streams, a.stalled, a.seconds)

@@ -76,3 +76,23 @@ fn a_bad_fleet_fails_before_any_run_and_names_the_key() {
     assert!(e.contains("stepz"), "{e}");
     assert!(Path::new(&path).exists());
 }
+
+/// Every fleet shipped in docs/fleet/ and bench/fleet/ loads, each of its
+/// runs' scenarios resolved.
+#[test]
+fn every_shipped_fleet_loads() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut n = 0;
+    for dir in ["docs/fleet", "bench/fleet"] {
+        for entry in std::fs::read_dir(root.join(dir)).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "toml") {
+                let f =
+                    Fleet::from_file(&path).unwrap_or_else(|e| panic!("{}: {e:#}", path.display()));
+                assert!(!f.runs().unwrap().is_empty());
+                n += 1;
+            }
+        }
+    }
+    assert!(n >= 2, "{n} fleets");
+}

@@ -25,18 +25,27 @@ pub struct FleetArgs {
     /// Set a scenario key in every run (`steps=50`); repeatable; over `[set]`.
     #[arg(long, value_name = "KEY=VALUE", value_parser = fleet::parse_set)]
     pub set: Vec<(String, toml::Value)>,
+    /// The seeds, over the fleet's `seeds`: `1..10` (inclusive) or `1,4,9`.
+    #[arg(long, value_name = "SEEDS", value_parser = fleet::parse_seeds)]
+    pub seeds: Option<fleet::Seeds>,
     /// List the runs and their `pointfoot walk` commands; run nothing.
     #[arg(long)]
     pub dry_run: bool,
     /// Also write the summary table (Markdown) into this file.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
+    /// Also write the fleet's totals (runs, threads, wall and robot time, steps) as JSON into this file.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
 }
 
 pub fn run(args: FleetArgs) -> Result<()> {
     let mut f = Fleet::from_file(&args.fleet)?;
     for (key, value) in &args.set {
         f.set(key, value.clone()).with_context(|| format!("--set {key}"))?;
+    }
+    if let Some(seeds) = args.seeds {
+        f.spec.seeds = Some(seeds);
     }
     let runs = f.runs()?;
     if args.dry_run {
@@ -83,6 +92,12 @@ pub fn run(args: FleetArgs) -> Result<()> {
     );
     if let Some(path) = &args.table {
         std::fs::write(path, &table).with_context(|| format!("writing {}", path.display()))?;
+    }
+    if let Some(path) = &args.report {
+        let mut v = serde_json::to_value(report)?;
+        v["real_time_per_thread"] = report.real_time_per_thread().into();
+        std::fs::write(path, serde_json::to_string_pretty(&v)?)
+            .with_context(|| format!("writing {}", path.display()))?;
     }
     if stop.load(Ordering::Relaxed) {
         bail!("stopped by a signal after {} runs", report.runs);

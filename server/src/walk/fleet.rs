@@ -320,7 +320,8 @@ impl Fleet {
                 let started = Instant::now();
                 let walk = self
                     .scenario(&run)
-                    .and_then(|r| Walk::new(Arc::new(r), Hooks::default(), planner.clone()));
+                    .and_then(|r| Walk::new(Arc::new(r), Hooks::default(), planner.clone()))
+                    .map(Walk::without_plots);
                 match walk {
                     Ok(w) => active.push((run, w, started)),
                     Err(e) => send(run, started, Err(e)),
@@ -377,6 +378,23 @@ pub fn parse_set(arg: &str) -> Result<(String, toml::Value)> {
         .and_then(|mut t| t.remove("v"))
         .unwrap_or_else(|| toml::Value::String(value.trim().to_owned()));
     Ok((key.to_owned(), parsed))
+}
+
+/// Parses seeds of the command line: `1..10` (inclusive) or `1,4,9`.
+pub fn parse_seeds(arg: &str) -> Result<Seeds> {
+    let number = |s: &str| {
+        s.trim()
+            .parse::<u64>()
+            .map_err(|_| anyhow!("--seeds {arg}: `{s}` is not a seed (a whole number ≥ 0)"))
+    };
+    if let Some((a, b)) = arg.split_once("..") {
+        let (from, to) = (number(a)?, number(b)?);
+        if to < from {
+            bail!("--seeds {arg}: the range ends before it starts");
+        }
+        return Ok(Seeds::Range { from, count: to - from + 1 });
+    }
+    Ok(Seeds::List(arg.split(',').map(number).collect::<Result<_>>()?))
 }
 
 /// Sets the dotted `key` in `table` (creating tables on the way; a number
@@ -488,6 +506,9 @@ fn grid_axes(
     Ok(())
 }
 
+/// A fall this soon after a push is the push's, s (about four steps).
+pub const PUSH_BLAME: f64 = 2.0;
+
 /// The summary table: one row per grid point, over its seeds (Markdown).
 pub fn table(outcomes: &[RunOutcome]) -> String {
     let mut groups: Vec<(String, Vec<&RunOutcome>)> = Vec::new();
@@ -501,7 +522,7 @@ pub fn table(outcomes: &[RunOutcome]) -> String {
         }
     }
     let mut out = String::from(
-        "| parameters | runs | falls | errors | steps mean (min) | reversal median (ms) | yaw max (rad) | CoM height RMS (mm) | slip (mm/step) | pushes survived | tick p99 max (µs) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
+        "| parameters | runs | falls | errors | steps mean (min) | reversal median (ms) | yaw max (rad) | CoM height RMS (mm) | slip (mm/step) | pushes | falls ≤ 2 s after a push | tick p99 max (µs) |\n| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |\n",
     );
     for (key, runs) in groups {
         let s: Vec<&Summary> = runs.iter().filter_map(|o| o.summary.as_ref()).collect();
@@ -515,14 +536,18 @@ pub fn table(outcomes: &[RunOutcome]) -> String {
             s.iter().map(|s| f(s)).filter(|x| x.is_finite()).fold(f64::NAN, f64::max)
         };
         let min_steps = s.iter().map(|s| s.steps).min().unwrap_or(0);
-        let (mut pushed, mut survived) = (0usize, 0usize);
-        for p in s.iter().flat_map(|s| &s.pushes) {
-            pushed += 1;
-            survived += usize::from(p.survived);
-        }
-        let pushes = if pushed > 0 { format!("{survived}/{pushed}") } else { "—".into() };
+        // A fall is put down to a push when it came within PUSH_BLAME of it.
+        let pushed: usize = s.iter().map(|s| s.pushes.len()).sum();
+        let blamed = s
+            .iter()
+            .filter(|s| {
+                s.fall_time.is_some_and(|f| {
+                    s.pushes.iter().any(|p| p.time <= f && f - p.time <= PUSH_BLAME)
+                })
+            })
+            .count();
         out.push_str(&format!(
-            "| {key} | {} | {falls} | {errors} | {:.0} ({min_steps}) | {:.1} | {:.3} | {:.2} | {:.2} | {pushes} | {:.1} |\n",
+            "| {key} | {} | {falls} | {errors} | {:.0} ({min_steps}) | {:.1} | {:.3} | {:.2} | {:.2} | {pushed} | {blamed} | {:.1} |\n",
             runs.len(),
             mean(&|s| s.steps as f64),
             1e3 * mean(&|s| s.reversal_time_error.median),
@@ -570,6 +595,10 @@ mod tests {
         assert_eq!(parse_set("steps=20").unwrap().1.as_integer(), Some(20));
         assert!(parse_set("steps").is_err());
         assert!(parse_set("=3").is_err());
+        assert_eq!(parse_seeds("3..5").unwrap().list(), [3, 4, 5]);
+        assert_eq!(parse_seeds("1,4,9").unwrap().list(), [1, 4, 9]);
+        assert!(parse_seeds("5..3").is_err());
+        assert!(parse_seeds("1,x").unwrap_err().to_string().contains("`x`"));
     }
 
     fn fleet(grid: &str, seeds: &str) -> Fleet {

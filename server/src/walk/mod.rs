@@ -410,6 +410,10 @@ pub struct Walk<'h> {
     _sink: crate::hardware::EmbeddedSink,
     worker: Arc<PlanningWorker>,
     n: usize,
+    /// The simulator's truth of this tick (copied into reused buffers).
+    truth: pointfoot_bridge::wire::GroundTruth,
+    /// Keep the plots' samples (`Trace::recent`, `path`, `goal_path`).
+    keep_plots: bool,
     m: Measurement,
     cmd: JointCommand,
     max_steps: u64,
@@ -488,7 +492,8 @@ impl<'h> Walk<'h> {
         .context("scenario [controller]")?;
         stack.machine_mut().set_plan_delay(PLAN_DELAY);
         let bridge = Bridge::new(r.robot.clone(), &r.bridge).context("scenario [bridge]")?;
-        let (hw, sink) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
+        let (mut hw, sink) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
+        let truth = hw.bridge_mut().ground_truth().clone();
         let n = r.robot.config.actuators.len();
         let pushes = push::PushSchedule::new(&s.pushes, &r.robot, r.gait);
         let placement = PlacementError::new(s.foot_placement_error, s.seed);
@@ -502,6 +507,8 @@ impl<'h> Walk<'h> {
             _sink: sink,
             worker,
             n,
+            truth,
+            keep_plots: true,
             m: Measurement::zeros(n),
             cmd: JointCommand::zeros(n),
             max_steps: s.steps.unwrap_or(u64::MAX),
@@ -545,6 +552,13 @@ impl<'h> Walk<'h> {
             placement,
             r,
         })
+    }
+
+    /// Without the plots' samples (the last seconds and the CoM path): a
+    /// fleet keeps only the summary and the step records.
+    pub fn without_plots(mut self) -> Self {
+        self.keep_plots = false;
+        self
     }
 
     /// Steps taken (touchdowns since the start).
@@ -607,7 +621,8 @@ impl<'h> Walk<'h> {
                 machine.deliver_plan(ticket.id, o.plan, fallback);
             }
         }
-        let truth = self.hw.bridge_mut().ground_truth().clone();
+        copy_truth(&mut self.truth, self.hw.bridge_mut().ground_truth());
+        let truth = &self.truth;
         let true_com = Vector3::from(truth.com);
         let true_vel = Vector3::from(truth.com_velocity);
         while let Some(ev) = self.stack.machine_mut().take_event() {
@@ -734,7 +749,7 @@ impl<'h> Walk<'h> {
             self.slip0.get_or_insert(slip);
             self.slip_end = slip;
         }
-        if walking && self.tick.is_multiple_of(10) {
+        if self.keep_plots && walking && self.tick.is_multiple_of(10) {
             self.trace.path.push(true_com.into());
             if let Some(g) = goal_at(r, t) {
                 self.trace.goal_path.push(g);
@@ -778,9 +793,11 @@ impl<'h> Walk<'h> {
         {
             p(self.steps, t);
         }
-        self.trace.recent.push_back(sample);
-        while self.trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
-            self.trace.recent.pop_front();
+        if self.keep_plots {
+            self.trace.recent.push_back(sample);
+            while self.trace.recent.front().is_some_and(|f| f.t < t - PLOT_WINDOW) {
+                self.trace.recent.pop_front();
+            }
         }
         let done = self.steps >= self.max_steps
             || (self.started && t - self.start_time >= self.duration)
@@ -925,6 +942,31 @@ impl<'h> Walk<'h> {
         };
         WalkResult { summary, trace: self.trace }
     }
+}
+
+/// `dst = src.clone()` without allocating once `dst`'s buffers are sized
+/// (every field named: a new one is a compile error here, not a stale copy).
+fn copy_truth(
+    dst: &mut pointfoot_bridge::wire::GroundTruth,
+    src: &pointfoot_bridge::wire::GroundTruth,
+) {
+    let pointfoot_bridge::wire::GroundTruth {
+        version,
+        seq,
+        t,
+        q,
+        v,
+        com,
+        com_velocity,
+        feet,
+        harness_force,
+        fallen,
+    } = src;
+    (dst.version, dst.seq, dst.t) = (*version, *seq, *t);
+    dst.q.clone_from(q);
+    dst.v.clone_from(v);
+    (dst.com, dst.com_velocity, dst.feet) = (*com, *com_velocity, *feet);
+    (dst.harness_force, dst.fallen) = (*harness_force, *fallen);
 }
 
 /// `ideal` (torque sources), else the robot's drives: `sea`, `geared` or `mixed`.
