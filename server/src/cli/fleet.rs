@@ -13,7 +13,7 @@ use pointfoot_server::walk::fleet::{self, Fleet};
 
 #[derive(Debug, Args)]
 pub struct FleetArgs {
-    /// The fleet (TOML): `scenario`, `seeds`, `[set]`, `[grid]`; docs/fleet.md.
+    /// The fleet (TOML): `scenario`, `seeds`, `[set]`, `[grid]`; docs/fleet/README.md.
     pub fleet: PathBuf,
     /// Threads (default: the fleet's `jobs`, else the machine's cores).
     #[arg(long)]

@@ -153,7 +153,7 @@ impl Fleet {
         let spec: FleetSpec =
             toml::from_str(&text).with_context(|| format!("fleet {}", path.display()))?;
         let here = path.parent().map(Path::to_path_buf).unwrap_or_default();
-        let scenario_path = here.join(&spec.scenario);
+        let scenario_path = lexical(&here.join(&spec.scenario));
         let text = std::fs::read_to_string(&scenario_path).with_context(|| {
             format!("fleet field `scenario`: reading {}", scenario_path.display())
         })?;
@@ -356,6 +356,25 @@ impl RunSpec {
         s.push(format!("seed {}", self.seed));
         s.join(", ")
     }
+}
+
+/// `path` with `a/../` folded away (no file system look-up): the command
+/// that repeats a run names the scenario as a user would.
+fn lexical(path: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out = PathBuf::new();
+    for c in path.components() {
+        match c {
+            Component::ParentDir
+                if matches!(out.components().next_back(), Some(Component::Normal(_))) =>
+            {
+                out.pop();
+            }
+            Component::CurDir => {}
+            c => out.push(c),
+        }
+    }
+    out
 }
 
 /// A TOML value on one line.
@@ -584,6 +603,16 @@ mod tests {
         let e = set_path(&mut t, "push.x", toml::Value::Float(1.0)).unwrap_err().to_string();
         assert!(e.contains("must be a number"), "{e}");
         assert!(set_path(&mut t, "gait..lift", toml::Value::Float(1.0)).is_err());
+    }
+
+    #[test]
+    fn paths_fold_parent_steps() {
+        assert_eq!(
+            lexical(Path::new("bench/fleet/../../docs/walking/flat.toml")),
+            Path::new("docs/walking/flat.toml")
+        );
+        assert_eq!(lexical(Path::new("../x/./y.toml")), Path::new("../x/y.toml"));
+        assert_eq!(lexical(Path::new("/a/../b")), Path::new("/b"));
     }
 
     #[test]
