@@ -286,6 +286,11 @@ impl Simulator {
         self.harness
     }
 
+    /// The held harness is still lowering or raising the robot.
+    pub fn harness_moving(&self) -> bool {
+        self.harness == HarnessMode::Held && self.harness_target.is_some()
+    }
+
     /// Starts a push on `link` (URDF link name) at `point` (link frame).
     pub fn push(
         &mut self,

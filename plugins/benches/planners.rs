@@ -41,6 +41,7 @@ pub fn request() -> PlanRequest {
         swing_side: Side::Left,
         limits: None,
         goal: None,
+        heading: 0.0,
     }
 }
 

@@ -83,6 +83,7 @@ pub fn walk_step(
         swing_side,
         limits: None,
         goal,
+        heading: 0.0,
     };
     let clock = std::time::Instant::now();
     let plan = planner.plan(&request, surface, terrain)?;

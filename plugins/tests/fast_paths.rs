@@ -179,6 +179,7 @@ fn any_request() -> impl Strategy<Value = PlanRequest> {
             swing_side: if left { Side::Left } else { Side::Right },
             limits: Some(StepLimits { step_x: [-1.0, 1.0], step_y: [-1.0, 1.0] }),
             goal: None,
+            heading: 0.0,
         })
 }
 

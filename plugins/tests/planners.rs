@@ -18,6 +18,7 @@ fn request(state: PipState, stance: [f64; 3], swing: Side) -> PlanRequest {
         swing_side: swing,
         limits: Some(StepLimits { step_x: [-0.8, 0.8], step_y: [0.0, 0.8] }),
         goal: None,
+        heading: 0.0,
     }
 }
 
@@ -264,5 +265,109 @@ fn bad_planner_parameters_name_the_field() {
     for (kind, params, field) in cases {
         let e = PLANNERS.build(&PluginSpec::with_params(kind, params)).unwrap_err().to_string();
         assert!(e.contains(field), "{kind}: {e}");
+    }
+}
+
+/// `Turned`: its gradient and Hessian are the finite differences of its
+/// heights (central, step 1e-4: within 1e-6), on a surface with every
+/// second derivative non-zero.
+#[test]
+fn a_turned_surface_has_the_derivatives_of_its_heights() {
+    use pointfoot_plugins::HeightSurface;
+    use pointfoot_plugins::planner::Turned;
+    let waves = surface(
+        "waves",
+        json!({"z0": 0.85, "amplitude": 0.05, "kx": 4.8, "ky": 7.0, "phase_x": 0.3}),
+    );
+    for (heading, origin) in [(0.7, [0.3, -0.2]), (-2.4, [1.0, 0.5]), (3.0, [0.0, 0.0])] {
+        let t = Turned::new(waves.as_ref(), heading, origin);
+        for (x, y) in [(0.1, 0.2), (-0.4, 0.35), (0.9, -0.7)] {
+            let [wx, wy] = t.to_world(x, y);
+            assert!((t.height(x, y) - waves.height(wx, wy)).abs() < 1e-15);
+            let back = t.from_world(wx, wy);
+            assert!((back[0] - x).abs() < 1e-12 && (back[1] - y).abs() < 1e-12);
+            let d = 1e-4;
+            let h = |x: f64, y: f64| t.height(x, y);
+            let g = t.gradient(x, y);
+            let fd =
+                [(h(x + d, y) - h(x - d, y)) / (2.0 * d), (h(x, y + d) - h(x, y - d)) / (2.0 * d)];
+            let hx = |x: f64, y: f64| t.gradient(x, y);
+            let hs = t.hessian(x, y);
+            let fdh = [
+                [
+                    (hx(x + d, y)[0] - hx(x - d, y)[0]) / (2.0 * d),
+                    (hx(x, y + d)[0] - hx(x, y - d)[0]) / (2.0 * d),
+                ],
+                [
+                    (hx(x + d, y)[1] - hx(x - d, y)[1]) / (2.0 * d),
+                    (hx(x, y + d)[1] - hx(x, y - d)[1]) / (2.0 * d),
+                ],
+            ];
+            for k in 0..2 {
+                assert!(
+                    (g[k] - fd[k]).abs() < 1e-6,
+                    "heading {heading}: gradient {g:?} against {fd:?}"
+                );
+                for j in 0..2 {
+                    assert!(
+                        (hs[k][j] - fdh[k][j]).abs() < 1e-6,
+                        "heading {heading}: Hessian {hs:?} against {fdh:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// `plan_facing` against a problem turned by hand: the same walk seen by a
+/// robot facing ψ (its state, stance and goal turned by ψ about the world
+/// origin, the same flat ground) gets the same footstep, turned, as the
+/// robot facing +x, to 1e-9 m; t′ and the step limits are sagittal and
+/// lateral in both.
+#[test]
+fn a_plan_facing_another_way_is_the_same_plan_turned() {
+    use pointfoot_plugins::planner::plan_facing;
+    let flat = surface("flat", json!({"z0": 0.85}));
+    let ground = surface("flat", json!({"z0": 0.0}));
+    for kind in ["lipm", "newton", "bisection"] {
+        let p = planner(kind, json!({}));
+        for (state, stance, swing) in walking_states() {
+            let mut base = request(state, stance, swing);
+            base.goal = Some([0.4, -0.2]);
+            let straight =
+                plan_facing(&base, flat.as_ref(), ground.as_ref(), |r, s, t| p.plan(r, s, t))
+                    .unwrap();
+            for psi in [0.5_f64, 2.07, -1.3] {
+                let (s, c) = psi.sin_cos();
+                let turn = |v: [f64; 2]| [c * v[0] - s * v[1], s * v[0] + c * v[1]];
+                let [x, y] = turn([state.x, state.y]);
+                let [xd, yd] = turn([state.xd, state.yd]);
+                let [sx, sy] = turn([stance[0], stance[1]]);
+                let turned = PlanRequest {
+                    state: PipState::new(x, xd, y, yd),
+                    stance: [sx, sy, stance[2]],
+                    goal: base.goal.map(turn),
+                    heading: psi,
+                    ..base
+                };
+                let plan =
+                    plan_facing(&turned, flat.as_ref(), ground.as_ref(), |r, s, t| p.plan(r, s, t))
+                        .unwrap();
+                let want = turn([straight.footstep[0], straight.footstep[1]]);
+                for k in 0..2 {
+                    assert!(
+                        (plan.footstep[k] - want[k]).abs() < 1e-9,
+                        "{kind}, ψ {psi}: {:?} against {want:?}",
+                        plan.footstep
+                    );
+                }
+                let w = turn([straight.switch_state.x, straight.switch_state.y]);
+                assert!(
+                    (plan.switch_state.x - w[0]).abs() < 1e-9
+                        && (plan.switch_state.y - w[1]).abs() < 1e-9
+                );
+                assert_eq!(plan.converged, straight.converged, "{kind}, ψ {psi}");
+            }
+        }
     }
 }

@@ -43,6 +43,7 @@ fn any_request() -> impl Strategy<Value = PlanRequest> {
                     swing_side: if left { Side::Left } else { Side::Right },
                     limits: Some(StepLimits { step_x: [xmin, xmax], step_y: [ymin, ymax] }),
                     goal: None,
+                    heading: 0.0,
                 }
             },
         )

@@ -878,6 +878,7 @@ impl App {
             swing_side: body.swing_side,
             limits: body.limits,
             goal: body.goal.or_else(|| self.goal_position(self.loop_status().time)),
+            heading: 0.0,
         };
         request.validate().map_err(|e| match e {
             pointfoot_plugins::PlanError::InvalidRequest { field, reason } => {

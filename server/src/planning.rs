@@ -9,7 +9,7 @@ use std::sync::mpsc::{self, Receiver, RecvTimeoutError, SyncSender};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use pointfoot_plugins::planner::lipm_fallback;
+use pointfoot_plugins::planner::{lipm_fallback, plan_facing};
 use pointfoot_plugins::{FootstepPlan, FootstepPlanner, HeightSurface, PlanError, PlanRequest};
 use serde::Serialize;
 
@@ -68,8 +68,12 @@ impl PlanningWorker {
             .name("pointfoot-planner".into())
             .spawn(move || {
                 while let Ok(job) = rx.recv() {
-                    let plan =
-                        job.planner.plan(&job.request, job.surface.as_ref(), job.terrain.as_ref());
+                    let plan = plan_facing(
+                        &job.request,
+                        job.surface.as_ref(),
+                        job.terrain.as_ref(),
+                        |r, s, t| job.planner.plan(r, s, t),
+                    );
                     // The caller may have given up already; then the answer is dropped.
                     let _ = job.reply.send(plan);
                 }
@@ -161,7 +165,7 @@ pub fn fallback(
     surface: &dyn HeightSurface,
     planner: &dyn FootstepPlanner,
 ) -> Result<FootstepPlan, PlanError> {
-    lipm_fallback(request, surface, planner.common())
+    plan_facing(request, surface, surface, |r, s, _| lipm_fallback(r, s, planner.common()))
 }
 
 #[cfg(test)]
@@ -180,6 +184,7 @@ mod tests {
             swing_side: Side::Left,
             limits: None,
             goal: None,
+            heading: 0.0,
         }
     }
 

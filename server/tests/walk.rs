@@ -316,3 +316,22 @@ fn generated_bipeds_walk_200_steps() {
         assert!(s.com_height_error_rms < 0.01 * leg, "{name}: {}", s.com_height_error_rms);
     }
 }
+
+/// The control stack dies in a lift and a new one takes the robot back
+/// from the rope (a server killed and restarted, in lockstep): the rope
+/// catches the robot, the new stack holds it, lowers it, and it walks
+/// again without a fall.
+#[test]
+fn a_new_control_stack_walks_again_from_the_rope() {
+    let r = walk::run(&scenario(
+        "steps = 30\nseed = 1\n[goal]\npoint = [0.0, 0.0]\n[restart]\nstep = 5\ndown = 3.0\n",
+    ))
+    .unwrap();
+    let s = &r.summary;
+    let t = s.restarted_at.expect("the restart happened");
+    assert!(!s.fell, "fell at {:?}: {:?}, the restart at {t}", s.fall_time, s.fall_reason);
+    assert_eq!(s.steps, 30);
+    // The new stack walked: touchdowns after the restart.
+    let after = r.trace.steps.iter().filter(|k| k.switch_time > t).count();
+    assert!(after >= 20, "{after} steps after the restart");
+}

@@ -23,7 +23,7 @@ use std::sync::Arc;
 
 use nalgebra::{Matrix3, Vector3};
 use pointfoot_plugins::pip::{self, PipState};
-use pointfoot_plugins::planner::{CommonParams, lipm_fallback, lipm_propagate};
+use pointfoot_plugins::planner::{CommonParams, lipm_fallback, lipm_propagate, plan_facing};
 use pointfoot_plugins::{FootstepPlan, HeightSurface, PlanRequest, Side};
 use serde::{Deserialize, Serialize};
 
@@ -767,6 +767,7 @@ impl StateMachine {
             swing_side: self.stance.other(),
             limits: Some(self.params.limits()),
             goal: None,
+            heading: self.yaw_target,
         };
         let scale = self.retime(&request, remaining);
         if scale != 1.0 {
@@ -839,7 +840,8 @@ impl StateMachine {
             }
         };
         let common = self.fallback_planner();
-        let plan = lipm_fallback(&request, self.surface.as_ref(), &common);
+        let surface = self.surface.as_ref();
+        let plan = plan_facing(&request, surface, surface, |r, s, _| lipm_fallback(r, s, &common));
         let plan = match plan {
             Ok(p) if p.footstep.iter().all(|x| x.is_finite()) => p,
             // Nothing better: step in place under the CoM, on its own side.
@@ -962,7 +964,8 @@ impl StateMachine {
         let after = p.switch_after_touchdown();
         let miss = |scale: f64| {
             let r = PlanRequest { time_to_switch: scale * remaining + after, ..*request };
-            match lipm_fallback(&r, self.surface.as_ref(), &common) {
+            let surface = self.surface.as_ref();
+            match plan_facing(&r, surface, surface, |r, s, _| lipm_fallback(r, s, &common)) {
                 Ok(plan) => plan.residual[0].hypot(plan.residual[1]),
                 Err(_) => f64::INFINITY,
             }

@@ -80,6 +80,124 @@ pub struct PlanRequest {
     pub limits: Option<StepLimits>,
     /// Goal point for the bias of BRIEF §2 item 5.
     pub goal: Option<[f64; 2]>,
+    /// Where the robot faces: the yaw (rad, world frame) of its sagittal
+    /// axis. `t_reversal`, `limits` and the residuals are per axis of this
+    /// frame (sagittal, lateral); [`plan_facing`] plans in it. Planners
+    /// themselves see 0 (their x axis is the sagittal one).
+    pub heading: f64,
+}
+
+/// A surface seen from a frame turned by `heading` about the vertical
+/// through `origin`: (x, y) in that frame is `origin + R(heading)·(x, y)` in
+/// the world; heights are the world's, gradients and Hessians turn with it.
+#[derive(Debug, Clone, Copy)]
+pub struct Turned<'a> {
+    inner: &'a dyn HeightSurface,
+    sin: f64,
+    cos: f64,
+    origin: [f64; 2],
+}
+
+impl<'a> Turned<'a> {
+    pub fn new(inner: &'a dyn HeightSurface, heading: f64, origin: [f64; 2]) -> Self {
+        let (sin, cos) = heading.sin_cos();
+        Turned { inner, sin, cos, origin }
+    }
+
+    /// A point of the turned frame in the world.
+    pub fn to_world(&self, x: f64, y: f64) -> [f64; 2] {
+        let (s, c) = (self.sin, self.cos);
+        [self.origin[0] + c * x - s * y, self.origin[1] + s * x + c * y]
+    }
+
+    /// A world point in the turned frame.
+    pub fn from_world(&self, x: f64, y: f64) -> [f64; 2] {
+        let (s, c) = (self.sin, self.cos);
+        let (dx, dy) = (x - self.origin[0], y - self.origin[1]);
+        [c * dx + s * dy, -s * dx + c * dy]
+    }
+
+    /// A world vector (a velocity, an offset) in the turned frame, and back.
+    pub fn vector_from_world(&self, v: [f64; 2]) -> [f64; 2] {
+        let (s, c) = (self.sin, self.cos);
+        [c * v[0] + s * v[1], -s * v[0] + c * v[1]]
+    }
+    pub fn vector_to_world(&self, v: [f64; 2]) -> [f64; 2] {
+        let (s, c) = (self.sin, self.cos);
+        [c * v[0] - s * v[1], s * v[0] + c * v[1]]
+    }
+}
+
+impl HeightSurface for Turned<'_> {
+    fn eval(&self, x: f64, y: f64) -> crate::surface::SurfacePoint {
+        let [wx, wy] = self.to_world(x, y);
+        let p = self.inner.eval(wx, wy);
+        let (s, c) = (self.sin, self.cos);
+        crate::surface::SurfacePoint {
+            h: p.h,
+            hx: c * p.hx + s * p.hy,
+            hy: -s * p.hx + c * p.hy,
+            hxx: c * c * p.hxx + 2.0 * c * s * p.hxy + s * s * p.hyy,
+            hxy: -c * s * p.hxx + (c * c - s * s) * p.hxy + c * s * p.hyy,
+            hyy: s * s * p.hxx - 2.0 * c * s * p.hxy + c * c * p.hyy,
+        }
+    }
+
+    fn flat_height(&self) -> Option<f64> {
+        self.inner.flat_height()
+    }
+}
+
+/// Plans `request` in the frame the robot faces (`request.heading`): the
+/// state, stance, goal and surfaces turned about the stance foot so that x
+/// is sagittal, `plan` called there (with heading 0), and the footstep,
+/// the switch state and the goal offset turned back. Residuals stay per
+/// axis of the heading frame. Heading 0 calls `plan` as it is. Every host
+/// of a planner (the server's planning worker, its fallback, the state
+/// machine's own fallback) plans through this.
+pub fn plan_facing(
+    request: &PlanRequest,
+    surface: &dyn HeightSurface,
+    terrain: &dyn HeightSurface,
+    plan: impl FnOnce(
+        &PlanRequest,
+        &dyn HeightSurface,
+        &dyn HeightSurface,
+    ) -> Result<FootstepPlan, PlanError>,
+) -> Result<FootstepPlan, PlanError> {
+    if request.heading == 0.0 {
+        return plan(request, surface, terrain);
+    }
+    if !request.heading.is_finite() {
+        return Err(PlanError::InvalidRequest {
+            field: "heading",
+            reason: format!("{} is not a finite yaw", request.heading),
+        });
+    }
+    let origin = [request.stance[0], request.stance[1]];
+    let (s, t) = (
+        Turned::new(surface, request.heading, origin),
+        Turned::new(terrain, request.heading, origin),
+    );
+    let st = request.state;
+    let [x, y] = s.from_world(st.x, st.y);
+    let [xd, yd] = s.vector_from_world([st.xd, st.yd]);
+    let local = PlanRequest {
+        state: PipState::new(x, xd, y, yd),
+        stance: [0.0, 0.0, request.stance[2]],
+        goal: request.goal.map(|g| s.from_world(g[0], g[1])),
+        heading: 0.0,
+        ..*request
+    };
+    let mut out = plan(&local, &s, &t)?;
+    let [fx, fy] = s.to_world(out.footstep[0], out.footstep[1]);
+    out.footstep = [fx, fy, out.footstep[2]];
+    let w = out.switch_state;
+    let [x, y] = s.to_world(w.x, w.y);
+    let [xd, yd] = s.vector_to_world([w.xd, w.yd]);
+    out.switch_state = PipState::new(x, xd, y, yd);
+    out.goal_offset = s.vector_to_world(out.goal_offset);
+    Ok(out)
 }
 
 /// Why a planner's answer is not a converged reachable root. The plan still

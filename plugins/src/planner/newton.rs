@@ -235,6 +235,7 @@ mod tests {
             swing_side: Side::Left,
             limits: None,
             goal: None,
+            heading: 0.0,
         };
         let chord = Newton::default();
         let plain = Newton {

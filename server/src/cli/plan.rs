@@ -106,6 +106,7 @@ pub fn parse_request(doc: &Value) -> Result<Parsed> {
         swing_side: required::<Side>(obj, "swing_side")?,
         limits: field::<StepLimits>(obj, "limits")?,
         goal: field(obj, "goal")?,
+        heading: 0.0,
     };
     request.validate()?;
     Ok(Parsed {

@@ -43,6 +43,16 @@ use crate::record::RecordTx;
 pub use hardware::{Hardware, HardwareError, Link, Timing};
 pub use stats::{TickStats, TickSummary};
 
+/// A new control stack's first act: the robot may hang in the rope (the
+/// stack before it died mid-walk) or be held where a fresh bridge put it,
+/// so start-up begins with it held where it is, then at the held height.
+/// The loop does it on its first fresh sample; the lockstep walk after a
+/// `[restart]`.
+pub fn hold_where_it_hangs<H: Hardware + ?Sized>(hw: &mut H) {
+    hw.harness(HarnessRequest::HoldHere);
+    hw.harness(HarnessRequest::Raise);
+}
+
 /// Why the loop is not running its controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -618,13 +628,7 @@ impl ControlLoop {
                     let _ = self.stack.command(ModeCommand::Hold);
                 }
                 LoopMode::Safe(_) => {}
-                // The robot may hang in the rope (a previous server died
-                // mid-walk) or be held where a fresh bridge put it: start-up
-                // begins with it held where it is, then at the held height.
-                LoopMode::Starting => {
-                    self.hardware.harness(HarnessRequest::HoldHere);
-                    self.hardware.harness(HarnessRequest::Raise);
-                }
+                LoopMode::Starting => hold_where_it_hangs(&mut *self.hardware),
                 LoopMode::Active => {}
             }
             self.mode = LoopMode::Active;

@@ -99,6 +99,8 @@ pub struct Summary {
     /// was sampled into (`ground_map`): beyond it the simulated ground is
     /// the map's edge, not the terrain, and the run says nothing about it.
     pub left_ground_map: Option<f64>,
+    /// With `[restart]`: robot time the control stack died (a new one took over).
+    pub restarted_at: Option<f64>,
     /// With `[elevation_map]`: the fit against the samples and the true terrain.
     pub elevation_fit: Option<elevation::FitReport>,
 }
@@ -391,6 +393,25 @@ pub fn run_with(r: &Resolved, hooks: Hooks<'_>) -> Result<WalkResult> {
     Ok(walk.finish())
 }
 
+/// The scenario's control stack: its controller over a fresh estimator and
+/// state machine, plans applied `PLAN_DELAY` after their request.
+fn build_stack(r: &Resolved) -> Result<ControlStack> {
+    let s = &r.scenario;
+    let controller = CONTROLLERS
+        .build(&PluginSpec::with_params(&s.controller.kind, s.controller.params.clone()))
+        .context("scenario [controller]")?;
+    let mut stack = ControlStack::new(
+        r.robot.clone(),
+        controller,
+        r.gait,
+        r.surface.clone(),
+        r.terrain.clone(),
+    )
+    .context("scenario [controller]")?;
+    stack.machine_mut().set_plan_delay(PLAN_DELAY);
+    Ok(stack)
+}
+
 /// Where the scenario's goal is at robot time `t`, once it has started.
 fn goal_at(r: &Resolved, t: f64) -> Option<[f64; 2]> {
     r.goal.as_ref().filter(|(_, t0)| t >= *t0).map(|(g, t0)| g.position_at(t - t0))
@@ -455,6 +476,11 @@ pub struct Walk<'h> {
     end_after: Option<f64>,
     steps: u64,
     tick: u64,
+    /// `[restart]` while it has not happened; the steps before it; when `mode start` is due.
+    restart: Option<scenario::Restart>,
+    restarted_at: Option<f64>,
+    step_offset: u64,
+    start_at: f64,
     pushes: push::PushSchedule,
     placement: PlacementError,
 }
@@ -479,18 +505,7 @@ impl<'h> Walk<'h> {
                 .build(&PluginSpec::with_params(&s.planner.kind, s.planner.params.clone()))
                 .context("scenario [planner]")?,
         );
-        let controller = CONTROLLERS
-            .build(&PluginSpec::with_params(&s.controller.kind, s.controller.params.clone()))
-            .context("scenario [controller]")?;
-        let mut stack = ControlStack::new(
-            r.robot.clone(),
-            controller,
-            r.gait,
-            surface.clone(),
-            terrain.clone(),
-        )
-        .context("scenario [controller]")?;
-        stack.machine_mut().set_plan_delay(PLAN_DELAY);
+        let stack = build_stack(&r)?;
         let bridge = Bridge::new(r.robot.clone(), &r.bridge).context("scenario [bridge]")?;
         let (mut hw, sink) = EmbeddedBridge::new(bridge, &r.robot, Timing::Lockstep);
         let truth = hw.bridge_mut().ground_truth().clone();
@@ -548,6 +563,10 @@ impl<'h> Walk<'h> {
             end_after: None,
             steps: 0,
             tick: 0,
+            restart: s.restart,
+            restarted_at: None,
+            step_offset: 0,
+            start_at: r.start_time,
             pushes,
             placement,
             r,
@@ -582,7 +601,13 @@ impl<'h> Walk<'h> {
             .exchange(&self.cmd, &mut self.m)
             .context("the embedded bridge refused a command")?;
         let t = self.m.time;
-        if !self.started && t >= r.start_time {
+        if !self.started
+            && self.start_at.is_infinite()
+            && !self.hw.bridge().simulator().harness_moving()
+        {
+            self.start_at = t + r.start_time;
+        }
+        if !self.started && t >= self.start_at {
             self.stack
                 .command(ModeCommand::Start)
                 .map_err(|e| anyhow::anyhow!("mode start: {e}"))?;
@@ -631,7 +656,7 @@ impl<'h> Walk<'h> {
             }
             match ev {
                 Event::Touchdown { step, switch_time, position, target, .. } => {
-                    self.steps = step;
+                    self.steps = self.step_offset + step;
                     self.pending_switch = Some(switch_time);
                     // The landing foot is the one that just touched: the truth's.
                     let side = self.stack.machine().stance().other();
@@ -802,8 +827,42 @@ impl<'h> Walk<'h> {
         let done = self.steps >= self.max_steps
             || (self.started && t - self.start_time >= self.duration)
             || self.end_after.is_some_and(|e| t >= e)
-            || (!self.started && t > r.start_time + 1.0);
+            || (!self.started && t > self.start_at + 1.0)
+            // A rig that never settles after a restart ends the run.
+            || (!self.started && self.restarted_at.is_some_and(|r0| t > r0 + 600.0));
+        if !done
+            && let Some(restart) = self.restart
+            && self.steps >= restart.step
+            && phase == Phase::Lift
+        {
+            self.restart_stack(restart)?;
+        }
         Ok(done)
+    }
+
+    /// `[restart]`: no commands for `down` s (the bridge's watchdog damps,
+    /// the rope catches), then a new control stack that starts up from
+    /// where the robot hangs and walks again `start_time` later.
+    fn restart_stack(&mut self, restart: scenario::Restart) -> Result<()> {
+        self.restart = None;
+        self.restarted_at = Some(self.m.time);
+        let bridge = self.hw.bridge_mut();
+        let ticks = (restart.down / bridge.period()).round() as u64;
+        for _ in 0..ticks {
+            bridge.advance();
+        }
+        crate::rt::hold_where_it_hangs(&mut self.hw);
+        self.stack = build_stack(&self.r)?;
+        self.cmd = JointCommand::zeros(self.n);
+        self.step_offset = self.steps;
+        self.started = false;
+        // As an experimenter would: `mode start` once the rig has raised
+        // the robot to its held height and it has hung there as long as a
+        // fresh one does.
+        self.start_at = f64::INFINITY;
+        (self.pending_switch, self.current, self.last_landing, self.last_plan) =
+            (None, None, None, None);
+        Ok(())
     }
 
     /// The summary and the trace of the run so far.
@@ -938,6 +997,7 @@ impl<'h> Walk<'h> {
             caught: self.hw.bridge_mut().ground_truth().fallen,
             pushes: self.pushes.finish(fall_at),
             left_ground_map: self.left_map,
+            restarted_at: self.restarted_at,
             elevation_fit: r.elevation_fit,
         };
         WalkResult { summary, trace: self.trace }

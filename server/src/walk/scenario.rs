@@ -105,6 +105,30 @@ pub struct Scenario {
     /// Pushes drawn from `seed` at random points of steps, added to `[[push]]`.
     #[serde(default)]
     pub random_pushes: Option<RandomPushes>,
+    /// The control stack dies mid-walk and a new one takes the robot back
+    /// from the rope (a server killed and restarted).
+    #[serde(default)]
+    pub restart: Option<Restart>,
+}
+
+/// `[restart]`: at the start of the lift of step `step`, the control stack
+/// stops sending commands for `down` s of robot time: the bridge's watchdog
+/// damps the joints and the rope harness catches the robot, as when the
+/// server process dies. Then a new stack, the scenario's plugins with a
+/// fresh estimator and state machine, starts up from where the robot hangs
+/// and, the scenario's `start_time` later, is told `mode start`. The walk's
+/// step count goes on from where it was.
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Restart {
+    pub step: u64,
+    /// s of robot time without a control stack.
+    #[serde(default = "default_down")]
+    pub down: f64,
+}
+
+fn default_down() -> f64 {
+    3.0
 }
 
 /// `[sensor_bias]`: calibration errors of the simulated sensors.
@@ -418,6 +442,11 @@ impl Scenario {
                 tuning.gait.merged(&v).map_err(|e| anyhow::anyhow!("scenario [gait]: {e}"))?
             }
         };
+        if let Some(r) = &self.restart
+            && !(r.down.is_finite() && (0.0..=600.0).contains(&r.down))
+        {
+            bail!("scenario field `restart.down`: {} must be within [0, 600] s", r.down);
+        }
         if let Some(random) = &self.random_pushes {
             let drawn = random.expand(self.seed, &gait)?;
             let first = self.pushes.len();
