@@ -10,7 +10,7 @@ real time, Hume walking on flat ground. Standard library only.
     python3 bench/faults/run.py bridge-kill [--trials 20] # safe-mode latency after the bridge dies
     python3 bench/faults/run.py load [--seconds 60] [--clients 200] [--streams 50] [--stalled 10]
         # HTTP clients and SSE streams (some never read) against an embedded walking robot
-    python3 bench/faults/run.py soak [--seconds 3600] [--every 5] [--seed 1]
+    python3 bench/faults/run.py soak [--seconds 3600] [--every 5] [--seed 1] [--embedded]
         # random swaps, goals, gait changes and pushes while walking; falls caught and restarted
 
 `--stale-timeout S` sets the server's control.stale_timeout (default 10 ms).
@@ -104,14 +104,16 @@ def faults_toml(loss, spike_p, spike_ms, seed=1):
 
 
 class Pair:
-    """`pointfoot serve` (external bridge, real time) and `pointfoot bridge`."""
+    """`pointfoot serve` (external bridge, real time) and `pointfoot bridge`;
+    with `embedded`, the server alone with its embedded bridge."""
 
-    def __init__(self, tmp, bridge_toml=""):
+    def __init__(self, tmp, bridge_toml="", embedded=False):
         self.tmp = tmp
         self.http, self.zenoh = free_port(), free_port()
         cfg = os.path.join(tmp, "server.toml")
         with open(cfg, "w") as f:
-            f.write('[bridge]\nmode = "external"\ntiming = "real_time"\n')
+            if not embedded:
+                f.write('[bridge]\nmode = "external"\ntiming = "real_time"\n')
             if STALE_TIMEOUT:
                 f.write(f"[control]\nstale_timeout = {STALE_TIMEOUT}\n")
         self.server = subprocess.Popen(
@@ -121,7 +123,8 @@ class Pair:
         self.bridge_toml = bridge_toml
         self.bridge = None
         wait(self.http, "the server", lambda s: True, 20)
-        self.start_bridge()
+        if not embedded:
+            self.start_bridge()
 
     def start_bridge(self):
         cfg = os.path.join(self.tmp, "bridge.toml")
@@ -305,25 +308,27 @@ def load(clients, streams, stalled, seconds):
           f"(max {max(rss)})")
 
 
-def soak(seconds, every, seed):
+def soak(seconds, every, seed, embedded=False):
     """`seconds` of walking, server and bridge as separate processes (real
     time, loopback), with a random action every `every` s: a planner or
     controller swap, a goal (a point near the start, a slow velocity, none),
     a gait change, a push of 1.5 N·s. A fall is caught (`hold`) and walking
-    restarted. The processes' memory at the start, the end and its peak."""
+    restarted. The processes' memory at the start, the end and its peak.
+    `embedded`: the server alone, its bridge in process."""
     import random
     rng = random.Random(seed)
     actions = {k: 0 for k in ("planner", "controller", "goal", "params", "push")}
     refused = []
     falls, restarts = [], 0
     with tempfile.TemporaryDirectory() as tmp:
-        pair = Pair(tmp)
+        pair = Pair(tmp, embedded=embedded)
+        rss_of = lambda p: rss_kib(p.pid) if p else 0
         try:
             s0 = pair.start_walking()
             m0 = get(pair.http, "/metrics")
             params0 = get(pair.http, "/api/v1/params")
             pacer = Pacer(seconds)
-            rss = {"server": [rss_kib(pair.server.pid)], "bridge": [rss_kib(pair.bridge.pid)]}
+            rss = {"server": [rss_kib(pair.server.pid)], "bridge": [rss_of(pair.bridge)]}
             t0 = time.time()
             next_action = t0 + every
             while time.time() - t0 < seconds:
@@ -368,17 +373,17 @@ def soak(seconds, every, seed):
                         refused.append(f"{what}: {e.code} {e.read().decode()[:120]}")
                 if int(time.time() - t0) % 10 == 0:
                     rss["server"].append(rss_kib(pair.server.pid))
-                    rss["bridge"].append(rss_kib(pair.bridge.pid))
+                    rss["bridge"].append(rss_of(pair.bridge))
                 time.sleep(0.25)
             machine = pacer.result(True)
             s1 = get(pair.http, "/api/v1/status")
             m1 = get(pair.http, "/metrics")
             rss["server"].append(rss_kib(pair.server.pid))
-            rss["bridge"].append(rss_kib(pair.bridge.pid))
+            rss["bridge"].append(rss_of(pair.bridge))
         finally:
             pair.close()
     count = lambda m, name: (metric(m, name) or 0)
-    row = {"seconds": seconds, "actions": actions, "refused": refused, "steps": s1["steps"] - s0["steps"],
+    row = {"seconds": seconds, "bridge": "embedded" if embedded else "external", "actions": actions, "refused": refused, "steps": s1["steps"] - s0["steps"],
            "falls": falls, "restarts": restarts, "safe_entries": s1["safe_entries"] - s0["safe_entries"],
            "deadline_misses": s1["ticks"]["deadline_misses"] - s0["ticks"]["deadline_misses"],
            "swap_max_us": s1["ticks"].get("swap_max_us"),
@@ -413,6 +418,7 @@ def main():
     ap.add_argument("what", choices=["lossy", "perfect", "sweep", "bridge-kill", "load", "soak"])
     ap.add_argument("--every", type=float, default=5.0, help="soak: seconds between actions")
     ap.add_argument("--seed", type=int, default=1, help="soak: seed of the actions")
+    ap.add_argument("--embedded", action="store_true", help="soak: the server's embedded bridge, one process")
     ap.add_argument("--clients", type=int, default=200)
     ap.add_argument("--streams", type=int, default=50)
     ap.add_argument("--stalled", type=int, default=10)
@@ -430,7 +436,7 @@ def main():
         bridge_kill(a.trials)
         return
     if a.what == "soak":
-        soak(a.seconds, a.every, a.seed)
+        soak(a.seconds, a.every, a.seed, a.embedded)
         return
     if a.what == "load":
         load(a.clients, a.streams, a.stalled, a.seconds)
