@@ -57,8 +57,13 @@ class Pacer:
             self.p.kill()
             self.p.wait()
             return {"pacer_misses": None, "pacer_stalled_ms": None}
-        out, _ = self.p.communicate(timeout=60)
-        r = json.loads(out.strip().splitlines()[-1])["pacer"]
+        try:
+            out, _ = self.p.communicate(timeout=60)
+            r = json.loads(out.strip().splitlines()[-1])["pacer"]
+        except (subprocess.TimeoutExpired, IndexError, ValueError, KeyError):
+            # The run's own figures matter more than the baseline's.
+            self.p.kill()
+            return {"pacer_misses": None, "pacer_stalled_ms": None}
         return {"pacer_misses": r["deadline_misses"], "pacer_stalled_ms": r["stalled_ms"]}
 
 
@@ -336,14 +341,18 @@ def soak(seconds, every, seed, embedded=False):
                 if s.get("fall") and (not falls or falls[-1]["time"] != s["fall"]["time"]):
                     falls.append({"time": s["fall"]["time"], "reason": s["fall"]["reason"],
                                   "steps": s["steps"], "after_s": round(time.time() - t0, 1)})
-                if s["phase"] == "fallen":
-                    put(pair.http, "/api/v1/mode", {"mode": "hold"})
-                elif s["phase"] == "held" and time.time() - t0 > 1.0:
-                    # Caught and held (a fall, or safe mode ended in hold): walk again.
-                    time.sleep(1.0)
-                    put(pair.http, "/api/v1/mode", {"mode": "start"})
-                    restarts += 1
-                    time.sleep(1.0)
+                try:
+                    if s["phase"] == "fallen":
+                        put(pair.http, "/api/v1/mode", {"mode": "hold"})
+                    elif s["phase"] == "held" and s["mode"] == "active" and time.time() - t0 > 1.0:
+                        # Caught and held (a fall, or safe mode ended in hold): once the
+                        # rig has raised it (6 s at most from the rope), walk again.
+                        time.sleep(8.0)
+                        put(pair.http, "/api/v1/mode", {"mode": "start"})
+                        restarts += 1
+                        time.sleep(1.0)
+                except urllib.error.HTTPError as e:
+                    refused.append(f"mode ({s['mode']}/{s['phase']}): {e.code} {e.read().decode()[:120]}")
                 if time.time() >= next_action and s["walking"]:
                     next_action += every
                     what = rng.choice(list(actions))
