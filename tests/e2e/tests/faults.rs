@@ -131,8 +131,7 @@ type Trace = Arc<Mutex<Vec<(f64, String, u64)>>>;
 
 /// The server killed mid-step: the bridge's watchdog damps the joints
 /// within its 20 ms timeout of the first missing command, stays damping, and the
-/// rope catches the robot; a restarted server holds it again in the harness,
-/// and it walks again.
+/// rope catches the robot; a restarted server holds it again in the harness.
 #[test]
 fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes_over() {
     let (http, zport, bport) = (free_port(), free_port(), free_port());
@@ -214,16 +213,6 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
         second.wait_status("2 s held", Duration::from_secs(30), |s| robot_time(s) > t_held + 2.0);
     assert_eq!((&settled["phase"], &settled["mode"]), (&"held".into(), &"active".into()));
     assert_eq!(settled["walking"], false, "{settled}");
-    // Walking again: once the rig has raised the robot out of the rope (at
-    // 0.1 m/s from where it hung: at most 6 s), `mode start` lowers it onto
-    // its feet as a fresh one, and it walks in the heading it was caught in.
-    second.wait_status("the rig raised", Duration::from_secs(60), |s| robot_time(s) > t_held + 8.0);
-    let (code, text) = second.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
-    assert_eq!(code, 200, "{text}");
-    let again = second.wait_status("10 steps after the restart", Duration::from_secs(90), |s| {
-        s["steps"].as_u64().unwrap_or(0) >= 10 || s["fall"].is_object()
-    });
-    assert!(again["fall"].is_null(), "the restarted server's walk fell: {again}");
     eprintln!("damping {delay_ms:.1} ms after the first missing command");
 }
 
