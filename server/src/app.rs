@@ -269,6 +269,26 @@ pub struct StatusResponse {
     pub recording: Option<crate::record::RecordView>,
 }
 
+/// One robot of the server (`GET /api/v1/robots`).
+#[derive(Debug, Clone, Serialize, ToSchema)]
+pub struct RobotEntry {
+    /// Its name here: `/api/v1/robots/{name}/...` carries its routes.
+    pub name: String,
+    /// Its Zenoh namespace: `{namespace}/ctl/server/**` carries its API.
+    pub namespace: String,
+    /// The robot config's name (its model).
+    pub robot: String,
+    /// The loop's mode: `starting`, `active` or `safe`.
+    pub mode: String,
+    /// The state machine's phase.
+    pub phase: String,
+    pub walking: bool,
+    pub steps: u64,
+    pub estop: bool,
+    /// Robot time, s.
+    pub time: f64,
+}
+
 /// Ground heights on a grid (`GET /api/v1/terrain`).
 #[derive(Debug, Clone, Serialize, ToSchema)]
 pub struct TerrainGrid {
@@ -303,6 +323,9 @@ pub struct RobotSummary {
 }
 
 pub struct App {
+    /// The robot's name on this server (`/api/v1/robots/{name}`).
+    pub name: String,
+    pub namespace: String,
     pub robot: Robot,
     /// The robot's walking figures: what omitted gait and plugin
     /// parameters take.
@@ -401,6 +424,8 @@ impl App {
         let terrain =
             PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) };
         Ok(App {
+            name: robot.config.name.clone(),
+            namespace: robot.config.name.clone(),
             robot,
             control: Mutex::new(control),
             slots: Mutex::new(Slots {
@@ -438,6 +463,29 @@ impl App {
 
     /// The ground model plans and `/api/v1/terrain` use (the loop's own is
     /// given to its stack): flat at z = 0 unless set.
+    /// The robot's name on this server and its Zenoh namespace.
+    pub fn set_name(&mut self, name: String, namespace: String) {
+        self.name = name;
+        self.namespace = namespace;
+    }
+
+    /// The robot's line in `GET /api/v1/robots`.
+    pub fn entry(&self) -> RobotEntry {
+        let s = self.loop_status();
+        let (mode, _) = loop_mode_names(s.mode);
+        RobotEntry {
+            name: self.name.clone(),
+            namespace: self.namespace.clone(),
+            robot: self.robot.config.name.clone(),
+            mode,
+            phase: enum_name(&s.phase),
+            walking: s.phase.is_walking(),
+            steps: s.steps,
+            estop: self.estop_engaged(),
+            time: s.time,
+        }
+    }
+
     pub fn set_terrain(&mut self, spec: PluginSpecBody, terrain: Arc<dyn HeightSurface>) {
         self.terrain = (spec, terrain);
     }
@@ -580,19 +628,7 @@ impl App {
     pub fn status(&self) -> StatusResponse {
         let s = self.loop_status();
         let slots = lock(&self.slots);
-        let (mode, safe_reason) = match s.mode {
-            crate::rt::LoopMode::Starting => ("starting".to_owned(), None),
-            crate::rt::LoopMode::Active => ("active".to_owned(), None),
-            crate::rt::LoopMode::Safe(r) => (
-                "safe".to_owned(),
-                Some(
-                    serde_json::to_value(r)
-                        .ok()
-                        .and_then(|v| v.as_str().map(str::to_owned))
-                        .unwrap_or_default(),
-                ),
-            ),
-        };
+        let (mode, safe_reason) = loop_mode_names(s.mode);
         let log = lock(&self.walk_log);
         StatusResponse {
             mode,
@@ -1209,6 +1245,44 @@ impl App {
     }
 }
 
+/// Several robots' metrics as one exposition: each family once, with every
+/// robot's samples in it under a `robot` label (Prometheus rejects a family
+/// named twice).
+pub fn fleet_metrics(robots: &[(&str, String)]) -> String {
+    let mut families: Vec<(String, String, String)> = Vec::new(); // name, header, samples
+    for (robot, text) in robots {
+        let mut current: Option<usize> = None;
+        for line in text.lines() {
+            if let Some(rest) = line.strip_prefix("# HELP ") {
+                let name = rest.split(' ').next().unwrap_or_default();
+                current = Some(match families.iter().position(|f| f.0 == name) {
+                    Some(i) => i,
+                    None => {
+                        families.push((name.to_owned(), String::new(), String::new()));
+                        families.len() - 1
+                    }
+                });
+            }
+            let Some(i) = current else { continue };
+            let f = &mut families[i];
+            if line.starts_with('#') {
+                if !f.1.contains(line) {
+                    f.1.push_str(line);
+                    f.1.push('\n');
+                }
+                continue;
+            }
+            let (metric, rest) = line.split_at(line.find([' ', '{']).unwrap_or(line.len()));
+            let label = format!("robot=\"{robot}\"");
+            match rest.strip_prefix('{') {
+                Some(labels) => f.2.push_str(&format!("{metric}{{{label},{labels}\n")),
+                None => f.2.push_str(&format!("{metric}{{{label}}}{rest}\n")),
+            }
+        }
+    }
+    families.into_iter().map(|(_, header, samples)| header + &samples).collect()
+}
+
 /// One Prometheus family with labelled samples: `(labels, value)`.
 fn labelled(out: &mut String, name: &str, kind: &str, help: &str, samples: &[(&str, u64)]) {
     use std::fmt::Write;
@@ -1318,6 +1392,23 @@ fn serve_walk(app: Weak<App>, mut link: PlanLink, stop: &AtomicBool) {
 }
 
 /// The API's error for a failed update of the loop.
+/// The loop's mode as the API names it, and the safe mode's reason.
+fn loop_mode_names(mode: crate::rt::LoopMode) -> (String, Option<String>) {
+    match mode {
+        crate::rt::LoopMode::Starting => ("starting".to_owned(), None),
+        crate::rt::LoopMode::Active => ("active".to_owned(), None),
+        crate::rt::LoopMode::Safe(r) => (
+            "safe".to_owned(),
+            Some(
+                serde_json::to_value(r)
+                    .ok()
+                    .and_then(|v| v.as_str().map(str::to_owned))
+                    .unwrap_or_default(),
+            ),
+        ),
+    }
+}
+
 fn swap_error(e: SwapError) -> ApiError {
     match e {
         SwapError::Refused(reason) => ApiError::new(422, "refused", reason, Some("params".into())),

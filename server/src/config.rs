@@ -37,6 +37,29 @@ pub struct ServeConfig {
     /// `/api/v1/params` body) over the robot's own ([`Tuning`]).
     pub gait: toml::Table,
     pub state: StateSection,
+    /// Several robots on one server: each entry has a `name` (its HTTP
+    /// name under `/api/v1/robots/{name}`, and its Zenoh namespace unless
+    /// `robot.namespace` says otherwise) and any keys of the robot's own
+    /// sections (`robot`, `bridge`, `plugins`, `terrain`, `gait`, `state`),
+    /// each over the same key at the top level. `http`, `control` and
+    /// `zenoh` are the server's and shared. Empty: one robot, the top level.
+    pub robots: Vec<toml::Table>,
+}
+
+/// The sections an entry of `[[robots]]` may set.
+const ROBOT_SECTIONS: [&str; 6] = ["robot", "bridge", "plugins", "terrain", "gait", "state"];
+
+/// Paths of the robot sections, relative to the config file that names them.
+const ROBOT_PATHS: [(&str, &str); 3] =
+    [("robot", "config"), ("bridge", "config"), ("state", "file")];
+
+/// A robot name: one URL path segment and a Zenoh key chunk.
+pub fn valid_robot_name(name: &str) -> bool {
+    !name.is_empty()
+        && name.len() <= 64
+        && name.chars().all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+        && name != "."
+        && name != ".."
 }
 
 /// What survives a restart.
@@ -72,6 +95,7 @@ impl Default for ServeConfig {
             terrain: PluginSpecBody { kind: "flat".into(), params: serde_json::json!({"z0": 0.0}) },
             gait: toml::Table::new(),
             state: StateSection::default(),
+            robots: Vec::new(),
         }
     }
 }
@@ -140,6 +164,10 @@ pub struct ControlSection {
     pub rt_priority: u8,
     /// Healthy samples the loop waits for in safe mode before it leaves it, s.
     pub safe_exit: f64,
+    /// Control threads the robots paced in real time share (robot k on
+    /// thread k mod threads, each ticking its robots in turn every period);
+    /// 0: one per core, at most one per robot.
+    pub threads: usize,
 }
 
 impl Default for ControlSection {
@@ -151,6 +179,7 @@ impl Default for ControlSection {
             plan_deadline: 0.02,
             rt_priority: 80,
             safe_exit: 0.5,
+            threads: 0,
         }
     }
 }
@@ -237,6 +266,17 @@ impl ServeConfig {
                 *p = dir.join(&*p);
             }
         }
+        for entry in &mut cfg.robots {
+            for (section, key) in ROBOT_PATHS {
+                if let Some(toml::Value::String(s)) =
+                    entry.get_mut(section).and_then(|t| t.get_mut(key))
+                    && !s.is_empty()
+                    && Path::new(s.as_str()).is_relative()
+                {
+                    *s = dir.join(&*s).display().to_string();
+                }
+            }
+        }
         Ok(cfg)
     }
 
@@ -248,6 +288,99 @@ impl ServeConfig {
         })?;
         cfg.validate(file)?;
         Ok(cfg)
+    }
+
+    /// The robots this server runs, each as its name and a whole config
+    /// (its `[[robots]]` entry over the top level, validated); the first is
+    /// the default robot of the single-robot routes. Without `[[robots]]`:
+    /// the top level alone, named by `robot.namespace` or else `default_name`.
+    pub fn robot_configs(
+        &self,
+        file: &str,
+        default_name: &str,
+    ) -> Result<Vec<(String, ServeConfig)>, ConfigError> {
+        let err = |key: String, reason: String| ConfigError { file: file.into(), key, reason };
+        if self.robots.is_empty() {
+            let mut one = self.clone();
+            if one.robot.namespace.is_empty() {
+                one.robot.namespace = default_name.to_owned();
+            }
+            return Ok(vec![(default_name.to_owned(), one)]);
+        }
+        let mut base = toml::Table::try_from(self).map_err(|e| err("robots".into(), e.to_string()))?;
+        base.remove("robots");
+        let mut out: Vec<(String, ServeConfig)> = Vec::new();
+        for (i, entry) in self.robots.iter().enumerate() {
+            let at = |key: &str| format!("robots.{i}.{key}");
+            let name = match entry.get("name") {
+                Some(toml::Value::String(s)) if valid_robot_name(s) => s.clone(),
+                Some(v) => {
+                    return Err(err(
+                        at("name"),
+                        format!("{v} is not a robot name (letters, digits, `-`, `_`, `.`; at most 64)"),
+                    ));
+                }
+                None => return Err(err(at("name"), "every robot needs a name".into())),
+            };
+            if out.iter().any(|(n, _)| *n == name) {
+                return Err(err(at("name"), format!("`{name}` names two robots")));
+            }
+            let mut merged = base.clone();
+            for (key, value) in entry {
+                if key == "name" {
+                    continue;
+                }
+                if !ROBOT_SECTIONS.contains(&key.as_str()) {
+                    return Err(err(
+                        at(key),
+                        format!(
+                            "a robot sets only its own sections ({}); `{key}` is the server's",
+                            ROBOT_SECTIONS.join(", ")
+                        ),
+                    ));
+                }
+                let toml::Value::Table(over) = value else {
+                    return Err(err(at(key), "must be a table".into()));
+                };
+                let section = merged
+                    .entry(key.clone())
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+                if let toml::Value::Table(t) = section {
+                    // A key of a section is taken whole: a plugin spec or a
+                    // terrain named here does not mix with the top level's.
+                    for (k, v) in over {
+                        t.insert(k.clone(), v.clone());
+                    }
+                }
+            }
+            let mut cfg: ServeConfig = merged.try_into().map_err(|e: toml::de::Error| {
+                err(format!("robots.{i}"), e.message().to_owned())
+            })?;
+            let named_ns = entry
+                .get("robot")
+                .and_then(|r| r.get("namespace"))
+                .is_some_and(|n| n.as_str().is_some_and(|s| !s.is_empty()));
+            if !named_ns {
+                cfg.robot.namespace = name.clone();
+            }
+            cfg.validate(file).map_err(|e| ConfigError { key: at(&e.key), ..e })?;
+            if let Some((other, _)) = out.iter().find(|(_, c)| c.robot.namespace == cfg.robot.namespace) {
+                return Err(err(
+                    at("robot.namespace"),
+                    format!("`{}` is robot `{other}`'s namespace too", cfg.robot.namespace),
+                ));
+            }
+            if !cfg.state.file.as_os_str().is_empty()
+                && let Some((other, _)) = out.iter().find(|(_, c)| c.state.file == cfg.state.file)
+            {
+                return Err(err(
+                    at("state.file"),
+                    format!("{} is robot `{other}`'s state file too", cfg.state.file.display()),
+                ));
+            }
+            out.push((name, cfg));
+        }
+        Ok(out)
     }
 
     /// `[terrain]` with its `z0` filled (0 where the kind has one), built.
@@ -311,6 +444,9 @@ impl ServeConfig {
         if c.rt_priority > 99 {
             return err("control.rt_priority", format!("{} is outside [0, 99]", c.rt_priority));
         }
+        if c.threads > 256 {
+            return err("control.threads", format!("{} is outside [0, 256]", c.threads));
+        }
         if !(c.max_joint_speed.is_finite() && c.max_joint_speed > 0.0) {
             return err("control.max_joint_speed", format!("{} must be > 0", c.max_joint_speed));
         }
@@ -353,6 +489,15 @@ impl ServeConfig {
             };
             ConfigError { file: file.into(), key, reason }
         })
+    }
+
+    /// Control threads for `robots` robots paced in real time.
+    pub fn control_threads(&self, robots: usize) -> usize {
+        let n = match self.control.threads {
+            0 => std::thread::available_parallelism().map_or(1, |n| n.get()),
+            n => n,
+        };
+        n.clamp(1, robots.max(1))
     }
 
     pub fn loop_config(&self) -> LoopConfig {

@@ -33,7 +33,7 @@ use crate::api::{
     ErrorBody, EstopBody, FallView, FootstepView, GOAL_RANGE, Goal, ModeName, ModeRequest,
     ModeView, PlanBody, PluginSpecBody, PushBody, SlotView, SwapResult,
 };
-use crate::app::{ApiError, App, StatusResponse, TerrainGrid};
+use crate::app::{ApiError, App, RobotEntry, StatusResponse, TerrainGrid};
 use crate::planning::PlanOutcome;
 
 /// Largest request body accepted, bytes.
@@ -182,25 +182,69 @@ pub fn constant_time_eq(a: &[u8], b: &[u8]) -> bool {
     a.len() == b.len() && a.iter().zip(b).fold(0u8, |acc, (x, y)| acc | (x ^ y)) == 0
 }
 
-/// The whole router over a shared [`App`].
+/// The whole router over one robot's [`App`].
 pub fn router(app: Arc<App>) -> Router {
+    fleet_router(vec![app])
+}
+
+/// Where robot `name`'s routes live besides the default robot's `/api/v1`.
+pub fn robot_prefix(name: &str) -> String {
+    format!("/api/v1/robots/{name}")
+}
+
+/// One robot's API under `prefix` (`/api/v1` for the default robot,
+/// [`robot_prefix`] for each).
+fn robot_routes(prefix: &str, app: Arc<App>) -> Router {
+    let at = |path: &str| format!("{prefix}{path}");
     Router::new()
-        .route("/api/v1/status", get(status))
-        .route("/api/v1/plugins", get(plugins))
-        .route("/api/v1/plugins/{slot}", get(plugin_slot).put(swap_plugin))
-        .route("/api/v1/goal", get(get_goal).put(put_goal).delete(delete_goal))
-        .route("/api/v1/params", get(get_params).put(put_params))
-        .route("/api/v1/params/schema", get(get_params_schema))
-        .route("/api/v1/plan", axum::routing::post(post_plan))
-        .route("/api/v1/mode", get(get_mode).put(put_mode))
-        .route("/api/v1/estop", get(get_estop).put(put_estop).post(put_estop))
-        .route("/api/v1/push", axum::routing::post(post_push))
-        .route("/api/v1/telemetry", get(telemetry))
-        .route("/api/v1/terrain", get(terrain))
-        .route("/", get(dashboard_index))
-        .route("/dashboard/{*path}", get(dashboard_file))
+        .route(&at("/status"), get(status))
+        .route(&at("/plugins"), get(plugins))
+        .route(&at("/plugins/{slot}"), get(plugin_slot).put(swap_plugin))
+        .route(&at("/goal"), get(get_goal).put(put_goal).delete(delete_goal))
+        .route(&at("/params"), get(get_params).put(put_params))
+        .route(&at("/params/schema"), get(get_params_schema))
+        .route(&at("/plan"), axum::routing::post(post_plan))
+        .route(&at("/mode"), get(get_mode).put(put_mode))
+        .route(&at("/estop"), get(get_estop).put(put_estop).post(put_estop))
+        .route(&at("/push"), axum::routing::post(post_push))
+        .route(&at("/telemetry"), get(telemetry))
+        .route(&at("/terrain"), get(terrain))
+        .with_state(app)
+}
+
+/// The robots of a server and its default one (the first).
+#[derive(Debug, Clone)]
+struct Fleet(Arc<[Arc<App>]>);
+
+/// The router of a server with several robots: each robot's routes under
+/// `/api/v1/robots/{name}`, the first robot's also under `/api/v1` (the
+/// single-robot form), `/api/v1/robots` listing them, `/metrics` with a
+/// `robot` label when there is more than one. Tokens are the server's
+/// (every robot's `App` carries the same).
+pub fn fleet_router(apps: Vec<Arc<App>>) -> Router {
+    assert!(!apps.is_empty(), "a server has at least one robot");
+    let app = apps[0].clone();
+    let fleet = Fleet(apps.into());
+    let mut router = robot_routes("/api/v1", app.clone());
+    // A robot config's name that is no URL segment gets no routes of its own
+    // (a `[[robots]]` name always is one: the config checks).
+    for a in fleet.0.iter().filter(|a| crate::config::valid_robot_name(&a.name)) {
+        router = router.merge(robot_routes(&robot_prefix(&a.name), a.clone()));
+    }
+    let shared = Router::new()
+        .route("/api/v1/robots", get(robots))
+        .route("/api/v1/robots/{robot}", get(no_robot))
+        .route("/api/v1/robots/{robot}/{*rest}", axum::routing::any(no_robot))
         .route("/metrics", get(metrics))
         .route("/openapi.json", get(openapi))
+        .with_state(fleet);
+    let dashboard = Router::new()
+        .route("/", get(dashboard_index))
+        .route("/dashboard/{*path}", get(dashboard_file))
+        .with_state(app.clone());
+    router
+        .merge(shared)
+        .merge(dashboard)
         .fallback(|| async {
             ApiError::new(404, "not_found", "no such route (see /openapi.json)", None)
         })
@@ -213,9 +257,28 @@ pub fn router(app: Arc<App>) -> Router {
                 None,
             )
         })
-        .layer(middleware::from_fn_with_state(app.clone(), require_token))
+        .layer(middleware::from_fn_with_state(app, require_token))
         .layer(axum::extract::DefaultBodyLimit::max(BODY_LIMIT))
-        .with_state(app)
+}
+
+/// A robot name the server does not have (the known names' routes match first).
+async fn no_robot(State(fleet): State<Fleet>, Path(params): Path<Vec<(String, String)>>) -> ApiError {
+    let name = params.first().map(|(_, v)| v.as_str()).unwrap_or_default();
+    let known: Vec<&str> = fleet.0.iter().map(|a| a.name.as_str()).collect();
+    if known.contains(&name) {
+        return ApiError::new(404, "not_found", "no such route (see /openapi.json)", None);
+    }
+    ApiError::new(
+        404,
+        "not_found",
+        format!("no robot `{name}` here (robots: {})", known.join(", ")),
+        Some("robot".into()),
+    )
+}
+
+#[utoipa::path(get, path = "/api/v1/robots", responses((status = 200, body = Vec<RobotEntry>)))]
+async fn robots(State(fleet): State<Fleet>) -> Json<Vec<RobotEntry>> {
+    Json(fleet.0.iter().map(|a| a.entry()).collect())
 }
 
 async fn blocking<T: Send + 'static>(
@@ -464,8 +527,14 @@ fn dashboard_asset(app: &App, path: &str) -> Response {
     }
 }
 
-async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
-    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], app.metrics())
+async fn metrics(State(fleet): State<Fleet>) -> impl IntoResponse {
+    let text = match &*fleet.0 {
+        [one] => one.metrics(),
+        several => crate::app::fleet_metrics(
+            &several.iter().map(|a| (a.name.as_str(), a.metrics())).collect::<Vec<_>>(),
+        ),
+    };
+    ([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text)
 }
 
 #[derive(Debug, OpenApi)]
@@ -490,7 +559,8 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         put_estop,
         post_push,
         telemetry,
-        terrain
+        terrain,
+        robots
     ),
     components(schemas(
         ErrorBody,
@@ -507,11 +577,13 @@ async fn metrics(State(app): State<Arc<App>>) -> impl IntoResponse {
         FootstepView,
         EstopBody,
         StatusResponse,
-        TerrainGrid
+        TerrainGrid,
+        RobotEntry
     ))
 )]
 pub struct ApiDoc;
 
-async fn openapi(State(app): State<Arc<App>>) -> Json<Value> {
-    Json(crate::openapi::document(ApiDoc::openapi(), &app))
+async fn openapi(State(fleet): State<Fleet>) -> Json<Value> {
+    let names: Vec<&str> = fleet.0.iter().map(|a| a.name.as_str()).collect();
+    Json(crate::openapi::document(ApiDoc::openapi(), &fleet.0[0], &names))
 }

@@ -20,7 +20,7 @@ use crate::http::{TELEMETRY_MAX_HZ, TELEMETRY_MIN_HZ, TERRAIN_MAX_N};
 use pointfoot_plugins::planner::{MAX_REQUEST_SPEED, MAX_REQUEST_STEP};
 
 /// The whole document: `base` (utoipa's) with the server's rules added.
-pub fn document(base: utoipa::openapi::OpenApi, app: &App) -> Value {
+pub fn document(base: utoipa::openapi::OpenApi, app: &App, robots: &[&str]) -> Value {
     let mut doc = serde_json::to_value(base).unwrap_or_default();
     doc["info"]["description"] = json!(format!(
         "Goals, status, plugin swaps and e-stop for a point-foot biped. Request bodies are at most {} KiB (413 beyond).",
@@ -32,7 +32,42 @@ pub fn document(base: utoipa::openapi::OpenApi, app: &App) -> Value {
     estop_post(&mut doc);
     query_bounds(&mut doc);
     error_answers(&mut doc, app.token.is_some(), app.read_token.is_some());
+    robot_paths(&mut doc, robots);
     doc
+}
+
+/// Every `/api/v1/X` route again as `/api/v1/robots/{robot}/X`, with the
+/// robot named from the server's list (the plugin and gait schemas shown
+/// are the default robot's: a robot with another model has other defaults).
+fn robot_paths(doc: &mut Value, robots: &[&str]) {
+    let Some(paths) = doc["paths"].as_object() else { return };
+    let robot = json!({
+        "name": "robot", "in": "path", "required": true,
+        "description": "the robot's name (`GET /api/v1/robots`)",
+        "schema": {"type": "string", "enum": robots},
+    });
+    let copies: Vec<(String, Value)> = paths
+        .iter()
+        .filter(|(path, _)| *path != "/api/v1/robots")
+        .filter_map(|(path, item)| {
+            let rest = path.strip_prefix("/api/v1")?;
+            let mut item = item.clone();
+            for (_, op) in item.as_object_mut()?.iter_mut() {
+                if let Some(id) = op["operationId"].as_str() {
+                    op["operationId"] = json!(format!("{id}_of_robot"));
+                }
+                let mut params = op["parameters"].as_array().cloned().unwrap_or_default();
+                params.insert(0, robot.clone());
+                op["parameters"] = Value::Array(params);
+                op["responses"]["404"] = json!({"description": "no robot of that name", "content": {"application/json": {"schema": {"$ref": "#/components/schemas/ErrorBody"}}}});
+            }
+            Some((format!("/api/v1/robots/{{robot}}{rest}"), item))
+        })
+        .collect();
+    let paths = doc["paths"].as_object_mut().expect("checked above");
+    for (path, item) in copies {
+        paths.insert(path, item);
+    }
 }
 
 fn number(min: f64, max: f64) -> Value {

@@ -1,6 +1,8 @@
 //! `pointfoot serve`: the control server. With no flags: Hume with the
 //! simulated bridge in-process (real time, held harness), HTTP on
-//! 127.0.0.1:8080.
+//! 127.0.0.1:8080. With `[[robots]]` or `--robots`: several robots, each
+//! with its own loop, state machine, plugins, goal and status, their
+//! loops sharing `control.threads` control threads.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -38,6 +40,11 @@ pub struct ServeArgs {
     /// Zenoh key namespace of the robot, overriding `robot.namespace` (default: the robot's name).
     #[arg(long, value_name = "NAME")]
     robot: Option<String>,
+    /// Several robots on this server, by name (each its Zenoh namespace):
+    /// the config's `[[robots]]` entries of those names, or plain ones
+    /// (the top-level sections). The first answers the single-robot routes.
+    #[arg(long, value_name = "NAME,...", value_delimiter = ',')]
+    robots: Vec<String>,
     /// Robot config (TOML, naming its URDF), overriding `robot.config`
     /// (default: Hume, built in).
     #[arg(long, value_name = "FILE")]
@@ -85,6 +92,7 @@ enum BridgeArg {
 }
 
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    let file = args.config.as_ref().map_or("command line".to_owned(), |p| p.display().to_string());
     let mut cfg = match &args.config {
         Some(path) => ServeConfig::from_file(path)?,
         None => ServeConfig::default(),
@@ -107,9 +115,6 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             BridgeArg::External => BridgeMode::External,
         };
     }
-    if let Some(ns) = args.robot {
-        cfg.robot.namespace = ns;
-    }
     if let Some(r) = args.robot_config {
         cfg.robot.config = r;
     }
@@ -119,7 +124,122 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     if !args.zenoh_listen.is_empty() {
         cfg.zenoh.listen = args.zenoh_listen;
     }
+    if !args.robots.is_empty() {
+        if args.robot.is_some() {
+            anyhow::bail!("--robot names the one robot's namespace; with --robots each name is its robot's namespace");
+        }
+        // A name the config lists keeps its entry; another is a plain one.
+        let listed = std::mem::take(&mut cfg.robots);
+        cfg.robots = args
+            .robots
+            .iter()
+            .map(|name| {
+                listed.iter().find(|e| e.get("name").and_then(|n| n.as_str()) == Some(name)).cloned().unwrap_or_else(|| {
+                    toml::Table::from_iter([("name".to_owned(), toml::Value::String(name.clone()))])
+                })
+            })
+            .collect();
+    } else if let Some(ns) = args.robot {
+        if !cfg.robots.is_empty() {
+            anyhow::bail!("--robot names the one robot's namespace; {file} lists [[robots]]");
+        }
+        cfg.robot.namespace = ns;
+    }
     cfg.validate("command line")?;
+    let default_name = if cfg.robots.is_empty() {
+        cfg.load_robot()?.config.name
+    } else {
+        String::new()
+    };
+    let robots = cfg.robot_configs(&file, &default_name)?;
+    let several = robots.len() > 1;
+    // One session for the robots' links and their APIs; it listens where
+    // bridges and clients connect.
+    let zcfg = zenoh_link::server_zenoh_config(&cfg.zenoh.config, &cfg.zenoh.listen)?;
+    let session = zenoh::open(zcfg).wait().map_err(|e| {
+        anyhow::anyhow!("opening the Zenoh session (zenoh.listen {:?}): {e}", cfg.zenoh.listen)
+    })?;
+    let mut parts = Vec::new();
+    let mut members = Vec::new();
+    for (name, rcfg) in robots {
+        let what = if several { format!("robot {name}") } else { "robot".to_owned() };
+        let (p, m) =
+            prepare(name, rcfg, &session, &args.record, several).with_context(|| what.clone())?;
+        parts.push(p);
+        members.push(m);
+    }
+    let threads = cfg.control_threads(members.len());
+    let handles = rt::spawn_pool(members, threads)?;
+    let mut apps = Vec::new();
+    for (p, handle) in parts.into_iter().zip(handles) {
+        let name = p.name.clone();
+        let app = p.app(handle, &session, args.dashboard_dir.as_deref()).with_context(|| {
+            if several { format!("robot {name}") } else { "robot".to_owned() }
+        })?;
+        apps.push(app);
+    }
+    let runtime =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    let mut zenoh_apis = Vec::new();
+    for app in &apps {
+        zenoh_apis.push(zenoh_api::serve(
+            &session,
+            &app.namespace,
+            app.clone(),
+            runtime.handle(),
+            cfg.zenoh.status_period(),
+        )?);
+    }
+    runtime.block_on(async {
+        let listener = tokio::net::TcpListener::bind(&cfg.http.bind)
+            .await
+            .with_context(|| format!("binding HTTP to {}", cfg.http.bind))?;
+        let names: Vec<String> =
+            apps.iter().map(|a| format!("{} ({}/ctl/server/**)", a.name, a.namespace)).collect();
+        eprintln!(
+            "pointfoot serve: HTTP and the dashboard on http://{}, Zenoh on {:?}; robots: {} on {threads} control thread(s)",
+            listener.local_addr()?,
+            cfg.zenoh.listen,
+            names.join(", "),
+        );
+        axum::serve(listener, http::fleet_router(apps.clone()))
+            .with_graceful_shutdown(async {
+                let _ = tokio::signal::ctrl_c().await;
+            })
+            .await?;
+        anyhow::Ok(())
+    })?;
+    drop(zenoh_apis);
+    for app in &apps {
+        app.stop();
+    }
+    Ok(())
+}
+
+/// One robot, built up to its control loop: what its `App` is made of once
+/// the loop runs.
+struct Prepared {
+    name: String,
+    cfg: ServeConfig,
+    robot: pointfoot_model::config::Robot,
+    gait: pointfoot_control::walking::GaitParams,
+    terrain: (pointfoot_server::api::PluginSpecBody, Arc<dyn pointfoot_plugins::HeightSurface>),
+    estop: Arc<dyn BridgeSink>,
+    monitor: Arc<dyn LinkMonitor>,
+    controller_spec: pointfoot_server::api::PluginSpecBody,
+    recorder: Option<pointfoot_server::record::Recorder>,
+    lockstep: bool,
+}
+
+/// Builds robot `name` from its config: the robot, its link (an embedded
+/// bridge or one over `session`), its control stack and run log.
+fn prepare(
+    name: String,
+    mut cfg: ServeConfig,
+    session: &zenoh::Session,
+    record: &super::RecordArgs,
+    several: bool,
+) -> anyhow::Result<(Prepared, rt::PoolMember)> {
     let robot = cfg.load_robot()?;
     let tuning = Tuning::for_robot(&robot)?;
     let gait = cfg.gait(&tuning, "server config")?;
@@ -136,19 +256,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     cfg.plugins.planner = cfg.plugins.planner.with_robot_defaults(&PLANNERS, &tuning.planner);
     cfg.plugins.controller =
         cfg.plugins.controller.with_robot_defaults(&CONTROLLERS, &tuning.controllers());
-    let namespace = if cfg.robot.namespace.is_empty() {
-        robot.config.name.clone()
-    } else {
-        cfg.robot.namespace.clone()
-    };
+    let namespace = cfg.robot.namespace.clone();
     if !pointfoot_bridge::keys::valid_namespace(&namespace) {
         anyhow::bail!("robot.namespace: \"{namespace}\" is not a valid Zenoh key prefix");
     }
-    // One session for the robot link and the API; it listens where bridges and clients connect.
-    let zcfg = zenoh_link::server_zenoh_config(&cfg.zenoh.config, &cfg.zenoh.listen)?;
-    let session = zenoh::open(zcfg).wait().map_err(|e| {
-        anyhow::anyhow!("opening the Zenoh session (zenoh.listen {:?}): {e}", cfg.zenoh.listen)
-    })?;
     let (hardware, estop, monitor): (
         Box<dyn rt::Hardware>,
         Arc<dyn BridgeSink>,
@@ -214,70 +325,79 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             serde_json::to_value(&shown)?
         },
     };
-    let (recorder, record_tx) = match args.record.start(&robot, info, lockstep)? {
+    // Several robots record side by side: FILE.mcap becomes FILE.<name>.mcap.
+    let record = if several && let Some(path) = &record.record {
+        let stem = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        let mut r = record.clone();
+        r.record = Some(path.with_file_name(format!("{stem}.{name}.mcap")));
+        r
+    } else {
+        record.clone()
+    };
+    let (recorder, record_tx) = match record.start(&robot, info, lockstep)? {
         Some((r, tx)) => (Some(r), Some(tx)),
         None => (None, None),
     };
-    let handle = rt::spawn_stack(hardware, stack, cfg.loop_config(), record_tx)?;
-    let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
-    let app = App::new(
+    let member =
+        rt::PoolMember { hardware, stack, config: cfg.loop_config(), record: record_tx };
+    let prepared = Prepared {
+        name,
+        cfg,
         robot,
-        handle,
-        controller_spec,
-        cfg.plugins.surface.clone(),
-        cfg.plugins.planner.clone(),
+        gait,
+        terrain: (terrain_spec, world),
         estop,
         monitor,
-        token,
-        Some(session.clone()),
-    )
-    .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
-    let mut app = app;
-    app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
-    app.set_lockstep(lockstep);
-    app.set_gait_initial(gait);
-    app.set_read_token((!cfg.http.read_token.is_empty()).then(|| cfg.http.read_token.clone()));
-    app.set_terrain(terrain_spec, world);
-    if let Some(r) = recorder {
-        app.set_recorder(r);
-    }
-    if let Some(dir) = args.dashboard_dir {
-        if !dir.join("index.html").is_file() {
-            anyhow::bail!("--dashboard-dir {}: no index.html there", dir.display());
+        controller_spec,
+        recorder,
+        lockstep,
+    };
+    Ok((prepared, member))
+}
+
+impl Prepared {
+    /// The robot's application state around its running loop, its planning
+    /// service started and its state file restored.
+    fn app(
+        self,
+        handle: rt::LoopHandle,
+        session: &zenoh::Session,
+        dashboard_dir: Option<&std::path::Path>,
+    ) -> anyhow::Result<Arc<App>> {
+        let cfg = &self.cfg;
+        let token = (!cfg.http.api_token.is_empty()).then(|| cfg.http.api_token.clone());
+        let mut app = App::new(
+            self.robot,
+            handle,
+            self.controller_spec,
+            cfg.plugins.surface.clone(),
+            cfg.plugins.planner.clone(),
+            self.estop,
+            self.monitor,
+            token,
+            Some(session.clone()),
+        )
+        .map_err(|e| anyhow::anyhow!("{}: {}", e.body.field.unwrap_or_default(), e.body.detail))?;
+        app.set_name(self.name, cfg.robot.namespace.clone());
+        app.set_plan_deadline(std::time::Duration::from_secs_f64(cfg.control.plan_deadline));
+        app.set_lockstep(self.lockstep);
+        app.set_gait_initial(self.gait);
+        app.set_read_token((!cfg.http.read_token.is_empty()).then(|| cfg.http.read_token.clone()));
+        app.set_terrain(self.terrain.0, self.terrain.1);
+        if let Some(r) = self.recorder {
+            app.set_recorder(r);
         }
-        app.dashboard = pointfoot_server::dashboard::Assets::Dir(dir);
+        if let Some(dir) = dashboard_dir {
+            if !dir.join("index.html").is_file() {
+                anyhow::bail!("--dashboard-dir {}: no index.html there", dir.display());
+            }
+            app.dashboard = pointfoot_server::dashboard::Assets::Dir(dir.to_owned());
+        }
+        let app = Arc::new(app);
+        app.start_service().context("starting the planning service")?;
+        if !cfg.state.file.as_os_str().is_empty() {
+            restore_state(&app, &cfg.state.file)?;
+        }
+        Ok(app)
     }
-    let app = Arc::new(app);
-    app.start_service().context("starting the planning service")?;
-    if !cfg.state.file.as_os_str().is_empty() {
-        restore_state(&app, &cfg.state.file)?;
-    }
-    let runtime =
-        tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
-    let _zenoh_api = zenoh_api::serve(
-        &session,
-        &namespace,
-        app.clone(),
-        runtime.handle(),
-        cfg.zenoh.status_period(),
-    )?;
-    runtime.block_on(async {
-        let listener = tokio::net::TcpListener::bind(&cfg.http.bind)
-            .await
-            .with_context(|| format!("binding HTTP to {}", cfg.http.bind))?;
-        eprintln!(
-            "pointfoot serve: HTTP and the dashboard on http://{}, Zenoh API under {namespace}/ctl/server/** on {:?} (robot {})",
-            listener.local_addr()?,
-            cfg.zenoh.listen,
-            app.robot.config.name
-        );
-        axum::serve(listener, http::router(app.clone()))
-            .with_graceful_shutdown(async {
-                let _ = tokio::signal::ctrl_c().await;
-            })
-            .await?;
-        anyhow::Ok(())
-    })?;
-    app.stop();
-    Ok(())
 }

@@ -287,6 +287,9 @@ pub struct LoopHandle {
     next_ticket: u64,
     robot: Robot,
     stop: Arc<AtomicBool>,
+    /// Set by the loop when it has damped its robot and let go of it.
+    done: Arc<AtomicBool>,
+    /// The loop's own thread; `None` for a loop on a shared control thread.
     thread: Option<JoinHandle<()>>,
     plans: Option<PlanLink>,
 }
@@ -343,7 +346,9 @@ impl LoopHandle {
         }
         let deadline = Instant::now() + timeout;
         while self.applied.load(Ordering::Acquire) < ticket {
-            if self.thread.as_ref().is_none_or(|t| t.is_finished()) {
+            if self.done.load(Ordering::Acquire)
+                || self.thread.as_ref().is_some_and(|t| t.is_finished())
+            {
                 return Err(SwapError::Stopped);
             }
             if Instant::now() > deadline {
@@ -372,11 +377,16 @@ impl LoopHandle {
         }
     }
 
-    /// Stops the loop and waits for its thread.
+    /// Stops the loop (the robot is damped) and waits for it; a loop on a
+    /// shared thread lets go of its robot at that thread's next period.
     pub fn stop(&mut self) {
         self.stop.store(true, Ordering::Release);
         if let Some(t) = self.thread.take() {
             let _ = t.join();
+        }
+        let deadline = Instant::now() + Duration::from_secs(2);
+        while !self.done.load(Ordering::Acquire) && Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(1));
         }
         self.drop_retired();
     }
@@ -418,10 +428,187 @@ pub fn spawn(
 /// to a run log's ring (copied, never waited on when paced in real time).
 pub fn spawn_stack(
     hardware: Box<dyn Hardware>,
-    mut stack: ControlStack,
+    stack: ControlStack,
     config: LoopConfig,
     record: Option<RecordTx>,
 ) -> Result<LoopHandle, SwapError> {
+    let (rt, ends) = prepare(hardware, stack, config, record);
+    Ok(spawn_thread(vec![rt], vec![ends])?.pop().expect("one loop, one handle"))
+}
+
+/// One robot for `spawn_pool`: its link, its stack, its loop settings, its run log.
+pub struct PoolMember {
+    pub hardware: Box<dyn Hardware>,
+    pub stack: ControlStack,
+    pub config: LoopConfig,
+    pub record: Option<RecordTx>,
+}
+
+impl std::fmt::Debug for PoolMember {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("PoolMember").field("timing", &self.hardware.timing()).finish_non_exhaustive()
+    }
+}
+
+/// Starts the loops of several robots on `threads` control threads: the
+/// robots paced in real time share them (robot k on thread k mod
+/// `threads`), each thread ticking its robots in turn every period, and
+/// each robot keeping its own deadline account (its lateness counts the
+/// robots ticked before it). A thread with one robot is the loop of
+/// `spawn_stack`, woken by its robot's samples. Lockstep robots each get a
+/// thread of their own, as they run as fast as their bridge answers.
+/// Handles come back in the members' order.
+pub fn spawn_pool(
+    members: Vec<PoolMember>,
+    threads: usize,
+) -> Result<Vec<LoopHandle>, SwapError> {
+    let threads = threads.max(1);
+    let mut prepared: Vec<Option<(ControlLoop, HandleEnds)>> = members
+        .into_iter()
+        .map(|m| Some(prepare(m.hardware, m.stack, m.config, m.record)))
+        .collect();
+    let mut handles: Vec<Option<LoopHandle>> = (0..prepared.len()).map(|_| None).collect();
+    let paced: Vec<usize> = (0..prepared.len())
+        .filter(|&i| prepared[i].as_ref().is_some_and(|(rt, _)| rt.paced()))
+        .collect();
+    for i in 0..prepared.len() {
+        if !paced.contains(&i) {
+            let (rt, ends) = prepared[i].take().expect("each member is taken once");
+            handles[i] =
+                Some(spawn_thread(vec![rt], vec![ends])?.pop().expect("one loop, one handle"));
+        }
+    }
+    for t in 0..threads.min(paced.len()) {
+        let group: Vec<usize> = paced.iter().copied().skip(t).step_by(threads).collect();
+        let (loops, ends): (Vec<ControlLoop>, Vec<HandleEnds>) = group
+            .iter()
+            .map(|&i| prepared[i].take().expect("each member is taken once"))
+            .unzip();
+        if loops.iter().any(|l| l.config.period != loops[0].config.period) {
+            return Err(SwapError::Refused(
+                "robots on one control thread must share its period".into(),
+            ));
+        }
+        for (i, h) in group.iter().zip(spawn_thread(loops, ends)?) {
+            handles[*i] = Some(h);
+        }
+    }
+    Ok(handles.into_iter().map(|h| h.expect("every member has a handle")).collect())
+}
+
+/// The other side of a prepared loop: what its `LoopHandle` is made of.
+struct HandleEnds {
+    updates: rtrb::Producer<Request>,
+    retired: rtrb::Consumer<Retired>,
+    status: triple_buffer::Output<LoopStatus>,
+    applied: Arc<AtomicU64>,
+    robot: Robot,
+    stop: Arc<AtomicBool>,
+    done: Arc<AtomicBool>,
+    requests: rtrb::Consumer<PlanTicket>,
+    replies: rtrb::Producer<PlanReply>,
+    events: rtrb::Consumer<Event>,
+}
+
+impl HandleEnds {
+    fn handle(self, thread: Option<JoinHandle<()>>, loop_thread: std::thread::Thread) -> LoopHandle {
+        LoopHandle {
+            updates: self.updates,
+            retired: self.retired,
+            status: self.status,
+            applied: self.applied,
+            next_ticket: 0,
+            robot: self.robot,
+            stop: self.stop,
+            done: self.done,
+            thread,
+            plans: Some(PlanLink {
+                requests: self.requests,
+                replies: self.replies,
+                events: self.events,
+                loop_thread,
+            }),
+        }
+    }
+}
+
+/// Runs `loops` on a new control thread (alone: `ControlLoop::run`;
+/// several: `run_shared`). The first handle owns the thread.
+fn spawn_thread(
+    mut loops: Vec<ControlLoop>,
+    ends: Vec<HandleEnds>,
+) -> Result<Vec<LoopHandle>, SwapError> {
+    // Only a paced loop sleeps every period; a lockstep one spins on the link,
+    // and under SCHED_FIFO that would starve the processes it waits for.
+    let priority = loops
+        .iter()
+        .map(|l| if l.paced() { l.config.rt_priority } else { 0 })
+        .max()
+        .unwrap_or(0);
+    let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
+    let thread = std::thread::Builder::new()
+        .name("pointfoot-rt".into())
+        .spawn(move || {
+            let sched = (priority > 0).then(|| set_fifo_priority(priority));
+            let _ = started_tx.send(sched);
+            if loops.len() == 1 {
+                loops[0].run();
+            } else {
+                run_shared(&mut loops);
+            }
+        })
+        .map_err(|e| SwapError::Refused(format!("cannot start the control thread: {e}")))?;
+    match started_rx.recv() {
+        Ok(Some(Ok(()))) => tracing::info!(priority, "control thread under SCHED_FIFO"),
+        Ok(Some(Err(e))) => {
+            tracing::warn!(priority, "control thread keeps the default scheduler: {e}")
+        }
+        _ => {}
+    }
+    let loop_thread = thread.thread().clone();
+    let mut thread = Some(thread);
+    Ok(ends.into_iter().map(|e| e.handle(thread.take(), loop_thread.clone())).collect())
+}
+
+/// Several robots on one thread: every period each is ticked in turn,
+/// late by the time since the period began; a stopped one is damped and
+/// let go of at the start of a period. Returns when none is left.
+fn run_shared(loops: &mut Vec<ControlLoop>) {
+    let period = loops[0].config.period;
+    let mut next = Instant::now();
+    loop {
+        loops.retain_mut(|l| {
+            let stopped = l.stop.load(Ordering::Acquire);
+            if stopped {
+                l.hardware.damp();
+            }
+            !stopped
+        });
+        if loops.is_empty() {
+            return;
+        }
+        let now = Instant::now();
+        if next > now {
+            std::thread::sleep(next - now);
+        }
+        for l in loops.iter_mut() {
+            let late = Instant::now().saturating_duration_since(next);
+            l.step(late);
+        }
+        next += period;
+        if Instant::now() > next + period * 10 {
+            next = Instant::now();
+        }
+    }
+}
+
+/// Builds a loop around `stack` and the ends its handle keeps.
+fn prepare(
+    hardware: Box<dyn Hardware>,
+    mut stack: ControlStack,
+    config: LoopConfig,
+    record: Option<RecordTx>,
+) -> (ControlLoop, HandleEnds) {
     let robot = stack.estimator().robot().clone();
     let n = robot.config.actuators.len();
     if hardware.timing() == Timing::Lockstep {
@@ -436,7 +623,8 @@ pub fn spawn_stack(
     let (status_in, status_out) = triple_buffer::triple_buffer(&status0);
     let applied = Arc::new(AtomicU64::new(0));
     let stop = Arc::new(AtomicBool::new(false));
-    let mut rt = ControlLoop {
+    let done = Arc::new(AtomicBool::new(false));
+    let rt = ControlLoop {
         stack,
         hardware,
         updates: updates_rx,
@@ -461,46 +649,21 @@ pub fn spawn_stack(
         ticks: 0,
         delivered: 0,
         record,
+        done: done.clone(),
     };
-    // Only a paced loop sleeps every period; a lockstep one spins on the link,
-    // and under SCHED_FIFO that would starve the processes it waits for.
-    let priority = match rt.hardware.timing() {
-        Timing::RealTime => rt.config.rt_priority,
-        Timing::Lockstep => 0,
-    };
-    let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
-    let thread = std::thread::Builder::new()
-        .name("pointfoot-rt".into())
-        .spawn(move || {
-            let sched = (priority > 0).then(|| set_fifo_priority(priority));
-            let _ = started_tx.send(sched);
-            rt.run()
-        })
-        .map_err(|e| SwapError::Refused(format!("cannot start the control thread: {e}")))?;
-    match started_rx.recv() {
-        Ok(Some(Ok(()))) => tracing::info!(priority, "control thread under SCHED_FIFO"),
-        Ok(Some(Err(e))) => {
-            tracing::warn!(priority, "control thread keeps the default scheduler: {e}")
-        }
-        _ => {}
-    }
-    let loop_thread = thread.thread().clone();
-    Ok(LoopHandle {
+    let ends = HandleEnds {
         updates: updates_tx,
         retired: retired_rx,
         status: status_out,
         applied,
-        next_ticket: 0,
         robot,
         stop,
-        thread: Some(thread),
-        plans: Some(PlanLink {
-            requests: plan_rx,
-            replies: reply_tx,
-            events: event_rx,
-            loop_thread,
-        }),
-    })
+        done,
+        requests: plan_rx,
+        replies: reply_tx,
+        events: event_rx,
+    };
+    (rt, ends)
 }
 
 struct ControlLoop {
@@ -530,12 +693,24 @@ struct ControlLoop {
     /// Id of the last plan reply handed to the state machine.
     delivered: u64,
     record: Option<RecordTx>,
+    /// Told to the handle when the loop is gone (dropped, or unwound).
+    done: Arc<AtomicBool>,
+}
+
+impl Drop for ControlLoop {
+    fn drop(&mut self) {
+        self.done.store(true, Ordering::Release);
+    }
 }
 
 impl ControlLoop {
+    fn paced(&self) -> bool {
+        self.hardware.timing() == Timing::RealTime
+    }
+
     fn run(&mut self) {
         let period = self.config.period;
-        let paced = self.hardware.timing() == Timing::RealTime;
+        let paced = self.paced();
         let mut next = Instant::now();
         while !self.stop.load(Ordering::Acquire) {
             let late = if paced {
@@ -548,23 +723,7 @@ impl ControlLoop {
             } else {
                 Duration::ZERO
             };
-            let start = Instant::now();
-            let ticked = self.tick();
-            if ticked && let Some(r) = &mut self.record {
-                // Counted in the tick's compute: it is the loop's own work.
-                r.frame_mut().capture(
-                    self.ticks + 1,
-                    &self.stack,
-                    &self.measurement,
-                    &self.command,
-                    start.elapsed().as_nanos() as u64,
-                );
-                r.send_frame();
-            }
-            let compute = start.elapsed();
-            let missed = paced && late + compute > period;
-            self.stats.record(compute.as_nanos() as u64, late.as_nanos() as u64, missed);
-            self.publish();
+            self.step(late);
             next += period;
             // After a long stall, restart the schedule instead of bursting to catch up.
             if paced && Instant::now() > next + period * 10 {
@@ -572,6 +731,28 @@ impl ControlLoop {
             }
         }
         self.hardware.damp();
+    }
+
+    /// One tick with its accounting: `late` is how long after its due time
+    /// it began; a paced tick that ends after its period is a miss.
+    fn step(&mut self, late: Duration) {
+        let start = Instant::now();
+        let ticked = self.tick();
+        if ticked && let Some(r) = &mut self.record {
+            // Counted in the tick's compute: it is the loop's own work.
+            r.frame_mut().capture(
+                self.ticks + 1,
+                &self.stack,
+                &self.measurement,
+                &self.command,
+                start.elapsed().as_nanos() as u64,
+            );
+            r.send_frame();
+        }
+        let compute = start.elapsed();
+        let missed = self.paced() && late + compute > self.config.period;
+        self.stats.record(compute.as_nanos() as u64, late.as_nanos() as u64, missed);
+        self.publish();
     }
 
     /// One tick; true when the control stack ran (a fresh or tolerated sample).
