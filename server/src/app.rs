@@ -1433,6 +1433,26 @@ fn side_name(side: pointfoot_plugins::Side) -> &'static str {
 mod tests {
     use super::*;
 
+    #[test]
+    fn fleet_metrics_name_each_family_once_with_a_robot_label() {
+        let one = "# HELP pointfoot_ticks_total Ticks.\n# TYPE pointfoot_ticks_total counter\npointfoot_ticks_total 5\n# HELP pointfoot_link_total Link.\n# TYPE pointfoot_link_total counter\npointfoot_link_total{reason=\"stale\"} 1\npointfoot_link_total{reason=\"lost\"} 2\n";
+        let two = one.replace(" 5\n", " 7\n");
+        let text = fleet_metrics(&[("a", one.to_owned()), ("b", two)]);
+        let expected = [
+            "# HELP pointfoot_ticks_total Ticks.",
+            "# TYPE pointfoot_ticks_total counter",
+            "pointfoot_ticks_total{robot=\"a\"} 5",
+            "pointfoot_ticks_total{robot=\"b\"} 7",
+            "# HELP pointfoot_link_total Link.",
+            "# TYPE pointfoot_link_total counter",
+            "pointfoot_link_total{robot=\"a\",reason=\"stale\"} 1",
+            "pointfoot_link_total{robot=\"a\",reason=\"lost\"} 2",
+            "pointfoot_link_total{robot=\"b\",reason=\"stale\"} 1",
+            "pointfoot_link_total{robot=\"b\",reason=\"lost\"} 2",
+        ];
+        assert_eq!(text.lines().collect::<Vec<_>>(), expected);
+    }
+
     /// One line per interval; the next one tells how many were held back.
     #[test]
     fn the_log_limiter_lets_one_line_through_per_interval_and_counts_the_rest() {

@@ -307,7 +307,8 @@ impl ServeConfig {
             }
             return Ok(vec![(default_name.to_owned(), one)]);
         }
-        let mut base = toml::Table::try_from(self).map_err(|e| err("robots".into(), e.to_string()))?;
+        let mut base =
+            toml::Table::try_from(self).map_err(|e| err("robots".into(), e.to_string()))?;
         base.remove("robots");
         let mut out: Vec<(String, ServeConfig)> = Vec::new();
         for (i, entry) in self.robots.iter().enumerate() {
@@ -317,7 +318,9 @@ impl ServeConfig {
                 Some(v) => {
                     return Err(err(
                         at("name"),
-                        format!("{v} is not a robot name (letters, digits, `-`, `_`, `.`; at most 64)"),
+                        format!(
+                            "{v} is not a robot name (letters, digits, `-`, `_`, `.`; at most 64)"
+                        ),
                     ));
                 }
                 None => return Err(err(at("name"), "every robot needs a name".into())),
@@ -353,9 +356,9 @@ impl ServeConfig {
                     }
                 }
             }
-            let mut cfg: ServeConfig = merged.try_into().map_err(|e: toml::de::Error| {
-                err(format!("robots.{i}"), e.message().to_owned())
-            })?;
+            let mut cfg: ServeConfig = merged
+                .try_into()
+                .map_err(|e: toml::de::Error| err(format!("robots.{i}"), e.message().to_owned()))?;
             let named_ns = entry
                 .get("robot")
                 .and_then(|r| r.get("namespace"))
@@ -364,7 +367,9 @@ impl ServeConfig {
                 cfg.robot.namespace = name.clone();
             }
             cfg.validate(file).map_err(|e| ConfigError { key: at(&e.key), ..e })?;
-            if let Some((other, _)) = out.iter().find(|(_, c)| c.robot.namespace == cfg.robot.namespace) {
+            if let Some((other, _)) =
+                out.iter().find(|(_, c)| c.robot.namespace == cfg.robot.namespace)
+            {
                 return Err(err(
                     at("robot.namespace"),
                     format!("`{}` is robot `{other}`'s namespace too", cfg.robot.namespace),
@@ -527,6 +532,79 @@ impl ServeConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn robots_take_their_sections_over_the_top_level_and_errors_name_the_entry() {
+        let text = r#"
+            [bridge]
+            timing = "lockstep"
+            [plugins]
+            planner = { kind = "bisection", params = {} }
+            [[robots]]
+            name = "hume"
+            [[robots]]
+            name = "hume-2"
+            robot = { namespace = "lab/hume-2" }
+            bridge = { mode = "external" }
+            plugins = { planner = { kind = "lipm", params = {} } }
+        "#;
+        let cfg = ServeConfig::from_toml_str(text, "s.toml").unwrap();
+        let robots = cfg.robot_configs("s.toml", "unused").unwrap();
+        let (a, b) = (&robots[0].1, &robots[1].1);
+        assert_eq!((robots[0].0.as_str(), robots[1].0.as_str()), ("hume", "hume-2"));
+        assert_eq!(
+            (a.robot.namespace.as_str(), b.robot.namespace.as_str()),
+            ("hume", "lab/hume-2")
+        );
+        assert_eq!((a.bridge.mode, b.bridge.mode), (BridgeMode::Embedded, BridgeMode::External));
+        // A key the entry leaves out is the top level's.
+        assert_eq!((a.bridge.timing, b.bridge.timing), (Timing::Lockstep, Timing::Lockstep));
+        assert_eq!(
+            (a.plugins.planner.kind.as_str(), b.plugins.planner.kind.as_str()),
+            ("bisection", "lipm")
+        );
+        assert!(a.robots.is_empty() || a.robots.len() == 2);
+        // No [[robots]]: the top level, named by the robot.
+        let one = ServeConfig::default().robot_configs("s.toml", "hume").unwrap();
+        assert_eq!(
+            (one.len(), one[0].0.as_str(), one[0].1.robot.namespace.as_str()),
+            (1, "hume", "hume")
+        );
+        for (entries, key, says) in [
+            ("[[robots]]\nname = \"a b\"\n", "robots.0.name", "not a robot name"),
+            ("[[robots]]\n", "robots.0.name", "needs a name"),
+            (
+                "[[robots]]\nname = \"a\"\n[[robots]]\nname = \"a\"\n",
+                "robots.1.name",
+                "names two robots",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\nhttp = { bind = \"127.0.0.1:1\" }\n",
+                "robots.0.http",
+                "the server's",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\nrobot = { namespace = \"x\" }\n[[robots]]\nname = \"x\"\n",
+                "robots.1.robot.namespace",
+                "namespace too",
+            ),
+            (
+                "[state]\nfile = \"s.json\"\n[[robots]]\nname = \"a\"\n[[robots]]\nname = \"b\"\n",
+                "robots.1.state.file",
+                "state file too",
+            ),
+            (
+                "[[robots]]\nname = \"a\"\nbridge = { mode = \"sideways\" }\n",
+                "robots.0",
+                "unknown variant",
+            ),
+        ] {
+            let cfg = ServeConfig::from_toml_str(entries, "s.toml").unwrap();
+            let e = cfg.robot_configs("s.toml", "unused").unwrap_err();
+            assert_eq!(e.key, key, "{entries}: {e}");
+            assert!(e.reason.contains(says), "{entries}: {e}");
+        }
+    }
 
     #[test]
     fn defaults_are_valid_and_errors_name_the_key() {

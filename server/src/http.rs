@@ -262,7 +262,10 @@ pub fn fleet_router(apps: Vec<Arc<App>>) -> Router {
 }
 
 /// A robot name the server does not have (the known names' routes match first).
-async fn no_robot(State(fleet): State<Fleet>, Path(params): Path<Vec<(String, String)>>) -> ApiError {
+async fn no_robot(
+    State(fleet): State<Fleet>,
+    Path(params): Path<Vec<(String, String)>>,
+) -> ApiError {
     let name = params.first().map(|(_, v)| v.as_str()).unwrap_or_default();
     let known: Vec<&str> = fleet.0.iter().map(|a| a.name.as_str()).collect();
     if known.contains(&name) {

@@ -126,7 +126,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     }
     if !args.robots.is_empty() {
         if args.robot.is_some() {
-            anyhow::bail!("--robot names the one robot's namespace; with --robots each name is its robot's namespace");
+            anyhow::bail!(
+                "--robot names the one robot's namespace; with --robots each name is its robot's namespace"
+            );
         }
         // A name the config lists keeps its entry; another is a plain one.
         let listed = std::mem::take(&mut cfg.robots);
@@ -134,9 +136,16 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             .robots
             .iter()
             .map(|name| {
-                listed.iter().find(|e| e.get("name").and_then(|n| n.as_str()) == Some(name)).cloned().unwrap_or_else(|| {
-                    toml::Table::from_iter([("name".to_owned(), toml::Value::String(name.clone()))])
-                })
+                listed
+                    .iter()
+                    .find(|e| e.get("name").and_then(|n| n.as_str()) == Some(name))
+                    .cloned()
+                    .unwrap_or_else(|| {
+                        toml::Table::from_iter([(
+                            "name".to_owned(),
+                            toml::Value::String(name.clone()),
+                        )])
+                    })
             })
             .collect();
     } else if let Some(ns) = args.robot {
@@ -146,11 +155,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         cfg.robot.namespace = ns;
     }
     cfg.validate("command line")?;
-    let default_name = if cfg.robots.is_empty() {
-        cfg.load_robot()?.config.name
-    } else {
-        String::new()
-    };
+    let default_name =
+        if cfg.robots.is_empty() { cfg.load_robot()?.config.name } else { String::new() };
     let robots = cfg.robot_configs(&file, &default_name)?;
     let several = robots.len() > 1;
     // One session for the robots' links and their APIs; it listens where
@@ -173,9 +179,9 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let mut apps = Vec::new();
     for (p, handle) in parts.into_iter().zip(handles) {
         let name = p.name.clone();
-        let app = p.app(handle, &session, args.dashboard_dir.as_deref()).with_context(|| {
-            if several { format!("robot {name}") } else { "robot".to_owned() }
-        })?;
+        let app = p
+            .app(handle, &session, args.dashboard_dir.as_deref())
+            .with_context(|| if several { format!("robot {name}") } else { "robot".to_owned() })?;
         apps.push(app);
     }
     let runtime =
@@ -338,8 +344,7 @@ fn prepare(
         Some((r, tx)) => (Some(r), Some(tx)),
         None => (None, None),
     };
-    let member =
-        rt::PoolMember { hardware, stack, config: cfg.loop_config(), record: record_tx };
+    let member = rt::PoolMember { hardware, stack, config: cfg.loop_config(), record: record_tx };
     let prepared = Prepared {
         name,
         cfg,

@@ -446,7 +446,9 @@ pub struct PoolMember {
 
 impl std::fmt::Debug for PoolMember {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("PoolMember").field("timing", &self.hardware.timing()).finish_non_exhaustive()
+        f.debug_struct("PoolMember")
+            .field("timing", &self.hardware.timing())
+            .finish_non_exhaustive()
     }
 }
 
@@ -458,10 +460,7 @@ impl std::fmt::Debug for PoolMember {
 /// `spawn_stack`, woken by its robot's samples. Lockstep robots each get a
 /// thread of their own, as they run as fast as their bridge answers.
 /// Handles come back in the members' order.
-pub fn spawn_pool(
-    members: Vec<PoolMember>,
-    threads: usize,
-) -> Result<Vec<LoopHandle>, SwapError> {
+pub fn spawn_pool(members: Vec<PoolMember>, threads: usize) -> Result<Vec<LoopHandle>, SwapError> {
     let threads = threads.max(1);
     let mut prepared: Vec<Option<(ControlLoop, HandleEnds)>> = members
         .into_iter()
@@ -480,10 +479,8 @@ pub fn spawn_pool(
     }
     for t in 0..threads.min(paced.len()) {
         let group: Vec<usize> = paced.iter().copied().skip(t).step_by(threads).collect();
-        let (loops, ends): (Vec<ControlLoop>, Vec<HandleEnds>) = group
-            .iter()
-            .map(|&i| prepared[i].take().expect("each member is taken once"))
-            .unzip();
+        let (loops, ends): (Vec<ControlLoop>, Vec<HandleEnds>) =
+            group.iter().map(|&i| prepared[i].take().expect("each member is taken once")).unzip();
         if loops.iter().any(|l| l.config.period != loops[0].config.period) {
             return Err(SwapError::Refused(
                 "robots on one control thread must share its period".into(),
@@ -511,7 +508,11 @@ struct HandleEnds {
 }
 
 impl HandleEnds {
-    fn handle(self, thread: Option<JoinHandle<()>>, loop_thread: std::thread::Thread) -> LoopHandle {
+    fn handle(
+        self,
+        thread: Option<JoinHandle<()>>,
+        loop_thread: std::thread::Thread,
+    ) -> LoopHandle {
         LoopHandle {
             updates: self.updates,
             retired: self.retired,
@@ -540,11 +541,8 @@ fn spawn_thread(
 ) -> Result<Vec<LoopHandle>, SwapError> {
     // Only a paced loop sleeps every period; a lockstep one spins on the link,
     // and under SCHED_FIFO that would starve the processes it waits for.
-    let priority = loops
-        .iter()
-        .map(|l| if l.paced() { l.config.rt_priority } else { 0 })
-        .max()
-        .unwrap_or(0);
+    let priority =
+        loops.iter().map(|l| if l.paced() { l.config.rt_priority } else { 0 }).max().unwrap_or(0);
     let (started_tx, started_rx) = std::sync::mpsc::sync_channel(1);
     let thread = std::thread::Builder::new()
         .name("pointfoot-rt".into())

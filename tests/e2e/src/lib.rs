@@ -187,6 +187,18 @@ pub fn start_bridge_with(
     listen: Option<u16>,
     more_toml: &str,
 ) -> Proc {
+    start_bridge_of("hume", zenoh_port, timing, seconds, listen, more_toml)
+}
+
+/// The same, for the robot of Zenoh namespace `namespace`.
+pub fn start_bridge_of(
+    namespace: &str,
+    zenoh_port: u16,
+    timing: &str,
+    seconds: f64,
+    listen: Option<u16>,
+    more_toml: &str,
+) -> Proc {
     let dir = scratch(&format!("bridge-{zenoh_port}-{}", free_port()));
     let cfg = dir.join("bridge.toml");
     let robot = concat!(env!("CARGO_MANIFEST_DIR"), "/../../deploy/robots/hume/hume.toml");
@@ -194,7 +206,7 @@ pub fn start_bridge_with(
     std::fs::write(
         &cfg,
         format!(
-            "robot = \"{robot}\"\n{more_toml}\n[timing]\nmode = \"{timing}\"\n[network]\nlisten = [{listen}]\nconnect = [\"tcp/127.0.0.1:{zenoh_port}\"]\n"
+            "robot = \"{robot}\"\n{more_toml}\n[timing]\nmode = \"{timing}\"\n[network]\nnamespace = \"{namespace}\"\nlisten = [{listen}]\nconnect = [\"tcp/127.0.0.1:{zenoh_port}\"]\n"
         ),
     )
     .unwrap();
