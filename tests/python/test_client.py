@@ -79,7 +79,7 @@ class Server:
         return "\n".join(self.log.read_text(errors="replace").splitlines()[-n:])
 
 
-def start_server(tmp: Path, token: str | None = None) -> Server:
+def start_server(tmp: Path, token: str | None = None, extra: tuple[str, ...] = ()) -> Server:
     """Starts a server on free loopback ports; waits up to 20 s for /api/v1/status."""
     if not Path(BIN).exists():
         pytest.fail(f"{BIN} not found: build it with `cargo build -p pointfoot` (or set POINTFOOT_BIN)")
@@ -100,6 +100,7 @@ def start_server(tmp: Path, token: str | None = None) -> Server:
     ]
     if token is not None:
         args += ["--api-token", token]
+    args += extra
     with log.open("wb") as out:
         proc = subprocess.Popen(args, stdout=out, stderr=subprocess.STDOUT, env=env)
     server = Server(proc, f"http://127.0.0.1:{http_port}", f"tcp/127.0.0.1:{zenoh_port}", log, token)
@@ -503,6 +504,36 @@ def test_http_status_stream(server: Server) -> None:
 
 
 # --- no server ----------------------------------------------------------------------
+
+
+def test_several_robots_each_by_name_over_both_transports(tmp_path: Path) -> None:
+    """`serve --robots left,right`: each robot has its own state, reached by
+    name over HTTP and by namespace over Zenoh; the default routes are the
+    first robot's; an unknown name is NotFound naming it."""
+    s = start_server(tmp_path, extra=("--robots", "left,right"))
+    try:
+        with HttpClient(s.http) as default:
+            robots = default.robots()
+            assert [(r["name"], r["namespace"]) for r in robots] == [("left", "left"), ("right", "right")]
+            with HttpClient(s.http, robot="left") as left, HttpClient(s.http, robot="right") as right:
+                right.estop(True)
+                right.set_goal(1.0, 0.5)
+                assert right.estop() is True and left.estop() is False and default.estop() is False
+                assert left.goal() is None and right.goal() is not None
+                assert [r["estop"] for r in default.robots()] == [False, True]
+                with ZenohClient(s.zenoh, robot="right", timeout=5.0) as zr:
+                    assert zr.estop() is True
+                    assert zr.robots() == ["left", "right"]
+                    zr.estop(False)
+                assert right.estop() is False
+        with HttpClient(s.http, robot="nobody") as nobody:
+            with pytest.raises(NotFound) as e:
+                nobody.status()
+            assert "nobody" in str(e.value) and e.value.field == "robot"
+        with pytest.raises(ValueError):
+            HttpClient(s.http, robot="a/b")
+    finally:
+        stop_server(s)
 
 
 def test_no_server_fails_fast_and_clearly() -> None:

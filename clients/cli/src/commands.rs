@@ -48,6 +48,7 @@ pub fn assignment(s: &str) -> Result<(String, Value), ClientError> {
 pub fn run(t: &dyn Transport, command: &Command, json: bool) -> Result<(), ClientError> {
     match command {
         Command::Status => show(&t.get_json("status")?, json, output::status),
+        Command::Robots => show(&t.robots()?, json, output::robots),
         Command::Watch { count, interval } => watch(t, *count, *interval, json)?,
         Command::Goal(g) => goal(t, g, json)?,
         Command::Plugins(p) => plugins(t, p, json)?,

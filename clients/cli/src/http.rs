@@ -9,15 +9,24 @@ use ureq::Agent;
 
 use crate::transport::{Answer, ClientError, Method, StatusStream, Transport};
 
-#[derive(Debug)]
+#[derive(Debug, Clone)]
 pub struct HttpTransport {
     base: String,
+    /// Where the robot's routes are: `<base>/api/v1` or `<base>/api/v1/robots/<name>`.
+    api: String,
     token: Option<String>,
     agent: Agent,
 }
 
 impl HttpTransport {
-    pub fn new(url: &str, token: Option<String>, timeout: Duration) -> Result<Self, ClientError> {
+    /// `robot`: that robot's routes (`/api/v1/robots/<robot>/...`); `None`:
+    /// the server's default robot (`/api/v1/...`).
+    pub fn new(
+        url: &str,
+        robot: Option<&str>,
+        token: Option<String>,
+        timeout: Duration,
+    ) -> Result<Self, ClientError> {
         let base = url.trim_end_matches('/').to_owned();
         if !(base.starts_with("http://") || base.starts_with("https://")) {
             return Err(ClientError::Usage(format!(
@@ -31,13 +40,17 @@ impl HttpTransport {
             .max_redirects(0)
             .build()
             .into();
-        Ok(HttpTransport { base, token, agent })
+        let api = match robot {
+            Some(r) => format!("{base}/api/v1/robots/{r}"),
+            None => format!("{base}/api/v1"),
+        };
+        Ok(HttpTransport { base, api, token, agent })
     }
 
     fn url(&self, route: &str) -> String {
         match route {
             "metrics" => format!("{}/metrics", self.base),
-            r => format!("{}/api/v1/{r}", self.base),
+            r => format!("{}/{r}", self.api),
         }
     }
 }
@@ -106,6 +119,11 @@ impl Transport for HttpTransport {
         serde_json::from_slice(&bytes).map(Answer::Json).map_err(|e| {
             ClientError::Protocol(format!("{method:?} {url}: the answer is not JSON: {e}"))
         })
+    }
+
+    fn robots(&self) -> Result<Value, ClientError> {
+        let all = HttpTransport { api: format!("{}/api/v1", self.base), ..self.clone() };
+        all.get_json("robots")
     }
 
     fn status_stream(&self, interval: Duration) -> Result<Box<dyn StatusStream + '_>, ClientError> {

@@ -42,15 +42,10 @@ pub struct Cli {
     /// The Zenoh endpoint to connect to [default: tcp/127.0.0.1:7447, or the config file's].
     #[arg(long, value_name = "ENDPOINT", global = true, help_heading = "Global options")]
     connect: Option<String>,
-    /// The robot's Zenoh key namespace.
-    #[arg(
-        long,
-        value_name = "NS",
-        default_value = "hume",
-        global = true,
-        help_heading = "Global options"
-    )]
-    robot: String,
+    /// The robot: over HTTP one of the server's robots (`pointfootctl robots`;
+    /// default: the server's first), over Zenoh its key namespace [default: hume].
+    #[arg(long, value_name = "NAME", global = true, help_heading = "Global options")]
+    robot: Option<String>,
     /// API token for mutating requests (HTTP `Authorization: Bearer`, Zenoh attachment `Bearer TOKEN`).
     #[arg(
         long,
@@ -86,6 +81,8 @@ enum Via {
 pub enum Command {
     /// The server's status: mode, phase, CoM, ticks, bridge, plugins, goal.
     Status,
+    /// The robots: the server's (HTTP), or every robot server on the Zenoh network.
+    Robots,
     /// A live status view, redrawn in place.
     Watch {
         /// Stop after this many refreshes.
@@ -238,11 +235,12 @@ fn connect(cli: &Cli) -> Result<Box<dyn Transport>, ClientError> {
     let token = cli.token.clone().filter(|t| !t.is_empty());
     let url = if cli.url.is_empty() { DEFAULT_URL } else { cli.url.as_str() };
     Ok(match cli.via {
-        Via::Http => Box::new(http::HttpTransport::new(url, token, timeout)?),
+        Via::Http => Box::new(http::HttpTransport::new(url, cli.robot.as_deref(), token, timeout)?),
         Via::Zenoh => {
             let config =
                 zenoh::client_config(cli.zenoh_config.as_deref(), cli.connect.as_deref(), timeout)?;
-            Box::new(zenoh::ZenohTransport::open(config, &cli.robot, token, timeout)?)
+            let ns = cli.robot.as_deref().unwrap_or("hume");
+            Box::new(zenoh::ZenohTransport::open(config, ns, token, timeout)?)
         }
     })
 }

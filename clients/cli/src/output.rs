@@ -334,6 +334,32 @@ fn schema_table(schema: &Value) -> Vec<String> {
 }
 
 /// An object's fields as key/value lines.
+/// One line per robot: its name (or namespace) and, over HTTP, what it does.
+pub fn robots(v: &Value) -> Vec<String> {
+    let Some(list) = v.as_array() else { return vec![v.to_string()] };
+    if list.is_empty() {
+        return vec!["no robots".into()];
+    }
+    list.iter()
+        .map(|r| {
+            let s = |k: &str| r[k].as_str().unwrap_or("").to_owned();
+            if r.get("name").is_some() {
+                format!(
+                    "{:<16} ns {:<16} {:<8} {:<16} {} steps{}",
+                    s("name"),
+                    s("namespace"),
+                    s("mode"),
+                    s("phase"),
+                    r["steps"],
+                    if r["estop"] == true { "  E-STOP" } else { "" }
+                )
+            } else {
+                s("namespace")
+            }
+        })
+        .collect()
+}
+
 pub fn object(v: &Value) -> Vec<String> {
     match v.as_object() {
         Some(m) => key_values(&m.iter().map(|(k, v)| (k.clone(), scalar(v))).collect::<Vec<_>>()),

@@ -110,6 +110,11 @@ pub trait Transport {
         body: Option<&Value>,
     ) -> Result<Answer, ClientError>;
 
+    /// The robots the client can reach: over HTTP the server's list
+    /// (`/api/v1/robots`), over Zenoh every server's robot that holds a
+    /// liveliness token (`<ns>/alive/server`), whichever machine it is on.
+    fn robots(&self) -> Result<Value, ClientError>;
+
     /// A stream of status bodies, about one per `interval` (or as they are published).
     fn status_stream(&self, interval: Duration) -> Result<Box<dyn StatusStream + '_>, ClientError>;
 

@@ -153,6 +153,39 @@ impl Transport for ZenohTransport {
         }
     }
 
+    fn robots(&self) -> Result<Value, ClientError> {
+        let key = "**/alive/server";
+        let deadline = Instant::now() + self.timeout;
+        let mut namespaces = Vec::new();
+        // Asked again until one answers: a session just opened may not yet
+        // know the tokens its router holds.
+        while namespaces.is_empty() && Instant::now() < deadline {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let replies = self
+                .session
+                .liveliness()
+                .get(key)
+                .timeout(left.min(Duration::from_secs(1)))
+                .wait()
+                .map_err(|e| ClientError::Transport(format!("liveliness query {key}: {e}")))?;
+            while let Ok(Some(reply)) = replies.recv_deadline(deadline) {
+                if let Ok(sample) = reply.result()
+                    && let Some(ns) = sample.key_expr().as_str().strip_suffix("/alive/server")
+                {
+                    namespaces.push(ns.to_owned());
+                }
+            }
+            if namespaces.is_empty() {
+                std::thread::sleep(Duration::from_millis(50));
+            }
+        }
+        namespaces.sort();
+        namespaces.dedup();
+        Ok(Value::Array(
+            namespaces.into_iter().map(|ns| serde_json::json!({"namespace": ns})).collect(),
+        ))
+    }
+
     fn status_stream(&self, interval: Duration) -> Result<Box<dyn StatusStream + '_>, ClientError> {
         let key = format!("{}/data/server/status", self.namespace);
         let subscriber = self

@@ -602,3 +602,34 @@ fn dead_endpoints_are_transport_failures_and_bad_usage_is_2() {
     ctl(&a, &[]).fails(2, "missing waypoints file", "missing.json");
     let _ = std::fs::remove_dir_all(missing.parent().unwrap());
 }
+
+/// A server with two robots: `--robot` picks one over either transport,
+/// `robots` lists them (HTTP: the server's list; Zenoh: every robot's
+/// liveliness token), and an unknown name is the server's 404 naming it.
+#[test]
+fn robot_picks_one_of_a_servers_robots_over_both_transports() {
+    let server = Server::start("robots", &["--robots", "left,right"]);
+    let list = server.ctl(Via::Http, &["--json", "robots"]).json("robots over HTTP");
+    let names: Vec<&str> =
+        list.as_array().unwrap().iter().map(|r| r["name"].as_str().unwrap()).collect();
+    assert_eq!(names, ["left", "right"], "{list}");
+    let human = server.ctl(Via::Http, &["robots"]).ok("robots").stdout;
+    assert!(human.lines().count() == 2 && human.contains("right"), "{human}");
+    let list = server.ctl(Via::Zenoh, &["--json", "robots"]).json("robots over Zenoh");
+    assert_eq!(list, serde_json::json!([{"namespace": "left"}, {"namespace": "right"}]));
+    for via in [Via::Http, Via::Zenoh] {
+        server.ctl(via, &["--robot", "right", "estop", "on"]).ok("estop on right");
+        let right = server.ctl(via, &["--robot", "right", "--json", "estop"]).json("right's estop");
+        let left = server.ctl(via, &["--robot", "left", "--json", "estop"]).json("left's estop");
+        assert_eq!((&right["engaged"], &left["engaged"]), (&true.into(), &false.into()), "{via:?}");
+        server.ctl(via, &["--robot", "right", "estop", "off"]).ok("estop off right");
+    }
+    // Without --robot, HTTP is the first robot's.
+    let st = server.ctl(Via::Http, &["--json", "estop"]).json("default estop");
+    assert_eq!(st["engaged"], false);
+    server.ctl(Via::Http, &["--robot", "nobody", "status"]).fails(
+        1,
+        "an unknown robot",
+        "no robot `nobody`",
+    );
+}

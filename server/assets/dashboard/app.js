@@ -14,7 +14,15 @@
     if (p.endsWith('/dashboard/')) p = p.slice(0, -'dashboard/'.length);
     return p;
   })();
-  const url = (path) => BASE + path;
+  // A server with several robots: `?robot=NAME` picks one; the API paths
+  // `api/v1/X` then go to `api/v1/robots/NAME/X` (the server-wide ones stay).
+  const ROBOT = new URLSearchParams(location.search).get('robot') || '';
+  const url = (path) => {
+    if (ROBOT && path.startsWith('api/v1/') && !path.startsWith('api/v1/robots')) {
+      return BASE + 'api/v1/robots/' + encodeURIComponent(ROBOT) + '/' + path.slice('api/v1/'.length);
+    }
+    return BASE + path;
+  };
 
   const TOKEN_KEY = 'pointfoot.token';
   const store = {
@@ -955,6 +963,30 @@
     renderMs: () => renderMs,
   };
 
+  /** The robot picker: shown when the server has more than one robot;
+   *  picking one reloads the page on it (plots and forms start afresh). */
+  async function loadRobots() {
+    const r = await api('GET', 'api/v1/robots');
+    if (!r.ok || !Array.isArray(r.data) || r.data.length < 2) return;
+    const pick = $('robot-picker');
+    pick.textContent = '';
+    const current = ROBOT || r.data[0].name;
+    for (const robot of r.data) {
+      const o = document.createElement('option');
+      o.value = robot.name;
+      o.textContent = `${robot.name} (${robot.phase}, ${robot.steps} steps${robot.estop ? ', E-STOP' : ''})`;
+      o.selected = robot.name === current;
+      pick.appendChild(o);
+    }
+    pick.hidden = false;
+    pick.onchange = () => {
+      const q = new URLSearchParams(location.search);
+      q.set('robot', pick.value);
+      location.search = q.toString();
+    };
+  }
+
+  loadRobots();
   loadPlugins();
   openStream();
   requestAnimationFrame(render);

@@ -213,6 +213,11 @@ pub fn start_bridge_of(
     spawn(&["bridge", "--config", cfg.to_str().unwrap(), "--run-for", &seconds.to_string()])
 }
 
+/// `pointfoot bridge --config FILE` for `seconds`.
+pub fn start_bridge_file(config: &std::path::Path, seconds: f64) -> Proc {
+    spawn(&["bridge", "--config", config.to_str().unwrap(), "--run-for", &seconds.to_string()])
+}
+
 /// One sample of a Prometheus text exposition, by its full name with labels.
 pub fn metric(metrics: &str, name: &str) -> f64 {
     metrics

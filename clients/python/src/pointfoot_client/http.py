@@ -23,11 +23,23 @@ class HttpClient(Client):
             requests only (reads need none, and not sending it on reads
             keeps it out of logs that record them).
         timeout: seconds one request may take, connection included.
+        robot: one of the server's robots (:meth:`robots`): its routes under
+            ``/api/v1/robots/<robot>``; ``None``, the server's default robot.
     """
 
-    def __init__(self, url: str = "http://127.0.0.1:8080", token: str | None = None, timeout: float = 5.0) -> None:
+    def __init__(
+        self,
+        url: str = "http://127.0.0.1:8080",
+        token: str | None = None,
+        timeout: float = 5.0,
+        robot: str | None = None,
+    ) -> None:
         if timeout <= 0:
             raise ValueError(f"timeout must be positive, got {timeout}")
+        if robot is not None and (not robot or any(c in robot for c in "/?#% ")):
+            raise ValueError(f"robot name {robot!r} must be one path segment")
+        self.robot = robot
+        self._api = "/api/v1" if robot is None else f"/api/v1/robots/{robot}"
         self.url = url.rstrip("/")
         self.token = token
         self.timeout = float(timeout)
@@ -35,11 +47,18 @@ class HttpClient(Client):
         # an http_proxy from the environment would silently route around it.
         self._opener = urllib.request.build_opener(urllib.request.ProxyHandler({}))
 
+    def robots(self) -> list[dict[str, Any]]:
+        """The server's robots (``GET /api/v1/robots``): name, Zenoh
+        namespace, model, mode, phase, steps, e-stop, robot time."""
+        resp = self._open("GET", "/api/v1/robots", None, self.timeout)
+        with resp:
+            return json.loads(resp.read())
+
     def close(self) -> None:
         """Nothing to release: every request opens and closes its own connection."""
 
     def _path(self, route: str) -> str:
-        return "/metrics" if route == "metrics" else f"/api/v1/{route}"
+        return "/metrics" if route == "metrics" else f"{self._api}/{route}"
 
     def _open(self, method: str, path: str, body: JsonBody, timeout: float) -> Any:
         """Opens ``path``; returns the response, raises the mapped PointfootError."""
@@ -98,7 +117,7 @@ class HttpClient(Client):
         request (``rate_hz`` outside [1, 200]: InvalidField) raises there.
         """
         query = urllib.parse.urlencode({"rate_hz": rate_hz})
-        path = f"/api/v1/telemetry?{query}"
+        path = f"{self._api}/telemetry?{query}"
         wait = self.timeout if read_timeout is None else float(read_timeout)
         resp = self._open("GET", path, None, wait)
         try:

@@ -212,6 +212,17 @@ class ZenohClient(Client):
                     return
             time.sleep(min(0.05, max(deadline - time.monotonic(), 0)))
 
+    def robots(self, timeout: float = 1.0) -> list[str]:
+        """The namespaces of every robot server reachable on this Zenoh
+        network (each holds ``<ns>/alive/server``), whichever machine or
+        server it is on, sorted."""
+        found = set()
+        for reply in self.session.liveliness().get("**/alive/server", timeout=timeout):
+            if reply.ok is not None:
+                key = str(reply.ok.key_expr)
+                found.add(key[: -len("/alive/server")])
+        return sorted(found)
+
     def alive(self, timeout: float = 0.5) -> bool:
         """Whether the server's liveliness token is visible now."""
         return any(r.ok is not None for r in self.session.liveliness().get(self.alive_key, timeout=timeout))
