@@ -129,6 +129,9 @@ fn every_deploy_config_parses_and_stays_on_loopback() {
     // The bridge's own configs: `pointfoot bridge` builds its session from `[network]`.
     let mut tomls = vec![deploy().join("bridge.toml")];
     files_with_ext(&zenoh_dir(), "toml", &mut tomls);
+    // (The fleet layout's server configs are the server's: its own tests load them.)
+    tomls.retain(|p| p.file_name().is_some_and(|n| n.to_string_lossy().contains("bridge")));
+    assert!(tomls.len() >= 4, "{tomls:?}");
     for path in &tomls {
         let what = path.strip_prefix(deploy()).unwrap().display().to_string();
         let cfg = BridgeConfig::from_file(path).unwrap_or_else(|e| panic!("{what}: {e}"));

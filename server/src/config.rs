@@ -564,6 +564,18 @@ mod tests {
             ("bisection", "lipm")
         );
         assert!(a.robots.is_empty() || a.robots.len() == 2);
+        // The fleet layout's servers load, one robot each in its namespace.
+        for site in ["a", "b"] {
+            let path = format!(
+                "{}/../deploy/zenoh/fleet/site-{site}-server.toml",
+                env!("CARGO_MANIFEST_DIR")
+            );
+            let cfg = ServeConfig::from_file(Path::new(&path)).unwrap();
+            let robots = cfg.robot_configs(&path, "unused").unwrap();
+            assert_eq!(robots.len(), 1, "{path}");
+            assert_eq!(robots[0].1.robot.namespace, format!("hume-{site}"));
+            assert_eq!(robots[0].1.bridge.mode, BridgeMode::External);
+        }
         // No [[robots]]: the top level, named by the robot.
         let one = ServeConfig::default().robot_configs("s.toml", "hume").unwrap();
         assert_eq!(

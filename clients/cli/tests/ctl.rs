@@ -43,6 +43,8 @@ struct Server {
     http: u16,
     zenoh: u16,
     log: PathBuf,
+    /// The robot whose Zenoh API tells the server is up (`None`: hume).
+    robot: Option<String>,
 }
 
 impl Drop for Server {
@@ -75,16 +77,25 @@ impl Server {
             .stderr(std::fs::File::create(&log).unwrap())
             .spawn()
             .unwrap();
-        let server = Server { child, http, zenoh, log };
+        let robot = extra
+            .iter()
+            .position(|a| *a == "--robots")
+            .and_then(|i| extra.get(i + 1))
+            .map(|names| names.split(',').next().unwrap_or_default().to_owned());
+        let server = Server { child, http, zenoh, log, robot };
         server.wait_ready(Duration::from_secs(30));
         server
     }
 
     fn wait_ready(&self, within: Duration) {
         let t0 = Instant::now();
+        // The Zenoh API is the default robot's namespace, or the first of `--robots`.
+        let robot = self.robot.clone().unwrap_or_else(|| "hume".into());
         for via in [Via::Http, Via::Zenoh] {
             loop {
-                if self.ctl(via, &["--timeout", "1", "--json", "status"]).code == 0 {
+                if self.ctl(via, &["--robot", &robot, "--timeout", "1", "--json", "status"]).code
+                    == 0
+                {
                     break;
                 }
                 let log = std::fs::read_to_string(&self.log).unwrap_or_default();
