@@ -104,7 +104,7 @@ def main():
         rows.append(dict(
             robot=n, ticks=e["ticks"]["ticks"] - b["ticks"]["ticks"],
             misses=e["ticks"]["deadline_misses"] - b["ticks"]["deadline_misses"],
-            steps=e["steps"] - b["steps"], fell=e["fall"] is not None or not e["walking"],
+            steps=e["steps"] - b["steps"], fell=e.get("fall") is not None or not e["walking"],
             compute_p99_us=e["ticks"]["compute_p99_us"], jitter_p99_us=e["ticks"]["jitter_p99_us"],
             jitter_max_us=e["ticks"]["jitter_max_us"], safe_entries=e["safe_entries"] - b["safe_entries"],
         ))

@@ -584,3 +584,37 @@ def test_the_platform_screenshot(page: Page, server: Server, shots: Path, tmp: P
     page_wait(page, "the page", "document.getElementById('banner-disconnected').hidden", 5)
     out = save_screenshot(page.page, shots, "platform.png")
     assert out.stat().st_size > 20_000
+
+
+def test_the_robot_picker_drives_the_robot_it_names(browser: Any, tmp: Path) -> None:
+    """A server with two robots: the page shows a picker; picking `b` reloads
+    the page on `b`, whose e-stop the button then engages, and `a`'s stays off."""
+    d = tmp / "fleet"
+    d.mkdir()
+    s = start_server(d, extra_config='[[robots]]\nname = "a"\n[[robots]]\nname = "b"\n')
+    context = browser.new_context(viewport=VIEWPORT)
+    try:
+        pg = context.new_page()
+        pg.set_default_timeout(15_000)
+        page = Page(pg, [], [])
+        pg.on("pageerror", lambda e: page.errors.append(str(e)))
+        pg.goto(s.http + "/", wait_until="load")
+        page_wait(page, "the picker", "!document.getElementById('robot-picker').hidden", 15)
+        options = pg.eval_on_selector_all("#robot-picker option", "os => os.map(o => o.value)")
+        assert options == ["a", "b"]
+        assert pg.input_value("#robot-picker") == "a"
+        with pg.expect_navigation():
+            pg.select_option("#robot-picker", "b")
+        assert pg.url.endswith("?robot=b"), pg.url
+        page_wait(page, "the live status", "document.getElementById('conn').textContent === 'live'", 15)
+        assert pg.input_value("#robot-picker") == "b"
+        pg.click("#btn-estop")
+        wait_for("b's e-stop", lambda: call(s, "GET", "/api/v1/robots/b/estop")[1]["engaged"], 5)
+        page_wait(page, "the e-stop banner", "!document.getElementById('banner-estop').hidden", 5)
+        assert call(s, "GET", "/api/v1/robots/a/estop")[1]["engaged"] is False
+        pg.click("#btn-estop-release")
+        wait_for("b's release", lambda: not call(s, "GET", "/api/v1/robots/b/estop")[1]["engaged"], 5)
+        assert page.errors == []
+    finally:
+        context.close()
+        stop_server(s)
