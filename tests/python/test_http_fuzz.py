@@ -75,6 +75,8 @@ STATE_CHANGING = [
     "post_estop",
     "post_push",
 ]
+# Every route is also under /api/v1/robots/{robot}/: the same rule there.
+STATE_CHANGING += [op + "_of_robot" for op in STATE_CHANGING]
 
 WARNINGS = ["missing_auth", "missing_test_data", "validation_mismatch", "low_valid_rate",
             "unused_openapi_auth", "method_not_allowed", "unresolvable_reference", "missing_deserializer"]
@@ -90,6 +92,10 @@ fail-on = true
 positive_data_acceptance.enabled = false
 # A body over the size limit is refused with 413.
 negative_data_rejection.expected-statuses = [400, 401, 403, 404, 405, 406, 409, 413, 415, 422, 428, 429]
+# The API's one DELETE clears a robot's goal, a value at a fixed path, and GET
+# then answers `null` by design; schemathesis reads `/robots/{{robot}}/goal` as a
+# resource of that robot that should be gone.
+use_after_free.enabled = false
 """
 
 
@@ -193,17 +199,31 @@ def wait_for(what: str, ok: Any, timeout: float, server: Server) -> None:
         time.sleep(0.2)
 
 
+# The routes again under /api/v1/robots/{robot}/: the same handlers, fuzzed
+# once by `test_the_per_robot_routes_keep_the_same_rules`, not in every run.
+PER_ROBOT = "^/api/v1/robots/"
+
+
 def fuzz(
-    server: Server, tmp: Path, name: str, args: list[str], warnings: list[str] = WARNINGS, examples: int = EXAMPLES
+    server: Server,
+    tmp: Path,
+    name: str,
+    args: list[str],
+    warnings: list[str] = WARNINGS,
+    examples: int = EXAMPLES,
+    per_robot: bool = False,
 ) -> int:
-    """One schemathesis run; fails the test on any failure or warning. Returns the requests served."""
+    """One schemathesis run; fails the test on any failure or warning. Returns the requests served.
+    `per_robot`: the per-robot copies of the routes only, else all but them."""
     config = tmp / "schemathesis.toml"
     config.write_text(CONFIG.format(warnings=json.dumps(warnings)))
     before = metric(server, "pointfoot_http_requests_total")
     cmd = [ST, "--config-file", str(config), "run", f"{server.http}/openapi.json", "--url", server.http,
            "-H", f"Authorization: Bearer {TOKEN}", "--exclude-path", "/api/v1/telemetry",
+           "--exclude-path", "/api/v1/robots/{robot}/telemetry",
            "--max-examples", str(examples), "--seed", str(SEED), "--workers", "1",
-           "--request-timeout", "10", "--no-color", *args]
+           "--request-timeout", "10", "--no-color",
+           "--include-path-regex" if per_robot else "--exclude-path-regex", PER_ROBOT, *args]
     run = subprocess.run(cmd, capture_output=True, text=True, timeout=1200,
                          preexec_fn=lambda: os.nice(10), cwd=tmp)
     served = int(metric(server, "pointfoot_http_requests_total") - before)
@@ -230,7 +250,8 @@ def test_schema_violating_requests_are_refused_and_change_nothing_while_walking(
     # goal, and otherwise only without its token (401, no missing auth). Its
     # refusal without the token is checked in runs 2 and 3 (`ignored_auth`).
     no_auth = [w for w in WARNINGS if w != "missing_auth"]
-    args = ["--mode", "negative", "--exclude-operation-id", "delete_goal"]
+    args = ["--mode", "negative", "--exclude-operation-id", "delete_goal",
+            "--exclude-operation-id", "delete_goal_of_robot"]
     served = fuzz(server, tmp_path, "rejected", args, no_auth)
     assert served >= 500, served
     after = snapshot(server)
@@ -252,6 +273,19 @@ def test_valid_requests_that_keep_a_walk_are_served_while_walking(server: Server
     s = walking(server)
     assert s["walking"], f"the walk ended: {s['phase']}\n{server.log_tail()}"
     assert s["steps"] > steps and metric(server, "pointfoot_falls_total") == falls
+
+
+def test_the_per_robot_routes_keep_the_same_rules(server: Server, tmp_path: Path) -> None:
+    """`/api/v1/robots/{robot}/...`: invalid requests refused, valid ones served
+    while walking (the state-changing ones left to the runs above)."""
+    wait_for("the walk", lambda: walking(server)["walking"], WALK_TIMEOUT_S, server)
+    keep = [a for op in STATE_CHANGING for a in ("--exclude-operation-id", op)]
+    no_auth = [w for w in WARNINGS if w != "missing_auth"]
+    fuzz(server, tmp_path, "per robot, rejected", ["--mode", "negative", "--exclude-operation-id",
+         "delete_goal_of_robot", *keep], no_auth, examples=5, per_robot=True)
+    fuzz(server, tmp_path, "per robot, accepted", ["--mode", "positive", *keep], examples=5, per_robot=True)
+    s = walking(server)
+    assert s["walking"], f"the walk ended: {s['phase']}\n{server.log_tail()}"
 
 
 def test_valid_state_changing_requests_are_served(server: Server, tmp_path: Path) -> None:

@@ -153,10 +153,21 @@ impl Server {
         within: Duration,
         cond: impl Fn(&Value) -> bool,
     ) -> Value {
+        self.wait_on("/api/v1/status", what, within, cond)
+    }
+
+    /// Polls GET `path` until its JSON answer makes `cond` hold; returns it.
+    pub fn wait_on(
+        &self,
+        path: &str,
+        what: &str,
+        within: Duration,
+        cond: impl Fn(&Value) -> bool,
+    ) -> Value {
         let t0 = Instant::now();
         let mut last = Value::Null;
         while t0.elapsed() < within {
-            if let Ok((200, body)) = http(self.http, "GET", "/api/v1/status", None, None) {
+            if let Ok((200, body)) = http(self.http, "GET", path, None, None) {
                 last = serde_json::from_str(&body).unwrap();
                 if cond(&last) {
                     return last;
@@ -164,7 +175,7 @@ impl Server {
             }
             std::thread::sleep(Duration::from_millis(20));
         }
-        panic!("waited {within:?} for {what}; last status {last}");
+        panic!("waited {within:?} for {what}; last {path}: {last}");
     }
 
     /// A Zenoh client of this server's API.

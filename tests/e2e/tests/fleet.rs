@@ -3,7 +3,7 @@
 //! process, `b` is a bridge process over Zenoh; `a` is e-stopped and `b`'s
 //! bridge killed while all three walk, and `c` walks on.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use pointfoot_e2e::{Server, metric, scratch, start_bridge_of};
 use serde_json::Value;
@@ -35,16 +35,12 @@ fn wait(
     within: Duration,
     cond: impl Fn(&Value) -> bool,
 ) -> Value {
-    let t0 = Instant::now();
-    let mut last = Value::Null;
-    while t0.elapsed() < within {
-        last = status(server, robot);
-        if cond(&last) {
-            return last;
-        }
-        std::thread::sleep(Duration::from_millis(20));
-    }
-    panic!("waited {within:?} for robot {robot}: {what}; last status {last}");
+    server.wait_on(
+        &format!("/api/v1/robots/{robot}/status"),
+        &format!("robot {robot}: {what}"),
+        within,
+        cond,
+    )
 }
 
 fn misses(s: &Value) -> u64 {

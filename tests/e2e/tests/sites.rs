@@ -85,15 +85,9 @@ fn a_client_at_one_site_finds_and_commands_a_robot_at_the_other() {
     // Each server holds its robot over its own site's router.
     for (server, name) in servers.iter().zip(["hume-a", "hume-b"]) {
         let path = format!("/api/v1/robots/{name}/status");
-        let t0 = Instant::now();
-        loop {
-            let s = server.get(&path);
-            if s["mode"] == "active" && s["bridge"]["alive"] == true && s["phase"] == "held" {
-                break;
-            }
-            assert!(t0.elapsed() < Duration::from_secs(30), "{name} not held over its site: {s}");
-            std::thread::sleep(Duration::from_millis(50));
-        }
+        server.wait_on(&path, "held over its site", Duration::from_secs(30), |s| {
+            s["mode"] == "active" && s["bridge"]["alive"] == true && s["phase"] == "held"
+        });
     }
     // A client of site A's router.
     let client = open(&file("site-a-server.json5"), "client");
