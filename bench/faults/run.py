@@ -366,7 +366,10 @@ def soak(seconds, every, seed, embedded=False):
                             if u < 0.6:
                                 put(pair.http, "/api/v1/goal", {"point": [rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3)]})
                             elif u < 0.8:
-                                put(pair.http, "/api/v1/goal", {"velocity": [rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05)]})
+                                # A goal moving slowly away from where the robot is now.
+                                com = s["robot"]["com"]
+                                put(pair.http, "/api/v1/goal", {"point": [com[0], com[1]],
+                                                                "velocity": [rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05)]})
                             else:
                                 put(pair.http, "/api/v1/goal", None, method="DELETE")
                         elif what == "params":

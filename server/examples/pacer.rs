@@ -11,7 +11,7 @@
 //! ```
 //!
 //! `stalled_ms` sums the lateness of the missed ticks: time the thread was
-//! due to run and did not. At most 600 s.
+//! due to run and did not. At most a day (86 400 s), the longest soak.
 
 use std::time::{Duration, Instant};
 
@@ -35,8 +35,8 @@ fn main() {
             _ => fail(&format!("unknown flag {flag} (--seconds, --period-us, --priority)")),
         }
     }
-    if !(seconds > 0.0 && seconds <= 600.0) {
-        fail("--seconds must be in (0, 600]");
+    if !(seconds > 0.0 && seconds <= 86_400.0) {
+        fail("--seconds must be in (0, 86400]");
     }
     if !(100..=1_000_000).contains(&period_us) || priority > 99 {
         fail("--period-us must be in [100, 1e6] and --priority in [0, 99]");
