@@ -316,7 +316,8 @@ def load(clients, streams, stalled, seconds):
 def soak(seconds, every, seed, embedded=False):
     """`seconds` of walking, server and bridge as separate processes (real
     time, loopback), with a random action every `every` s: a planner or
-    controller swap, a goal (a point near the start, a slow velocity, none),
+    controller swap, a goal (a point near the start, a slow velocity from
+    where the robot is, none),
     a gait change, a push of 1.5 N·s. A fall is caught (`hold`) and walking
     restarted. The processes' memory at the start, the end and its peak.
     `embedded`: the server alone, its bridge in process."""
