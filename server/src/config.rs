@@ -563,7 +563,8 @@ mod tests {
             (a.plugins.planner.kind.as_str(), b.plugins.planner.kind.as_str()),
             ("bisection", "lipm")
         );
-        assert!(a.robots.is_empty() || a.robots.len() == 2);
+        // A robot's own config lists no robots.
+        assert!(a.robots.is_empty() && b.robots.is_empty());
         // The fleet layout's servers load, one robot each in its namespace.
         for site in ["a", "b"] {
             let path = format!(
