@@ -12,7 +12,7 @@ export CARGO_TERM_COLOR=${CARGO_TERM_COLOR:-never}
 passed=0
 failed=0
 failures=()
-stage() { echo; echo "=== $* ==="; }
+stage() { echo; echo "=== $* === (${SECONDS} s)"; }
 run() { # run NAME CMD...: records the outcome, keeps going
   local name=$1; shift
   stage "$name"
@@ -79,5 +79,5 @@ echo
 if [ "$failed" -gt 0 ]; then
   echo "failed stages: ${failures[*]}"
 fi
-echo "checks: $passed passed, $failed failed"
+echo "checks: $passed passed, $failed failed (${SECONDS} s)"
 [ "$failed" -eq 0 ]

@@ -117,6 +117,7 @@ impl Sensors {
         }
         out.fallen = sim.fallen();
         out.harness = Some(sim.harness());
+        out.harness_moving = sim.harness_moving();
     }
 }
 

@@ -152,6 +152,10 @@ pub struct HardwareState {
     /// Foot switches `[right, left]`.
     pub contact: [bool; 2],
     pub harness: Option<HarnessMode>,
+    /// The held harness is still lowering or raising the robot (absent in
+    /// older samples and on a robot without a rig: false).
+    #[serde(default)]
+    pub harness_moving: bool,
     /// The rope caught the robot since the last harness change.
     pub fallen: bool,
 }

@@ -25,6 +25,9 @@ pub struct Measurement {
     pub imu_angular_velocity: [f64; 3],
     /// Contact switches of the right and left foot.
     pub foot_contact: [bool; 2],
+    /// A rig (a simulated robot's harness) is still moving the robot to
+    /// where it holds it: walking must not start before it is there.
+    pub harness_moving: bool,
 }
 
 impl Measurement {
@@ -37,6 +40,7 @@ impl Measurement {
             imu_orientation: [0.0, 0.0, 0.0, 1.0],
             imu_angular_velocity: [0.0; 3],
             foot_contact: [true, true],
+            harness_moving: false,
         }
     }
 }

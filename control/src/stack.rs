@@ -217,6 +217,7 @@ impl ControlStack {
     ) -> Result<(), ControlError> {
         self.estimator.update(m);
         self.estimator.update_loads(&self.last_torque);
+        self.machine.set_harness_moving(m.harness_moving);
         let estimate = self.estimator.estimate();
         let walking_slot = self.controller.balances();
         if walking_slot {

@@ -54,6 +54,7 @@ pub fn fill_measurement(state: &HardwareState, m: &mut Measurement) {
     m.imu_orientation = state.imu.orientation;
     m.imu_angular_velocity = state.imu.angular_velocity;
     m.foot_contact = state.contact;
+    m.harness_moving = state.harness_moving;
 }
 
 /// Writes the controller's command into a preallocated wire command.

@@ -5,6 +5,7 @@
 //! a publisher thread through a wait-free ring. Keys and payloads are the
 //! bridge's (`pointfoot_bridge::keys`, `pointfoot_bridge::wire`).
 
+use std::collections::VecDeque;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::{JoinHandle, Thread};
@@ -43,6 +44,10 @@ struct CommandFrame {
 
 /// Samples stopped this long (s) with the bridge's liveliness token gone: the link is down.
 const LIVELINESS_GRACE: f64 = 0.003;
+
+/// How long a harness move waits for the bridge's subscription before it is
+/// dropped (no bridge on the key).
+const HARNESS_MATCH_WAIT: Duration = Duration::from_secs(2);
 
 /// How long a lockstep exchange waits for the bridge's answer.
 pub const LOCKSTEP_TIMEOUT: Duration = Duration::from_millis(50);
@@ -344,7 +349,10 @@ pub fn connect(
             .congestion_control(CongestionControl::Drop)
             .wait()
             .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.command))?;
-        // Harness moves are rare and must not be lost: the key's default, reliable QoS.
+        // Harness moves are rare and must not be lost: the key's default,
+        // reliable QoS, and each one held back until the bridge's
+        // subscription has reached this session (a put before that reaches
+        // nobody: a new server's first moves, on a bridge already running).
         let harness_pub = session
             .declare_publisher(keys.harness.clone())
             .wait()
@@ -358,11 +366,29 @@ pub fn connect(
                 state_seq: 0,
                 joints: Vec::with_capacity(MAX_ACTUATORS),
             };
+            let mut harness: VecDeque<(HarnessAction, Instant)> = VecDeque::with_capacity(8);
             while !stop.load(Ordering::Acquire) {
                 while let Ok(action) = harness_rx.pop() {
-                    let msg = HarnessMsg::new(HarnessCommand::Action(action));
-                    if let Ok(bytes) = serde_json::to_vec(&msg) {
-                        let _ = harness_pub.put(bytes).wait();
+                    harness.push_back((action, Instant::now()));
+                }
+                if !harness.is_empty() {
+                    let matched = harness_pub.matching_status().wait().is_ok_and(|m| m.matching());
+                    while let Some(&(action, since)) = harness.front() {
+                        if matched {
+                            let msg = HarnessMsg::new(HarnessCommand::Action(action));
+                            if let Ok(bytes) = serde_json::to_vec(&msg) {
+                                let sent = harness_pub.put(bytes).wait();
+                                tracing::debug!(?action, ok = sent.is_ok(), "harness move sent");
+                            }
+                        } else if since.elapsed() > HARNESS_MATCH_WAIT {
+                            tracing::warn!(
+                                ?action,
+                                "no bridge subscribes to the harness key: the move is dropped"
+                            );
+                        } else {
+                            break;
+                        }
+                        harness.pop_front();
                     }
                 }
                 match rx.pop() {

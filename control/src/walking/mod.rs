@@ -82,6 +82,11 @@ pub enum ModeCommand {
     Hold,
 }
 
+/// How long after asking the harness to move the state machine waits to see
+/// it move before taking it as still (a rig that does not report), s. Covers
+/// a request's and a sample's trip over the network with room for stalls.
+pub const HARNESS_ACK: f64 = 0.5;
+
 /// Whether `command` is allowed in `phase`, and why not. Shared by the state
 /// machine and the API, which answers 409 with the reason.
 pub fn check_command(phase: Phase, command: ModeCommand) -> Result<(), &'static str> {
@@ -289,6 +294,11 @@ pub struct StateMachine {
     steps: u64,
     fall: Option<(f64, FallReason)>,
     pending_command: Option<ModeCommand>,
+    /// The harness is still moving the robot (the last measurement said so).
+    harness_moving: bool,
+    /// When a raise or a lowering was asked that no measurement has shown
+    /// yet (the request and the samples cross a network).
+    harness_asked: Option<f64>,
     lift_deadline_fallbacks: u64,
     /// The last plan request: its time, CoM state and stance foot (x, y,
     /// CoM height above its ground), for `replan_deviation`.
@@ -401,6 +411,8 @@ impl StateMachine {
             steps: 0,
             fall: None,
             pending_command: None,
+            harness_moving: false,
+            harness_asked: None,
             lift_deadline_fallbacks: 0,
             plan_from: None,
             deviation_replans: 0,
@@ -506,8 +518,39 @@ impl StateMachine {
     /// the reason where [`check_command`] refuses it.
     pub fn command(&mut self, command: ModeCommand) -> Result<(), &'static str> {
         check_command(self.phase, command)?;
+        if command == ModeCommand::Start && self.phase == Phase::Held && self.harness_busy() {
+            // Lowered from a crouch onto feet already on the ground, the
+            // hand-over would start with the CoM far below its height.
+            return Err(
+                "the harness is still raising the robot to its held height; `start` once it is there",
+            );
+        }
         self.pending_command = Some(command);
         Ok(())
+    }
+
+    /// Whether the harness is moving the robot now (from the measurement).
+    pub fn set_harness_moving(&mut self, moving: bool) {
+        self.harness_moving = moving;
+        if moving {
+            self.harness_asked = None;
+        }
+    }
+
+    /// The harness moves the robot, or was asked to and has not shown it
+    /// yet: `start` waits. A robot whose measurements never say (no rig)
+    /// waits [`HARNESS_ACK`] after each request.
+    pub fn harness_busy(&self) -> bool {
+        self.harness_moving || self.harness_asked.is_some()
+    }
+
+    /// A new control stack's first act: the robot may hang in the rope
+    /// (the stack before it died mid-walk) or be held where a fresh bridge
+    /// put it, so start-up begins with it held where it is, then raised to
+    /// the held height.
+    pub fn hold_where_it_hangs(&mut self, time: f64) {
+        self.request_harness(time, HarnessRequest::HoldHere);
+        self.request_harness(time, HarnessRequest::Raise);
     }
 
     /// The request posted since the last call, if any.
@@ -553,6 +596,9 @@ impl StateMachine {
         if let Some(slot) = self.harness.iter_mut().find(|s| s.is_none()) {
             *slot = Some(request);
         }
+        if matches!(request, HarnessRequest::Raise | HarnessRequest::Lower) {
+            self.harness_asked = Some(time);
+        }
         self.events.push(Event::Harness { time, request });
     }
 
@@ -572,6 +618,9 @@ impl StateMachine {
         let t = e.time;
         let elapsed = t - self.phase_start;
         let rotation = base_rotation(e);
+        if self.harness_asked.is_some_and(|asked| t - asked > HARNESS_ACK) {
+            self.harness_asked = None;
+        }
         if let Some(command) = self.pending_command.take() {
             self.apply_command(command, e, &rotation);
         }

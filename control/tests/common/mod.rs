@@ -106,6 +106,7 @@ impl Walk {
         m.imu_orientation = s.imu.orientation;
         m.imu_angular_velocity = s.imu.angular_velocity;
         m.foot_contact = s.contact;
+        m.harness_moving = s.harness_moving;
         if self.tick == 2000 {
             self.stack.command(ModeCommand::Start).unwrap();
         }

@@ -30,9 +30,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use pointfoot_control::tuning::Tuning;
-use pointfoot_control::walking::{
-    Event, FallReason, GaitParams, HarnessRequest, ModeCommand, Phase, PlanTicket,
-};
+use pointfoot_control::walking::{Event, FallReason, GaitParams, ModeCommand, Phase, PlanTicket};
 use pointfoot_control::{ControlStack, JointCommand, Measurement, WholeBodyController};
 use pointfoot_model::config::Robot;
 use pointfoot_plugins::surface::Flat;
@@ -42,16 +40,6 @@ use crate::record::RecordTx;
 
 pub use hardware::{Hardware, HardwareError, Link, Timing};
 pub use stats::{TickStats, TickSummary};
-
-/// A new control stack's first act: the robot may hang in the rope (the
-/// stack before it died mid-walk) or be held where a fresh bridge put it,
-/// so start-up begins with it held where it is, then at the held height.
-/// The loop does it on its first fresh sample; the lockstep walk after a
-/// `[restart]`.
-pub fn hold_where_it_hangs<H: Hardware + ?Sized>(hw: &mut H) {
-    hw.harness(HarnessRequest::HoldHere);
-    hw.harness(HarnessRequest::Raise);
-}
 
 /// Why the loop is not running its controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
@@ -643,6 +631,7 @@ fn prepare(
         safe_entries: 0,
         safe_entry_after_fresh: 0.0,
         healthy_in_safe: 0,
+        started_up: false,
         last_fresh: Instant::now(),
         ticks: 0,
         delivered: 0,
@@ -686,6 +675,9 @@ struct ControlLoop {
     safe_entry_after_fresh: f64,
     /// Healthy ticks in a row since the last unhealthy one, in safe mode.
     healthy_in_safe: u32,
+    /// The robot was taken over (held where it hangs, raised) on the
+    /// loop's first healthy sample.
+    started_up: bool,
     last_fresh: Instant,
     ticks: u64,
     /// Id of the last plan reply handed to the state machine.
@@ -795,20 +787,20 @@ impl ControlLoop {
             }
         }
         if self.mode != LoopMode::Active {
-            match self.mode {
+            let phase = self.stack.machine().phase();
+            if !self.started_up {
+                // The first healthy sample, whether the loop waited for it in
+                // `starting` or in safe mode (a bridge not up yet, or one
+                // whose samples came late): take the robot over where it
+                // hangs. The requests go out with this tick's (below).
+                self.started_up = true;
+                self.stack.machine_mut().hold_where_it_hangs(self.measurement.time);
+            } else if phase.is_walking() || phase == Phase::Handover {
                 // A robot the loop only damped does not resume its walk, nor
                 // a hand-over half done: the harness catches it, and start-up
                 // begins again on the next `mode start`. Held (or being
                 // lowered in the harness), it carries on.
-                LoopMode::Safe(_)
-                    if self.stack.machine().phase().is_walking()
-                        || self.stack.machine().phase() == Phase::Handover =>
-                {
-                    let _ = self.stack.command(ModeCommand::Hold);
-                }
-                LoopMode::Safe(_) => {}
-                LoopMode::Starting => hold_where_it_hangs(&mut *self.hardware),
-                LoopMode::Active => {}
+                let _ = self.stack.command(ModeCommand::Hold);
             }
             self.mode = LoopMode::Active;
             if let Some(r) = &mut self.record {

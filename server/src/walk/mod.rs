@@ -603,7 +603,8 @@ impl<'h> Walk<'h> {
         let t = self.m.time;
         if !self.started
             && self.start_at.is_infinite()
-            && !self.hw.bridge().simulator().harness_moving()
+            && !self.stack.machine().harness_busy()
+            && !self.m.harness_moving
         {
             self.start_at = t + r.start_time;
         }
@@ -851,8 +852,10 @@ impl<'h> Walk<'h> {
         for _ in 0..ticks {
             bridge.advance();
         }
-        crate::rt::hold_where_it_hangs(&mut self.hw);
+        let now = self.hw.bridge().time();
         self.stack = build_stack(&self.r)?;
+        // Sent with the next tick's requests.
+        self.stack.machine_mut().hold_where_it_hangs(now);
         self.cmd = JointCommand::zeros(self.n);
         self.step_offset = self.steps;
         self.started = false;

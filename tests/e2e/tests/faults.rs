@@ -131,7 +131,8 @@ type Trace = Arc<Mutex<Vec<(f64, String, u64)>>>;
 
 /// The server killed mid-step: the bridge's watchdog damps the joints
 /// within its 20 ms timeout of the first missing command, stays damping, and the
-/// rope catches the robot; a restarted server holds it again in the harness.
+/// rope catches the robot; a restarted server raises it out of the rope in
+/// the harness, refuses `start` until it hangs there, then walks again.
 #[test]
 fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes_over() {
     let (http, zport, bport) = (free_port(), free_port(), free_port());
@@ -213,7 +214,27 @@ fn killing_the_server_mid_step_means_damping_within_20_ms_and_a_new_server_takes
         second.wait_status("2 s held", Duration::from_secs(30), |s| robot_time(s) > t_held + 2.0);
     assert_eq!((&settled["phase"], &settled["mode"]), (&"held".into(), &"active".into()));
     assert_eq!(settled["walking"], false, "{settled}");
-    eprintln!("damping {delay_ms:.1} ms after the first missing command");
+    // Walking again: `start` is refused while the harness raises the robot
+    // out of the rope, then it walks, in whatever heading the fall left it.
+    let t0 = Instant::now();
+    let refusals = loop {
+        let (code, text) = second.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
+        if code == 200 {
+            break t0.elapsed();
+        }
+        assert_eq!(code, 409, "{text}");
+        assert!(text.contains("harness"), "{text}");
+        assert!(t0.elapsed() < Duration::from_secs(30), "start still refused: {text}");
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let again = second.wait_status("10 steps after the restart", Duration::from_secs(120), |s| {
+        s["steps"].as_u64().unwrap_or(0) >= 10 || s["fall"].is_object() || s["mode"] != "active"
+    });
+    assert!(again["fall"].is_null(), "fell after the restart: {}", again["fall"]);
+    assert_eq!(again["mode"], "active", "{}", again["mode"]);
+    eprintln!(
+        "damping {delay_ms:.1} ms after the first missing command; start refused for {refusals:?}"
+    );
 }
 
 /// A remote planner process that dies mid-walk: every later plan is late,
