@@ -235,8 +235,9 @@ fn recording_allocates_nothing_on_the_control_thread() {
     let view = recorder.finish().unwrap();
     assert_eq!((allocs, frees), (0, 0), "allocations and frees over {} recorded ticks", end.tick);
     assert!(view.frames > 1000, "{view:?}");
-    // The first activation, the safe-mode entry and the recovery.
-    assert_eq!(view.events, 3, "{view:?}");
+    // The first activation with the takeover's two harness requests
+    // (`hold_here`, `raise`), the safe-mode entry and the recovery.
+    assert_eq!(view.events, 5, "{view:?}");
     assert_eq!(view.dropped, 0, "{view:?}");
     let _ = std::fs::remove_dir_all(&dir);
 }
