@@ -59,7 +59,9 @@ def run(binary: str, seconds: float, record: Path | None) -> dict:
     proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     url = f"http://127.0.0.1:{http}"
     try:
-        wait("the server", lambda: call(url + "/api/v1/status")["mode"] == "active", 30)
+        # Held at its posture (start-up, then the harness still): `start` is refused before.
+        wait("the posture", lambda: (lambda s: s["mode"] == "active" and s["robot"]["time"] > 2.5)(
+            call(url + "/api/v1/status")), 30)
         call(url + "/api/v1/mode", "PUT", {"mode": "start"})
         wait("walking", lambda: call(url + "/api/v1/status")["walking"], 60)
         before = call(url + "/api/v1/status")

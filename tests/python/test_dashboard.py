@@ -553,7 +553,9 @@ def test_the_platform_screenshot(page: Page, server: Server, shots: Path, tmp: P
     page.page.goto(server.http + "/", wait_until="load")
     page_wait(page, "the live status", "document.getElementById('conn').textContent === 'live'", 15)
     assert call(server, "GET", "/api/v1/plugins/surface")[1]["active"]["kind"] == "platform"
-    assert call(server, "PUT", "/api/v1/mode", {"mode": "start"})[0] == 200
+    # Refused (409) until the start-up has the robot hanging still in its harness.
+    wait_for("`mode start` accepted",
+             lambda: call(server, "PUT", "/api/v1/mode", {"mode": "start"})[0] == 200, 20.0, 0.1)
     wait_for("the robot to walk", lambda: status(server)["walking"], WALK_TIMEOUT_S, 0.5)
     com = status(server)["robot"]["com"]
     goal = {"waypoints": [{"t": 0.0, "point": [com[0], com[1]]}, {"t": 8.0, "point": [com[0] + 1.6, com[1]]}]}

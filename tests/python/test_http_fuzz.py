@@ -241,7 +241,9 @@ def walking(server: Server) -> dict[str, Any]:
 def test_schema_violating_requests_are_refused_and_change_nothing_while_walking(
     server: Server, tmp_path: Path
 ) -> None:
-    assert call(server, "PUT", "/api/v1/mode", {"mode": "start"})[0] == 200
+    # Refused (409) until the start-up has the robot hanging still in its harness.
+    started = lambda: call(server, "PUT", "/api/v1/mode", {"mode": "start"})[0] == 200  # noqa: E731
+    wait_for("`mode start` accepted", started, 20.0, server)
     wait_for("the walk's first steps", lambda: walking(server)["steps"] >= 3, WALK_TIMEOUT_S, server)
     before = snapshot(server)
     steps, falls = walking(server)["steps"], metric(server, "pointfoot_falls_total")
