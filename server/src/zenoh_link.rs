@@ -152,10 +152,13 @@ impl std::fmt::Debug for ZenohHardware {
 
 /// The session and everything declared on it; closed when the last user drops it.
 pub struct ZenohSession {
-    session: zenoh::Session,
+    /// Kept open for what is declared on it.
+    _session: zenoh::Session,
     keys: Keys,
     stop: Arc<AtomicBool>,
     publisher: Option<JoinHandle<()>>,
+    estop_pub: zenoh::pubsub::Publisher<'static>,
+    disturbance_pub: zenoh::pubsub::Publisher<'static>,
     _state_sub: zenoh::pubsub::Subscriber<()>,
     _alive_sub: zenoh::pubsub::Subscriber<()>,
     _stats_sub: zenoh::pubsub::Subscriber<()>,
@@ -184,27 +187,34 @@ pub struct ZenohSink {
     session: Arc<ZenohSession>,
 }
 
+/// Puts `body` only where a subscriber will take it: a put that reaches
+/// nobody (no bridge, or one whose subscription has not reached this
+/// session yet) is an error, so the API never reports an e-stop or a push
+/// the robot did not get.
+fn deliver(
+    publisher: &zenoh::pubsub::Publisher<'static>,
+    body: Vec<u8>,
+    what: &str,
+) -> Result<(), String> {
+    if !publisher.matching_status().wait().is_ok_and(|m| m.matching()) {
+        return Err(format!(
+            "no bridge subscribes to {}: {what} was not delivered",
+            publisher.key_expr()
+        ));
+    }
+    publisher.put(body).wait().map_err(|e| e.to_string())
+}
+
 impl BridgeSink for ZenohSink {
     fn estop(&self, engaged: bool) -> Result<(), String> {
         let body = serde_json::to_vec(&EstopMsg { version: WIRE_VERSION, engaged })
             .map_err(|e| e.to_string())?;
-        self.session
-            .session
-            .put(&self.session.keys.estop, body)
-            .priority(Priority::RealTime)
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| e.to_string())
+        deliver(&self.session.estop_pub, body, "the e-stop")
     }
     fn disturb(&self, disturbance: Disturbance) -> Result<(), String> {
         let body = serde_json::to_vec(&DisturbanceMsg { version: WIRE_VERSION, disturbance })
             .map_err(|e| e.to_string())?;
-        self.session
-            .session
-            .put(&self.session.keys.disturbance, body)
-            .congestion_control(CongestionControl::Block)
-            .wait()
-            .map_err(|e| e.to_string())
+        deliver(&self.session.disturbance_pub, body, "the push")
     }
 }
 
@@ -408,11 +418,24 @@ pub fn connect(
         })?
     };
     let publisher_thread = publisher.thread().clone();
+    let estop_pub = session
+        .declare_publisher(keys.estop.clone())
+        .priority(Priority::RealTime)
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.estop))?;
+    let disturbance_pub = session
+        .declare_publisher(keys.disturbance.clone())
+        .congestion_control(CongestionControl::Block)
+        .wait()
+        .map_err(|e| anyhow::anyhow!("declaring {}: {e}", keys.disturbance))?;
     let zs = Arc::new(ZenohSession {
-        session,
+        _session: session,
         keys,
         stop,
         publisher: Some(publisher),
+        estop_pub,
+        disturbance_pub,
         _state_sub: state_sub,
         _alive_sub: alive_sub,
         _stats_sub: stats_sub,

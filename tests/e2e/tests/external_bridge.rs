@@ -19,6 +19,11 @@ fn swaps_over_http_and_zenoh_never_overrun_a_tick_while_the_robot_holds() {
     // generous stale timeout keeps its hiccups from counting as link losses here.
     let server = Server::external_with("real_time", "[control]\nstale_timeout = 0.2\n", &[]);
     server.wait_ready(Duration::from_secs(10));
+    // No bridge yet: an e-stop would reach nobody, and the answer says so.
+    let (code, text) = server.http("PUT", "/api/v1/estop", Some(r#"{"engaged": true}"#), None);
+    assert_eq!(code, 503, "{text}");
+    assert!(text.contains("not delivered"), "{text}");
+    assert_eq!(server.get("/api/v1/estop")["engaged"], false);
     let _bridge = start_bridge(server.zenoh, "real_time", 120.0);
     let z = server.zenoh_client();
     z.wait_api(Duration::from_secs(10));
