@@ -187,6 +187,12 @@ pub struct ZenohSink {
     session: Arc<ZenohSession>,
 }
 
+/// Whether a subscriber on `publisher`'s key is known to this session: a
+/// put before that reaches nobody.
+fn has_subscriber(publisher: &zenoh::pubsub::Publisher<'_>) -> bool {
+    publisher.matching_status().wait().is_ok_and(|m| m.matching())
+}
+
 /// Puts `body` only where a subscriber will take it: a put that reaches
 /// nobody (no bridge, or one whose subscription has not reached this
 /// session yet) is an error, so the API never reports an e-stop or a push
@@ -196,7 +202,7 @@ fn deliver(
     body: Vec<u8>,
     what: &str,
 ) -> Result<(), String> {
-    if !publisher.matching_status().wait().is_ok_and(|m| m.matching()) {
+    if !has_subscriber(publisher) {
         return Err(format!(
             "no bridge subscribes to {}: {what} was not delivered",
             publisher.key_expr()
@@ -382,7 +388,7 @@ pub fn connect(
                     harness.push_back((action, Instant::now()));
                 }
                 if !harness.is_empty() {
-                    let matched = harness_pub.matching_status().wait().is_ok_and(|m| m.matching());
+                    let matched = has_subscriber(&harness_pub);
                     while let Some(&(action, since)) = harness.front() {
                         if matched {
                             let msg = HarnessMsg::new(HarnessCommand::Action(action));

@@ -603,6 +603,7 @@ impl<'h> Walk<'h> {
         let t = self.m.time;
         if !self.started
             && self.start_at.is_infinite()
+            // The state machine has seen the last tick's measurement, not yet this one's.
             && !self.stack.machine().harness_busy()
             && !self.m.harness_moving
         {
