@@ -1002,12 +1002,15 @@ impl App {
                 if self.estop_engaged() {
                     return Err(conflict("the e-stop is engaged: release it before `start`"));
                 }
+                // The stack's refusal first: a fallen robot can also trip the
+                // loop's sanity checks for a moment (a joint past its limit in
+                // the fall), and `hold` is what the user must do either way.
+                check_stack_command(s.can_walk, s.phase, ModeCommand::Start).map_err(conflict)?;
                 if s.mode != crate::rt::LoopMode::Active {
                     return Err(conflict(
                         "the control loop is not active (no healthy robot link): `start` once it is",
                     ));
                 }
-                check_stack_command(s.can_walk, s.phase, ModeCommand::Start).map_err(conflict)?;
                 self.command(ModeCommand::Start)?;
                 // With no goal the planner is neutral in position and the
                 // robot wanders (1.6 m in 80 steps); it holds its start instead.
