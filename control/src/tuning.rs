@@ -106,6 +106,7 @@ pub fn scaled_gait(d: &Dimensions) -> GaitParams {
         width_bias: 0.0334 * l,
         width_target: 1.074 * w,
         width_gain: 0.03,
+        approach_speed: 0.0674 * v,
         step_x: [-0.446 * l, 0.446 * l],
         step_y: [0.358 * w, 0.669 * l],
         handover: 1.653 * t,

@@ -332,9 +332,9 @@ pub struct App {
     pub tuning: Tuning,
     control: Mutex<LoopHandle>,
     slots: Mutex<Slots>,
-    /// The goal and the robot time it was set at (goals move in robot time,
-    /// so a lockstep run repeats).
-    goal: Mutex<Option<(Goal, f64)>>,
+    /// The goal, the robot time it was set at (goals move in robot time,
+    /// so a lockstep run repeats) and its approach.
+    goal: Mutex<Option<ActiveGoal>>,
     gait: Mutex<GaitParams>,
     bridge: Arc<dyn BridgeSink>,
     estop_engaged: AtomicBool,
@@ -532,7 +532,18 @@ impl App {
     /// and fallback of [`PlanningWorker`].
     fn serve_plan(&self, ticket: PlanTicket) -> Option<PlanReply> {
         let mut request = ticket.request;
-        request.goal = self.goal_position(ticket.time);
+        let speed = lock(&self.gait).approach_speed;
+        let com = [request.state.x, request.state.y];
+        request.goal = lock(&self.goal).as_mut().map(|a| {
+            crate::planning::planner_goal(
+                &a.goal,
+                a.set_at,
+                ticket.time,
+                com,
+                speed,
+                &mut a.approach,
+            )
+        });
         let (surface, planner) = self.planning_plugins();
         let deadline =
             if self.lockstep { crate::rt::LOCKSTEP_PLAN_WAIT / 2 } else { self.plan_deadline };
@@ -682,7 +693,7 @@ impl App {
                 }
                 d
             },
-            goal: lock(&self.goal).as_ref().map(|(g, _)| g.clone()),
+            goal: lock(&self.goal).as_ref().map(|a| a.goal.clone()),
             planner_fallbacks: self.counters.planner_fallbacks.load(Ordering::Relaxed)
                 + s.lift_deadline_fallbacks,
             controller_fallbacks: s.controller_fallbacks,
@@ -935,18 +946,18 @@ impl App {
     }
 
     pub fn goal(&self) -> Option<Goal> {
-        lock(&self.goal).as_ref().map(|(g, _)| g.clone())
+        lock(&self.goal).as_ref().map(|a| a.goal.clone())
     }
 
     /// The goal's position at robot time `time`.
     pub fn goal_position(&self, time: f64) -> Option<[f64; 2]> {
-        lock(&self.goal).as_ref().map(|(g, t0)| g.position_at((time - t0).max(0.0)))
+        lock(&self.goal).as_ref().map(|a| a.goal.position_at((time - a.set_at).max(0.0)))
     }
 
     pub fn set_goal(&self, goal: Goal) -> Result<Goal, ApiError> {
         goal.validate().map_err(|e| ApiError::field(e.field, e.reason))?;
         let now = self.loop_status().time;
-        *lock(&self.goal) = Some((goal.clone(), now));
+        *lock(&self.goal) = Some(ActiveGoal::new(goal.clone(), now));
         self.log_event("goal", &goal);
         self.save_state();
         Ok(goal)
@@ -1018,7 +1029,7 @@ impl App {
                 if goal.is_none() {
                     let here =
                         Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
-                    *goal = Some((here.clone(), s.time));
+                    *goal = Some(ActiveGoal::new(here.clone(), s.time));
                     drop(goal);
                     self.log_event("goal", &here);
                     self.save_state();
@@ -1029,7 +1040,7 @@ impl App {
                 if s.phase.is_walking() {
                     let here =
                         Goal { point: Some([s.com[0], s.com[1]]), velocity: None, waypoints: None };
-                    *lock(&self.goal) = Some((here.clone(), s.time));
+                    *lock(&self.goal) = Some(ActiveGoal::new(here.clone(), s.time));
                     self.log_event("goal", &here);
                     self.save_state();
                 }
@@ -1394,7 +1405,21 @@ fn serve_walk(app: Weak<App>, mut link: PlanLink, stop: &AtomicBool) {
     }
 }
 
-/// The API's error for a failed update of the loop.
+/// The goal as the server holds it: set at robot time `set_at`, and where
+/// its approach began (reset with every new goal).
+#[derive(Debug)]
+struct ActiveGoal {
+    goal: Goal,
+    set_at: f64,
+    approach: Option<crate::planning::Approach>,
+}
+
+impl ActiveGoal {
+    fn new(goal: Goal, set_at: f64) -> Self {
+        ActiveGoal { goal, set_at, approach: None }
+    }
+}
+
 /// The loop's mode as the API names it, and the safe mode's reason.
 fn loop_mode_names(mode: crate::rt::LoopMode) -> (String, Option<String>) {
     match mode {

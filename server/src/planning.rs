@@ -158,6 +158,44 @@ pub fn serve_ticket(
     worker.plan(request, surface, terrain, planner, deadline)
 }
 
+/// Where a point goal's approach began: the CoM and the robot time of the
+/// first plan request made for the goal.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Approach {
+    pub from: [f64; 2],
+    pub since: f64,
+}
+
+/// Where the planner is told the goal is at robot time `t`, the goal set at
+/// `set_at`. A goal with a velocity or waypoints moves at its own pace. A
+/// point goal is approached at `speed` at most (the gait's
+/// `approach_speed`): the target moves in a straight line from the CoM of
+/// the first request after the goal was set (`com`, remembered in
+/// `approach`; reset it when the goal changes) to the point, then stays
+/// there. `speed` 0 gives the point itself.
+pub fn planner_goal(
+    goal: &crate::api::Goal,
+    set_at: f64,
+    t: f64,
+    com: [f64; 2],
+    speed: f64,
+    approach: &mut Option<Approach>,
+) -> [f64; 2] {
+    let target = goal.position_at((t - set_at).max(0.0));
+    if goal.velocity.is_some() || goal.waypoints.is_some() || speed <= 0.0 {
+        return target;
+    }
+    let a = *approach.get_or_insert(Approach { from: com, since: t });
+    let (dx, dy) = (target[0] - a.from[0], target[1] - a.from[1]);
+    let distance = dx.hypot(dy);
+    let travelled = speed * (t - a.since).max(0.0);
+    if travelled >= distance {
+        return target;
+    }
+    let s = travelled / distance;
+    [a.from[0] + s * dx, a.from[1] + s * dy]
+}
+
 /// The LIPM fallback with the active planner's limits and t′
 /// ([`pointfoot_plugins::planner::lipm_fallback`]).
 pub fn fallback(
@@ -174,6 +212,32 @@ mod tests {
     use pointfoot_plugins::registry::PluginSpec;
     use pointfoot_plugins::{PLANNERS, PipState, SURFACES, Side};
     use serde_json::json;
+
+    /// A point goal 5 m away (a 3-4-5 triangle from the first request's
+    /// CoM) is approached at 0.5 m/s: 1 m along the line after 2 s, the
+    /// point itself 10 s after it; the origin is the first request's, not a
+    /// later one's. Moving goals and speed 0 give the goal's own position.
+    #[test]
+    fn a_point_goal_is_approached_at_the_speed_from_the_first_request() {
+        let goal: crate::api::Goal = serde_json::from_value(json!({"point": [3.0, 5.0]})).unwrap();
+        let mut a = None;
+        let at = |t: f64, com: [f64; 2], a: &mut Option<Approach>| {
+            planner_goal(&goal, 1.0, t, com, 0.5, a)
+        };
+        assert_eq!(at(3.0, [0.0, 1.0], &mut a), [0.0, 1.0]);
+        assert_eq!(a, Some(Approach { from: [0.0, 1.0], since: 3.0 }));
+        let p = at(5.0, [9.0, 9.0], &mut a);
+        assert!((p[0] - 0.6).abs() < 1e-12 && (p[1] - 1.8).abs() < 1e-12, "{p:?}");
+        assert_eq!(at(13.0, [9.0, 9.0], &mut a), [3.0, 5.0]);
+        assert_eq!(at(100.0, [9.0, 9.0], &mut a), [3.0, 5.0]);
+        let mut none = None;
+        assert_eq!(planner_goal(&goal, 1.0, 3.0, [0.0, 1.0], 0.0, &mut none), [3.0, 5.0]);
+        let moving: crate::api::Goal =
+            serde_json::from_value(json!({"point": [0.0, 0.0], "velocity": [0.3, 0.0]})).unwrap();
+        let p = planner_goal(&moving, 1.0, 3.0, [5.0, 5.0], 0.5, &mut none);
+        assert!((p[0] - 0.6).abs() < 1e-12 && p[1] == 0.0, "{p:?}");
+        assert_eq!(none, None, "a moving goal has no approach");
+    }
 
     fn request() -> PlanRequest {
         PlanRequest {

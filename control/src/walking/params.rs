@@ -81,6 +81,14 @@ pub struct GaitParams {
     /// same defaults hold both at 0.30 m.
     pub width_target: f64,
     pub width_gain: f64,
+    /// A point goal is approached at this speed at most, m/s: the host tells
+    /// the planner of a target that moves from where the CoM was at the
+    /// first plan for the goal to the goal at this speed, then stays there.
+    /// The goal bias alone saturates while the goal is far and accelerates
+    /// the walk to 0.5–0.9 m/s on Hume, and 4 of 32 walks to a goal 2.2 m
+    /// away fell stopping from there (none of 32 at 0.2 m/s). Moving goals
+    /// (a velocity, waypoints) set their own speed. 0: the goal itself.
+    pub approach_speed: f64,
     /// Reachable steps relative to the stance foot: [min, max] forward, m.
     pub step_x: [f64; 2],
     /// [min, max] lateral distance towards the swing side, m; the minimum is
@@ -150,6 +158,7 @@ impl Default for GaitParams {
             width_bias: 0.03,
             width_target: 0.3,
             width_gain: 0.03,
+            approach_speed: 0.2,
             step_x: [-0.4, 0.4],
             step_y: [0.1, 0.6],
             handover: 0.5,
@@ -245,6 +254,12 @@ impl PluginParams for GaitParams {
             .range(0.0, 1.0),
         ParamSpec::new("width_gain", ParamKind::Number, "bias change per metre of width error, per step")
             .range(0.0, 2.0),
+        ParamSpec::new(
+            "approach_speed",
+            ParamKind::Number,
+            "a point goal's target moves to it at this speed at most (m/s; 0: the goal itself)",
+        )
+        .range(0.0, 2.0),
         ParamSpec::new("step_x", ParamKind::Pair, "[min, max] forward step (m)").range(-2.0, 2.0),
         ParamSpec::new(
             "step_y",

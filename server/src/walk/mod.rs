@@ -34,7 +34,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::Serialize;
 
 use crate::hardware::EmbeddedBridge;
-use crate::planning::{PlanSource, PlanningWorker, serve_ticket};
+use crate::planning::{PlanSource, PlanningWorker, planner_goal, serve_ticket};
 use crate::rt::{Hardware, Timing};
 pub use scenario::{Resolved, Scenario};
 
@@ -113,6 +113,14 @@ pub struct GoalSummary {
     pub reached_step: Option<u64>,
     /// Steps taken since then, all within `tolerance`.
     pub held_steps: u64,
+    /// The first step whose stride came within `tolerance` (the goal was
+    /// reached then, whatever came after).
+    pub first_reached_step: Option<u64>,
+    /// The longest run of steps within `tolerance`: "reached and held for N
+    /// steps" even when a late excursion ends the run that `held_steps` counts.
+    pub longest_hold: u64,
+    /// The farthest a stride got from the goal after `first_reached_step`, m.
+    pub max_distance_after_reached: Option<f64>,
     pub tolerance: f64,
 }
 
@@ -454,6 +462,8 @@ pub struct Walk<'h> {
     e_n: u64,
     yaw_max: f64,
     last_yaw: f64,
+    /// Where the approach to a point goal began (`planning::planner_goal`).
+    approach: Option<crate::planning::Approach>,
     reversals: [Vec<f64>; 2],
     moving_steps: [u64; 2],
     current: Option<Reversal>,
@@ -543,6 +553,7 @@ impl<'h> Walk<'h> {
             e_n: 0,
             yaw_max: 0.0,
             last_yaw: 0.0,
+            approach: None,
             reversals: [Vec::new(), Vec::new()],
             moving_steps: [0; 2],
             current: None,
@@ -629,10 +640,14 @@ impl<'h> Walk<'h> {
         if let Some(ticket) = machine.take_plan_request() {
             // Served at once with a deadline no planner reaches in lockstep;
             // applied PLAN_DELAY later in robot time (the state machine holds it).
+            let com = [ticket.request.state.x, ticket.request.state.y];
+            let goal = r.goal.as_ref().filter(|(_, t0)| ticket.time >= *t0).map(|(g, t0)| {
+                planner_goal(g, *t0, ticket.time, com, r.gait.approach_speed, &mut self.approach)
+            });
             let outcome = serve_ticket(
                 &self.worker,
                 &ticket,
-                goal_at(r, ticket.time),
+                goal,
                 self.surface.clone(),
                 self.terrain.clone(),
                 self.planner.clone(),
@@ -904,22 +919,15 @@ impl<'h> Walk<'h> {
                     (w[1].0, w[1].1, [0.5 * (e[0][0] + e[1][0]), 0.5 * (e[0][1] + e[1][1])])
                 })
                 .collect();
-            let mut reached = None;
-            for &(step, t, c) in &strides {
-                let inside = goal_at(r, t).is_some_and(|g| {
-                    ((g[0] - c[0]).powi(2) + (g[1] - c[1]).powi(2)).sqrt() <= tolerance
-                });
-                match (inside, reached) {
-                    (true, None) => reached = Some(step),
-                    (false, _) => reached = None,
-                    _ => {}
-                }
-            }
-            GoalSummary {
-                reached_step: reached,
-                held_steps: reached.map_or(0, |k| self.steps - k),
-                tolerance,
-            }
+            let distances: Vec<(u64, Option<f64>)> = strides
+                .iter()
+                .map(|&(step, t, c)| {
+                    let d = goal_at(r, t)
+                        .map(|g| ((g[0] - c[0]).powi(2) + (g[1] - c[1]).powi(2)).sqrt());
+                    (step, d)
+                })
+                .collect();
+            goal_holds(&distances, self.steps, tolerance)
         });
         let speed = {
             let window = 200u64.min(self.steps.saturating_sub(10));
@@ -1046,10 +1054,74 @@ fn actuator_label(r: &Resolved) -> &'static str {
     }
 }
 
+/// The goal's summary from each stride's distance to it (`None` while no
+/// goal is set), in step order, `steps` being the walk's last step.
+fn goal_holds(strides: &[(u64, Option<f64>)], steps: u64, tolerance: f64) -> GoalSummary {
+    let (mut reached, mut first) = (None, None);
+    let (mut longest, mut farthest) = (0, None::<f64>);
+    // The last step whose stride was within tolerance.
+    let mut last_inside = 0;
+    for &(step, d) in strides {
+        let inside = d.is_some_and(|d| d <= tolerance);
+        if first.is_some()
+            && let Some(d) = d
+        {
+            farthest = Some(farthest.map_or(d, |f| f.max(d)));
+        }
+        match (inside, reached) {
+            (true, None) => {
+                reached = Some(step);
+                first.get_or_insert(step);
+            }
+            (false, Some(k)) => {
+                longest = longest.max(last_inside - k);
+                reached = None;
+            }
+            _ => {}
+        }
+        if inside {
+            last_inside = step;
+        }
+    }
+    let held_steps = reached.map_or(0, |k| steps - k);
+    GoalSummary {
+        reached_step: reached,
+        held_steps,
+        first_reached_step: first,
+        longest_hold: longest.max(held_steps),
+        max_distance_after_reached: farthest,
+        tolerance,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use pointfoot_plugins::surface::Platform;
+
+    /// A goal set at step 3, reached at 5, held to 9, left for two strides
+    /// (0.2 m), reached again at 12 and held to the end (step 15): the last
+    /// run is 3 steps, the longest 4, the farthest excursion 0.2 m.
+    #[test]
+    fn goal_holds_counts_the_last_and_the_longest_run() {
+        let d = |k: u64| match k {
+            0..3 => None,
+            3 | 4 => Some(0.5),
+            10 | 11 => Some(0.2),
+            _ => Some(0.1),
+        };
+        let strides: Vec<_> = (1..=15).map(|k| (k, d(k))).collect();
+        let g = goal_holds(&strides, 15, 0.15);
+        assert_eq!(g.first_reached_step, Some(5));
+        assert_eq!(g.reached_step, Some(12));
+        assert_eq!(g.held_steps, 3);
+        assert_eq!(g.longest_hold, 4);
+        assert_eq!(g.max_distance_after_reached, Some(0.2));
+        let never = goal_holds(&[(1, None), (2, Some(0.3))], 2, 0.15);
+        assert_eq!((never.reached_step, never.first_reached_step), (None, None));
+        assert_eq!((never.held_steps, never.longest_hold), (0, 0));
+        assert_eq!(never.max_distance_after_reached, None);
+    }
 
     /// The offsets lie in the disc and are uniform over its area (E r² =
     /// R²/2, a quarter of them inside R/2, the four quadrants equally
