@@ -139,6 +139,7 @@ class GaitParams:
     width_bias: float
     width_target: float
     width_gain: float
+    approach_speed: float
     step_x: tuple[float, float]
     step_y: tuple[float, float]
     handover: float
