@@ -110,11 +110,6 @@ fn a_fall_is_detected_reported_and_caught() {
     assert!(metrics.contains("pointfoot_walking 0"), "{metrics}");
     let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"mode": "start"}"#), None);
     assert_eq!(code, 409, "{text}");
-    if !text.contains("fallen") {
-        eprintln!("DEBUG now {}", server.get("/api/v1/status"));
-        std::thread::sleep(Duration::from_secs(2));
-        eprintln!("DEBUG later {}", server.get("/api/v1/status"));
-    }
     assert!(text.contains("fallen"), "{text}");
     let (code, text) = server.http("PUT", "/api/v1/mode", Some(r#"{"mode": "hold"}"#), None);
     assert_eq!(code, 200, "{text}");
