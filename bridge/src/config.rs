@@ -614,10 +614,15 @@ impl TorqueGains {
     }
 }
 
+/// Hume's [`Robot::rotor_to_link_inertia`] (its knees), rounded up: at or
+/// below it a robot's swing keeps the default gain.
+const HUME_ROTOR_TO_LINK: f64 = 3.71;
+
 impl BridgeConfig {
     /// The defaults for `robot`: what depends on the robot's size (the
     /// harness, the first pose, the foot's contact stiffness and switch
-    /// threshold, the joint stops and damping, the torque sensor's noise)
+    /// threshold, the joint stops and damping, the torque sensor's noise,
+    /// the SEAs' swing gain)
     /// scaled from its model, as Hume's rig in Hume's units (lengths in leg
     /// lengths L, forces in Mg, times in √(L/g)), then the robot config's
     /// own `[simulation]` table over them.
@@ -648,6 +653,16 @@ impl BridgeConfig {
         cfg.contact.stiffness = 18535.0 * mg / l.powf(1.5);
         cfg.contact.tangential_stiffness = 391.0 * mg / l;
         cfg.contact.tangential_damping = 3.88 * m * rate;
+        // The swing gain makes the rotors look as light against the leg as
+        // Hume's do at its 8 (its knees' rotors are 3.71 times the shank's
+        // inertia): with Hume's gain a leg lighter against its rotors lags
+        // its swing, and the robot falls in a few steps where torque
+        // sources or geared drives of the same rotors walk (docs/walking.md,
+        // "Generated robots").
+        if let Some(ratio) = robot.rotor_to_link_inertia() {
+            let swing = &mut cfg.actuators.swing;
+            swing.kp = ((1.0 + swing.kp) * ratio / HUME_ROTOR_TO_LINK - 1.0).max(swing.kp);
+        }
         let name = format!("robot {} [simulation]", robot.config.name);
         cfg.merged(&robot.config.simulation, &name)
     }

@@ -388,3 +388,30 @@ fn link_faults_parse_as_a_disturbance_and_an_embedded_bridge_refuses_them() {
     let mut bridge = Bridge::from_config(&held_config(1)).unwrap();
     assert!(bridge.disturb(&d).unwrap_err().to_string().contains("bridge node's Zenoh link"));
 }
+
+/// The swing gain scaled from the model: Hume keeps the default, and a robot
+/// whose rotors are heavier against its legs gets the gain that makes them
+/// look as light against the leg as Hume's (rotor inertia / (1 + Kp) over the
+/// link's); the stance gains stay.
+#[test]
+fn the_swing_gain_makes_the_rotors_as_light_against_the_leg_as_humes() {
+    let defaults = BridgeConfig::default().actuators;
+    let humes = BridgeConfig::for_robot(&hume()).unwrap().actuators;
+    assert_eq!((humes.swing, humes.stance), (defaults.swing, defaults.stance));
+    let mut heavy = hume();
+    for a in &mut heavy.config.actuators {
+        if let Some(s) = &mut a.sea {
+            s.rotor_inertia *= 3.0;
+        }
+    }
+    let ratio = heavy.rotor_to_link_inertia().unwrap();
+    assert!((ratio / hume().rotor_to_link_inertia().unwrap() - 3.0).abs() < 1e-12);
+    let scaled = BridgeConfig::for_robot(&heavy).unwrap().actuators;
+    let apparent = ratio / (1.0 + scaled.swing.kp);
+    assert!((apparent - 3.71 / (1.0 + defaults.swing.kp)).abs() < 1e-12, "{scaled:?}");
+    assert_eq!(scaled.stance, defaults.stance);
+    assert_eq!(
+        (scaled.swing.damping_ratio, scaled.swing.ki_fraction),
+        (defaults.swing.damping_ratio, defaults.swing.ki_fraction)
+    );
+}

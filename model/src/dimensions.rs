@@ -82,6 +82,30 @@ impl Robot {
             hip_width: (hips[1].y - hips[0].y).abs(),
         })
     }
+
+    /// The largest ratio, over the SEA joints, of the rotor inertia behind
+    /// the spring to the link-side inertia the joint moves when its leg
+    /// swings (the mass matrix's diagonal at the standing posture: the
+    /// subtree beyond the joint, with any geared rotors). A SEA's torque loop
+    /// makes its rotor look `1 + Kp` times lighter; the lighter a leg is
+    /// against its rotors, the more gain its swing needs. `None` without SEAs.
+    pub fn rotor_to_link_inertia(&self) -> Option<f64> {
+        let model = &self.model;
+        let mut q = crate::configuration::neutral(model);
+        for (k, &joint) in self.posture_joints().iter().enumerate() {
+            q[self.q_index[k]] = joint;
+        }
+        let mut data = d::Data::new(model);
+        let m = d::crba(model, &mut data, &q);
+        self.config
+            .actuators
+            .iter()
+            .enumerate()
+            .filter_map(|(k, a)| {
+                a.sea.as_ref().map(|s| s.rotor_inertia / m[(self.v_index[k], self.v_index[k])])
+            })
+            .reduce(f64::max)
+    }
 }
 
 #[cfg(test)]
@@ -99,5 +123,17 @@ mod tests {
         assert!((d.mass - 23.37).abs() < 0.01, "{d:?}");
         assert!((d.leg_length - 0.8975).abs() < 5e-4, "{d:?}");
         assert!((d.hip_width - 0.2794).abs() < 5e-4, "{d:?}");
+    }
+
+    /// Hume's largest ratio is at its knees: the rotor (0.0873 kg·m²) over
+    /// the shank's inertia about the knee axis, by the parallel-axis theorem
+    /// from its URDF (iyy 0.00338 kg·m², 0.21 kg at 0.31 m).
+    #[test]
+    fn humes_rotor_to_link_ratio_is_its_knee_rotor_over_its_shank() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../deploy/robots/hume");
+        let robot = Robot::load(dir.join("hume.toml")).unwrap();
+        let expected = 0.0873 / (0.00338 + 0.21 * 0.31 * 0.31);
+        let ratio = robot.rotor_to_link_inertia().unwrap();
+        assert!((ratio - expected).abs() < 1e-12 * expected, "{ratio} against {expected}");
     }
 }
