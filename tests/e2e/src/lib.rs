@@ -11,6 +11,8 @@ use std::io::{Read, Write};
 use std::net::{TcpListener, TcpStream};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use serde_json::{Value, json};
@@ -227,6 +229,55 @@ pub fn start_bridge_of(
 /// `pointfoot bridge --config FILE` for `seconds`.
 pub fn start_bridge_file(config: &std::path::Path, seconds: f64) -> Proc {
     spawn(&["bridge", "--config", config.to_str().unwrap(), "--run-for", &seconds.to_string()])
+}
+
+/// An empty loop paced at 1 kHz on a thread of the test, counting the ticks
+/// this machine fails to run on time (more than a period late), as
+/// `server/examples/pacer.rs` does: the machine's own misses over a window,
+/// beside which a control loop's are judged. It stops when dropped.
+pub struct Pacer {
+    misses: Arc<AtomicU64>,
+    stop: Arc<AtomicBool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Pacer {
+    pub fn start() -> Pacer {
+        let (misses, stop) = (Arc::new(AtomicU64::new(0)), Arc::new(AtomicBool::new(false)));
+        let (m, s) = (misses.clone(), stop.clone());
+        let thread = std::thread::spawn(move || {
+            let period = Duration::from_millis(1);
+            let mut next = Instant::now() + period;
+            while !s.load(Ordering::Relaxed) {
+                let now = Instant::now();
+                if next > now {
+                    std::thread::sleep(next - now);
+                }
+                if Instant::now().saturating_duration_since(next) > period {
+                    m.fetch_add(1, Ordering::Relaxed);
+                }
+                next += period;
+                if Instant::now() > next + period * 10 {
+                    next = Instant::now();
+                }
+            }
+        });
+        Pacer { misses, stop, thread: Some(thread) }
+    }
+
+    /// Ticks missed so far.
+    pub fn misses(&self) -> u64 {
+        self.misses.load(Ordering::Relaxed)
+    }
+}
+
+impl Drop for Pacer {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 /// One sample of a Prometheus text exposition, by its full name with labels.

@@ -5,7 +5,7 @@
 
 use std::time::Duration;
 
-use pointfoot_e2e::{Server, metric, scratch, start_bridge_of};
+use pointfoot_e2e::{Pacer, Server, metric, scratch, start_bridge_of};
 use serde_json::Value;
 
 const FLEET: &str = r#"
@@ -85,11 +85,15 @@ fn an_estop_and_a_dead_bridge_do_not_touch_the_robot_beside_them() {
         assert!(s["fall"].is_null(), "robot {robot} fell: {s}");
     }
     // c's misses over a window with all three walking, then over one as long
-    // while a is e-stopped and b loses its bridge.
+    // while a is e-stopped and b loses its bridge, each beside the empty
+    // paced loop's.
     let window = Duration::from_secs(4);
+    let pacer = Pacer::start();
     let before = status(&server, "c");
+    let pacer_before = pacer.misses();
     std::thread::sleep(window);
     let calm = status(&server, "c");
+    let pacer_calm = pacer.misses();
     let (code, text) =
         server.http("PUT", "/api/v1/robots/a/estop", Some(r#"{"engaged": true}"#), None);
     assert_eq!(code, 200, "{text}");
@@ -98,6 +102,7 @@ fn an_estop_and_a_dead_bridge_do_not_touch_the_robot_beside_them() {
     assert!(b["safe_reason"].is_string(), "{b}");
     std::thread::sleep(window);
     let after = status(&server, "c");
+    let pacer_after = pacer.misses();
     assert!(after["fall"].is_null(), "c fell beside the faults: {after}");
     assert_eq!(
         (&after["mode"], &after["walking"], &after["estop"]),
@@ -108,14 +113,19 @@ fn an_estop_and_a_dead_bridge_do_not_touch_the_robot_beside_them() {
     assert!(steps >= 6, "c made {steps} steps in {window:?} beside the faults");
     let (calm_misses, fault_misses) =
         (misses(&calm) - misses(&before), misses(&after) - misses(&calm));
+    let machine = pacer_after - pacer_calm;
     eprintln!(
-        "c: {calm_misses} misses with all walking, {fault_misses} beside the faults, {steps} steps"
+        "c: {calm_misses} misses with all walking, {fault_misses} beside the faults, {steps} steps; \
+         the empty paced loop: {} and {machine}",
+        pacer_calm - pacer_before
     );
-    // A stall of the machine is a miss of every robot; the faults add none
-    // of their own (a margin of 3 for a stall in one window only).
+    // A stall of the machine is a miss of every loop, the empty one's too
+    // (a busy machine, such as a test run, stalls them for tens of ms); the
+    // faults add none of their own (a margin of 3).
     assert!(
-        fault_misses <= calm_misses + 3,
-        "{fault_misses} misses beside the faults, {calm_misses} before"
+        fault_misses <= calm_misses + machine + 3,
+        "{fault_misses} misses beside the faults, {calm_misses} before, {machine} of the \
+         empty paced loop's in the same window"
     );
     let a = status(&server, "a");
     assert_eq!(a["estop"], true, "{a}");
