@@ -235,6 +235,7 @@ pub fn start_bridge_file(config: &std::path::Path, seconds: f64) -> Proc {
 /// this machine fails to run on time (more than a period late), as
 /// `server/examples/pacer.rs` does: the machine's own misses over a window,
 /// beside which a control loop's are judged. It stops when dropped.
+#[derive(Debug)]
 pub struct Pacer {
     misses: Arc<AtomicU64>,
     stop: Arc<AtomicBool>,
