@@ -108,7 +108,7 @@ pub fn scaled_gait(d: &Dimensions) -> GaitParams {
         width_gain: 0.03,
         approach_speed: 0.0674 * v,
         step_x: [-0.446 * l, 0.446 * l],
-        step_y: [0.358 * w, 0.669 * l],
+        step_y: [0.286 * w, 0.669 * l],
         handover: 1.653 * t,
         height_rise: 3.306 * t,
         start_offset: 0.2505 * w,

@@ -92,7 +92,11 @@ pub struct GaitParams {
     /// Reachable steps relative to the stance foot: [min, max] forward, m.
     pub step_x: [f64; 2],
     /// [min, max] lateral distance towards the swing side, m; the minimum is
-    /// the no-overlap width (BRIEF §2.4).
+    /// the no-overlap width (BRIEF §2.4; 0.08 m on Hume, the lab's guard).
+    /// When a misplaced foot lets the sway die out with the CoM over the
+    /// stance foot, the next footstep goes down at this width and the CoM
+    /// falls away from it: a wider guard launches it faster (0.1 m: 26 of 30
+    /// walks with a 2 cm landing error, 0.08 m: 29 of 30).
     pub step_y: [f64; 2],
     /// Start-up: duration of the hand-over from the start-up controller to
     /// dual-support balance while the harness still holds, s.
@@ -160,7 +164,7 @@ impl Default for GaitParams {
             width_gain: 0.03,
             approach_speed: 0.2,
             step_x: [-0.4, 0.4],
-            step_y: [0.1, 0.6],
+            step_y: [0.08, 0.6],
             handover: 0.5,
             height_rise: 1.0,
             start_offset: 0.07,
