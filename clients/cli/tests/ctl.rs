@@ -418,7 +418,7 @@ fn every_subcommand(s: &Server, via: Via, dir: &std::path::Path) {
     let lift = d.lines().find(|l| l.starts_with("lift ")).unwrap_or("");
     assert!(lift.contains("0.15") && lift.contains("(0, 2]"), "{d}");
     let sy = d.lines().find(|l| l.starts_with("step_y")).unwrap_or("");
-    assert!(sy.contains("[0.1,0.6]") && sy.contains("2 × [-2, 2]"), "{d}");
+    assert!(sy.contains("[0.08,0.6]") && sy.contains("2 × [-2, 2]"), "{d}");
 
     // mode: held in the harness, the default controller (wbosc) can walk. No
     // test here starts walking: `start` is checked where it is refused.
