@@ -98,6 +98,7 @@ pub fn scaled_gait(d: &Dimensions) -> GaitParams {
         replan_period: 0.0,
         replan_until: 0.198 * t,
         replan_deviation: 0.0674 * v,
+        replan_window: 0.0,
         step_time_scale: [1.0, 1.0],
         retime_threshold: 0.01685 * v,
         landing_timeout: 0.264 * t,

@@ -99,7 +99,9 @@ fn walking_ticks_allocate_nothing_in_any_phase() {
 
     // Retiming (`step_time_scale`) runs its LIPM candidates in the loop: with
     // the lateral reach cut to 0.38 m and no threshold, plans are retimed.
+    // The windowed re-plan test (`replan_window`) reads its ring every tick.
     let gait = GaitParams {
+        replan_window: 0.05,
         step_time_scale: [0.7, 1.3],
         retime_threshold: 0.0,
         step_y: [0.1, 0.38],

@@ -134,6 +134,29 @@ fn a_push_after_the_plan_is_caught_by_a_re_plan() {
     assert_eq!(s.deviation_replans, 0);
 }
 
+/// A 3.5 N·s shove towards the swing foot's side (0.15 m/s, the lateral
+/// target) early in the landing of step 10, seed 9: a point of the push
+/// sweep (docs/walking.md, "Pushes"). Against the plan's prediction it
+/// stays under `replan_deviation`, the foot lands where the undisturbed
+/// CoM needed it and the robot falls; over a 0.05 s `replan_window` it
+/// stands out of the PIP's own error, one re-plan moves the foot and the
+/// robot walks on.
+#[test]
+fn a_windowed_deviation_sees_a_push_the_plans_prediction_hides() {
+    let run = |gait: &str| {
+        let text = format!(
+            "steps = 30\nseed = 9\n[goal]\npoint = [0.0, 0.0]\n[gait]\n{gait}\n[[push]]\nphase = \"land\"\nstep = 10\nat = 0.324\nforce = [0.0, 35.0, 0.0]\nduration = 0.1\n"
+        );
+        walk::run(&scenario(&text)).unwrap().summary
+    };
+    let s = run("replan_window = 0.05\nreplan_deviation = 0.08\nreplan_until = 0.045");
+    assert!(!s.fell && s.pushes[0].survived, "{s:?}");
+    assert_eq!(s.deviation_replans, 1, "{s:?}");
+    let s = run("");
+    assert!(s.fell && !s.pushes[0].survived, "{s:?}");
+    assert_eq!(s.deviation_replans, 0, "{s:?}");
+}
+
 /// Every scenario shipped in docs/walking/ resolves (robot, bridge, gait,
 /// goal, pushes).
 #[test]

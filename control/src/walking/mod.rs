@@ -303,6 +303,11 @@ pub struct StateMachine {
     /// The last plan request: its time, CoM state and stance foot (x, y,
     /// CoM height above its ground), for `replan_deviation`.
     plan_from: Option<(f64, PipState, [f64; 3])>,
+    /// The measured CoM state of the last ticks of the swing (a ring), for
+    /// `replan_window`.
+    history: [(f64, PipState); HISTORY],
+    history_next: usize,
+    history_len: usize,
     deviation_replans: u64,
     retimed_plans: u64,
 }
@@ -340,6 +345,9 @@ impl SwingClock {
 fn yaw_of(r: &Matrix3<f64>) -> f64 {
     r[(1, 0)].atan2(r[(0, 0)])
 }
+
+/// Ticks of CoM history kept for `replan_window` (0.256 s at 1 kHz).
+const HISTORY: usize = 256;
 
 /// How far the estimated CoM velocity is from the LIPM's prediction, m/s,
 /// from the state `s0` at `t0` over the stance foot `[x, y, height]`.
@@ -415,6 +423,9 @@ impl StateMachine {
             harness_asked: None,
             lift_deadline_fallbacks: 0,
             plan_from: None,
+            history: [(f64::NEG_INFINITY, PipState::new(0.0, 0.0, 0.0, 0.0)); HISTORY],
+            history_next: 0,
+            history_len: 0,
             deviation_replans: 0,
             retimed_plans: 0,
         }
@@ -682,6 +693,7 @@ impl StateMachine {
                 }
             }
             Phase::Lift => {
+                self.remember(e, t);
                 let tau = self.clock.at(t);
                 if !self.planned && tau >= p.plan_ratio * p.lift {
                     self.post_plan_request(e, t);
@@ -699,6 +711,7 @@ impl StateMachine {
                 }
             }
             Phase::Land => {
+                self.remember(e, t);
                 self.maybe_replan(e, t);
                 self.take_reply(t);
                 let sensed = e.contact[f_idx] && self.clock.at(t) >= p.lift + 0.5 * p.land;
@@ -850,14 +863,39 @@ impl StateMachine {
             return;
         }
         let periodic = p.replan_period > 0.0 && t - self.last_request >= p.replan_period - 1e-9;
+        let from = if p.replan_window > 0.0 {
+            // Not again until the window no longer holds the push that fired it.
+            self.windowed_from(t - p.replan_window).filter(|f| f.0 >= self.last_request)
+        } else {
+            self.plan_from
+        };
         let pushed = p.replan_deviation > 0.0
-            && self.plan_from.is_some_and(|from| deviation(from, e, t) > p.replan_deviation);
+            && from.is_some_and(|from| deviation(from, e, t) > p.replan_deviation);
         if pushed && !periodic {
             self.deviation_replans += 1;
         }
         if periodic || pushed {
             self.post_plan_request(e, t);
         }
+    }
+
+    /// Keeps the measured CoM state of this tick of the swing.
+    fn remember(&mut self, e: &Estimate, t: f64) {
+        let state = PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y);
+        self.history[self.history_next] = (t, state);
+        self.history_next = (self.history_next + 1) % HISTORY;
+        self.history_len = (self.history_len + 1).min(HISTORY);
+    }
+
+    /// The newest remembered state at or before `at`, with the stance foot
+    /// the plan was made on (`deviation`'s argument); `None` if the history
+    /// does not reach back that far.
+    fn windowed_from(&self, at: f64) -> Option<(f64, PipState, [f64; 3])> {
+        let (_, _, foot) = self.plan_from?;
+        (1..=self.history_len)
+            .map(|k| self.history[(self.history_next + HISTORY - k) % HISTORY])
+            .find(|&(ti, _)| ti <= at + 1e-9)
+            .map(|(ti, s)| (ti, s, foot))
     }
 
     /// Applies a delivered reply once its apply time has come.

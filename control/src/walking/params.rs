@@ -42,6 +42,13 @@ pub struct GaitParams {
     /// foot where the undisturbed CoM needed it; on an undisturbed walk the
     /// prediction holds to a few cm/s and this never fires.
     pub replan_deviation: f64,
+    /// When positive, `replan_deviation` compares the measured CoM velocity
+    /// with the LIPM from the measured state this long ago, s, instead of
+    /// from the plan's state: the PIP's own error, which grows over the
+    /// swing (the swing leg's momentum), then no longer hides a push, and
+    /// the threshold can sit closer to the sensor noise. At most
+    /// [`REPLAN_WINDOW_MAX`].
+    pub replan_window: f64,
     /// Step timing adjustment (the lab's LIPM planner scales its switch time
     /// by 0.9 or 1.1 when the switch velocity is out of range): when the
     /// LIPM says the reversal cannot be reached from the step limits at the
@@ -154,6 +161,7 @@ impl Default for GaitParams {
             replan_period: 0.0,
             replan_until: 0.06,
             replan_deviation: 0.2,
+            replan_window: 0.0,
             step_time_scale: [1.0, 1.0],
             retime_threshold: 0.05,
             landing_timeout: 0.08,
@@ -179,6 +187,8 @@ impl Default for GaitParams {
 }
 
 pub const NAME: &str = "gait";
+/// Longest `replan_window`, s (the state machine keeps the last 256 ticks).
+pub const REPLAN_WINDOW_MAX: f64 = 0.2;
 const SUMMARY: &str = "walking state machine: phases, swing, planning, start-up, falls";
 
 impl PluginParams for GaitParams {
@@ -218,6 +228,12 @@ impl PluginParams for GaitParams {
             "re-plan when the CoM velocity leaves the plan's prediction by this (m/s); 0: never",
         )
         .range(0.0, 10.0),
+        ParamSpec::new(
+            "replan_window",
+            ParamKind::Number,
+            "when positive, replan_deviation is measured against the LIPM from the state this long ago (s); 0: from the plan's state",
+        )
+        .range(0.0, REPLAN_WINDOW_MAX),
         ParamSpec::new(
             "step_time_scale",
             ParamKind::Pair,
