@@ -305,9 +305,9 @@ pub struct StateMachine {
     plan_from: Option<(f64, PipState, [f64; 3])>,
     /// The measured CoM state of the last ticks of the swing (a ring), for
     /// `replan_window`.
+    /// Unwritten slots hold time −∞, which no window accepts.
     history: [(f64, PipState); HISTORY],
     history_next: usize,
-    history_len: usize,
     deviation_replans: u64,
     retimed_plans: u64,
 }
@@ -425,7 +425,6 @@ impl StateMachine {
             plan_from: None,
             history: [(f64::NEG_INFINITY, PipState::new(0.0, 0.0, 0.0, 0.0)); HISTORY],
             history_next: 0,
-            history_len: 0,
             deviation_replans: 0,
             retimed_plans: 0,
         }
@@ -863,14 +862,14 @@ impl StateMachine {
             return;
         }
         let periodic = p.replan_period > 0.0 && t - self.last_request >= p.replan_period - 1e-9;
-        let from = if p.replan_window > 0.0 {
-            // Not again until the window no longer holds the push that fired it.
-            self.windowed_from(t - p.replan_window).filter(|f| f.0 >= self.last_request)
-        } else {
-            self.plan_from
+        let pushed = p.replan_deviation > 0.0 && {
+            let from = if p.replan_window > 0.0 {
+                self.windowed_from(t - p.replan_window)
+            } else {
+                self.plan_from
+            };
+            from.is_some_and(|from| deviation(from, e, t) > p.replan_deviation)
         };
-        let pushed = p.replan_deviation > 0.0
-            && from.is_some_and(|from| deviation(from, e, t) > p.replan_deviation);
         if pushed && !periodic {
             self.deviation_replans += 1;
         }
@@ -884,17 +883,18 @@ impl StateMachine {
         let state = PipState::new(e.com.x, e.com_velocity.x, e.com.y, e.com_velocity.y);
         self.history[self.history_next] = (t, state);
         self.history_next = (self.history_next + 1) % HISTORY;
-        self.history_len = (self.history_len + 1).min(HISTORY);
     }
 
     /// The newest remembered state at or before `at`, with the stance foot
-    /// the plan was made on (`deviation`'s argument); `None` if the history
-    /// does not reach back that far.
+    /// the plan was made on (`deviation`'s argument); `None` if it predates
+    /// the last plan request (another stance, or the push that fired the
+    /// last re-plan is still in the window) or the history is too short.
     fn windowed_from(&self, at: f64) -> Option<(f64, PipState, [f64; 3])> {
         let (_, _, foot) = self.plan_from?;
-        (1..=self.history_len)
+        (1..=HISTORY)
             .map(|k| self.history[(self.history_next + HISTORY - k) % HISTORY])
             .find(|&(ti, _)| ti <= at + 1e-9)
+            .filter(|&(ti, _)| ti >= self.last_request)
             .map(|(ti, s)| (ti, s, foot))
     }
 
