@@ -157,6 +157,30 @@ fn a_windowed_deviation_sees_a_push_the_plans_prediction_hides() {
     assert_eq!(s.deviation_replans, 0, "{s:?}");
 }
 
+/// docs/walking/push-recovery.toml, seed 1: pushes at the targets
+/// (6 N·s forwards, 3.5 towards the swing foot, 5 towards the stance foot)
+/// with the option set of the push sweep: all three taken, by re-plans on
+/// the windowed deviation. The same walk with the defaults falls after the
+/// second.
+#[test]
+fn the_push_recovery_set_takes_the_pushes_the_defaults_fall_to() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/walking/push-recovery.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let s = walk::run(&scenario(&text)).unwrap().summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert_eq!(s.pushes.len(), 3);
+    assert!(s.pushes.iter().all(|p| p.survived), "{:?}", s.pushes);
+    assert!(s.deviation_replans > 0);
+    let defaults = text
+        .replace("replan_window = 0.05", "replan_window = 0.0")
+        .replace("replan_deviation = 0.08", "replan_deviation = 0.2")
+        .replace("step_time_scale = [0.7, 1.3]", "step_time_scale = [1.0, 1.0]");
+    assert_ne!(defaults, text);
+    let s = walk::run(&scenario(&defaults)).unwrap().summary;
+    assert!(s.fell, "{s:?}");
+    assert_eq!(s.pushes.len(), 2, "{:?}", s.pushes);
+}
+
 /// Every scenario shipped in docs/walking/ resolves (robot, bridge, gait,
 /// goal, pushes).
 #[test]
