@@ -1,6 +1,7 @@
-//! The first state estimator: base orientation and rate from the IMU, joint
-//! states from the link encoders, base position and velocity by leg odometry
-//! (a foot in contact stays where it touched down), CoM and feet by
+//! The state estimator: base orientation and rate from the IMU, joint states
+//! from the link encoders, base position by leg odometry (a foot in contact
+//! stays where it touched down), base velocity by the accelerometer
+//! corrected towards leg odometry ([`VelocityFilter`]), CoM and feet by
 //! kinematics. Allocation-free after [`Estimator::new`].
 
 use std::sync::Arc;
@@ -23,6 +24,9 @@ pub struct Measurement {
     pub imu_orientation: [f64; 4],
     /// Base angular velocity in the base frame, rad/s.
     pub imu_angular_velocity: [f64; 3],
+    /// Specific force at the IMU (the base origin) in the base frame, m/s²:
+    /// acceleration minus gravity, so +g up at rest.
+    pub imu_linear_acceleration: [f64; 3],
     /// Contact switches of the right and left foot.
     pub foot_contact: [bool; 2],
     /// A rig (a simulated robot's harness) is still moving the robot to
@@ -39,6 +43,7 @@ impl Measurement {
             joint_velocity: vec![0.0; n],
             imu_orientation: [0.0, 0.0, 0.0, 1.0],
             imu_angular_velocity: [0.0; 3],
+            imu_linear_acceleration: [0.0, 0.0, GRAVITY],
             foot_contact: [true, true],
             harness_moving: false,
         }
@@ -65,6 +70,49 @@ pub struct Estimate {
     pub foot_load: [f64; 2],
 }
 
+/// Standard gravity, m/s² (the accelerometer reads +g up at rest).
+const GRAVITY: f64 = 9.81;
+
+/// The base velocity filter: the accelerometer's specific force, rotated to
+/// the world and integrated, corrected towards leg odometry (a
+/// complementary filter with an accelerometer bias state). Leg odometry
+/// alone takes a slipping stance foot for a moving base: on μ 0.2 ground its
+/// CoM velocity error was 0.09 m/s RMS against 0.015 on dry ground, and the
+/// planner placed its footsteps on that. Here a foot whose odometry differs
+/// from the integrated velocity by more than `gate` is not trusted (it
+/// slips, or its impact rings).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VelocityFilter {
+    /// Rate at which the velocity moves towards leg odometry, 1/s: odometry
+    /// rules below it, the accelerometer above.
+    pub correction_rate: f64,
+    /// Rate at which the accelerometer bias follows the odometry, 1/s²
+    /// (the loop's natural frequency squared).
+    pub bias_rate: f64,
+    /// Largest odometry-minus-filter velocity a foot may show and still
+    /// correct the filter, m/s.
+    pub gate: f64,
+    /// After this long with every foot in contact gated out, they are
+    /// trusted again, s: a wrong filter state must not lock odometry out.
+    pub recovery: f64,
+}
+
+impl Default for VelocityFilter {
+    fn default() -> Self {
+        VelocityFilter { correction_rate: 10.0, bias_rate: 1.0, gate: 0.05, recovery: 0.05 }
+    }
+}
+
+/// The filter's state: base velocity (world) and accelerometer bias (base frame).
+#[derive(Debug, Clone, Copy, Default)]
+struct FilterState {
+    velocity: Vector3<f64>,
+    bias: Vector3<f64>,
+    /// Robot time every foot in contact has been gated out, s.
+    gated: f64,
+    started: bool,
+}
+
 /// Leg-odometry estimator over a bound robot.
 #[derive(Debug, Clone)]
 pub struct Estimator {
@@ -83,6 +131,11 @@ pub struct Estimator {
     /// Each leg's `J_legᵀ` (its three actuators' columns of the foot's
     /// linear Jacobian), from the kinematics pass of [`Estimator::update`].
     leg_jt: [Matrix3<f64>; 2],
+    /// `None`: the base velocity is leg odometry's alone.
+    filter: Option<VelocityFilter>,
+    state: FilterState,
+    /// Filtered minus leg odometry's base velocity this tick (world).
+    correction: Vector3<f64>,
 }
 
 impl Estimator {
@@ -107,6 +160,9 @@ impl Estimator {
             initialised: false,
             ground: None,
             leg_jt: [Matrix3::zeros(); 2],
+            filter: Some(VelocityFilter::default()),
+            state: FilterState::default(),
+            correction: Vector3::zeros(),
             robot,
             data,
         }
@@ -121,6 +177,17 @@ impl Estimator {
         self.ground = ground;
     }
 
+    /// The base velocity filter (`None`: leg odometry alone).
+    pub fn set_velocity_filter(&mut self, filter: Option<VelocityFilter>) {
+        self.filter = filter;
+        self.state = FilterState::default();
+    }
+
+    /// The accelerometer bias the filter has estimated (base frame), m/s².
+    pub fn accelerometer_bias(&self) -> Vector3<f64> {
+        self.state.bias
+    }
+
     pub fn estimate(&self) -> &Estimate {
         &self.estimate
     }
@@ -131,12 +198,14 @@ impl Estimator {
     pub fn reset(&mut self) {
         self.initialised = false;
         self.anchors = [None; 2];
+        self.state = FilterState { bias: self.state.bias, ..FilterState::default() };
     }
 
     /// Folds one measurement into the estimate. The caller checks lengths and
     /// finiteness once, at the edge; here they are trusted.
     pub fn update(&mut self, m: &Measurement) -> &Estimate {
         let model = &self.robot.model;
+        let dt = m.time - self.estimate.time;
         let e = &mut self.estimate;
         e.time = m.time;
         let quat = UnitQuaternion::new_normalize(Quaternion::new(
@@ -188,7 +257,8 @@ impl Estimator {
             self.initialised = true;
         } else {
             let rotation = *quat.to_rotation_matrix().matrix();
-            let (mut p_sum, mut v_sum, mut n) = (Vector3::zeros(), Vector3::zeros(), 0.0);
+            let (mut p_sum, mut n) = (Vector3::zeros(), 0.0);
+            let mut odometry = [None; 2];
             // Touching down from the air (a harness let the robot down): the
             // ground under the first foot is z = 0 again, x and y carry on.
             let airborne = self.anchors.iter().all(Option::is_none);
@@ -206,22 +276,32 @@ impl Estimator {
                         a
                     });
                     p_sum += anchor - rel[side];
-                    // Foot velocity R v_b + rel_vel = 0 gives the base's body-frame velocity.
-                    v_sum += -(rotation.transpose() * rel_vel[side]);
+                    // A still foot: the base moves at −rel_vel (world).
+                    odometry[side] = Some(-rel_vel[side]);
                     n += 1.0;
                 } else {
                     self.anchors[side] = None;
                 }
             }
-            if n > 0.0 {
+            let velocity = if n > 0.0 {
                 set_base(&mut self.estimate, p_sum / n);
-                let vb = v_sum / n;
-                for k in 0..3 {
-                    self.estimate.v[k] = vb[k];
-                }
+                let accel = Vector3::from(m.imu_linear_acceleration);
+                let [raw, filtered] =
+                    filter_velocity(self.filter, &mut self.state, &odometry, &rotation, accel, dt);
+                self.correction = filtered - raw;
+                raw
             } else {
                 // No foot on the ground: hold the last position (a harness holds the robot).
                 set_base(&mut self.estimate, base);
+                self.state.started = false;
+                self.correction = Vector3::zeros();
+                Vector3::zeros()
+            };
+            // The controller's base velocity stays leg odometry's: its
+            // contact model holds the stance foot still (`J_c v = 0`).
+            let vb = rotation.transpose() * velocity;
+            for k in 0..3 {
+                self.estimate.v[k] = vb[k];
             }
         }
         let e = &mut self.estimate;
@@ -235,9 +315,60 @@ impl Estimator {
         // does not depend on it, so there is no second kinematics pass.
         d::com_jacobian(model, &mut self.data);
         e.com = self.data.com + p;
-        e.com_velocity = d::com_velocity(&mut self.data, e.v.as_slice());
+        // The base's translation moves the CoM one for one: the filtered base
+        // velocity's CoM velocity is odometry's plus the filter's correction.
+        e.com_velocity = d::com_velocity(&mut self.data, e.v.as_slice()) + self.correction;
         &self.estimate
     }
+}
+
+/// The base's world velocity this tick, `[leg odometry, filtered]`, from the
+/// feet in contact's odometry (`Some` per foot in contact, at least one),
+/// the IMU's rotation and specific force, and the time since the last tick.
+fn filter_velocity(
+    filter: Option<VelocityFilter>,
+    s: &mut FilterState,
+    odometry: &[Option<Vector3<f64>>; 2],
+    rotation: &Matrix3<f64>,
+    accel: Vector3<f64>,
+    dt: f64,
+) -> [Vector3<f64>; 2] {
+    let (mut sum, mut n) = (Vector3::zeros(), 0.0);
+    for v in odometry.iter().flatten() {
+        sum += v;
+        n += 1.0;
+    }
+    let mean = sum / n;
+    let (Some(f), true) = (filter, dt > 0.0 && dt < 0.05) else {
+        s.started = false;
+        return [mean; 2];
+    };
+    if !s.started {
+        s.velocity = mean;
+        s.started = true;
+        s.gated = 0.0;
+        return [mean; 2];
+    }
+    let gravity = Vector3::new(0.0, 0.0, -GRAVITY);
+    s.velocity += (rotation * (accel - s.bias) + gravity) * dt;
+    let trust_all = s.gated >= f.recovery;
+    let (mut sum, mut n) = (Vector3::zeros(), 0.0);
+    for v in odometry.iter().flatten() {
+        let innovation = v - s.velocity;
+        if trust_all || innovation.norm() <= f.gate {
+            sum += innovation;
+            n += 1.0;
+        }
+    }
+    if n > 0.0 {
+        let innovation = sum / n;
+        s.velocity += innovation * (f.correction_rate * dt).min(1.0);
+        s.bias -= rotation.transpose() * innovation * (f.bias_rate * dt);
+        s.gated = 0.0;
+    } else {
+        s.gated += dt;
+    }
+    [mean, s.velocity]
 }
 
 impl Estimator {

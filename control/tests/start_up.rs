@@ -239,3 +239,86 @@ fn foot_loads_from_the_joint_torques_invert_the_statics() {
         }
     }
 }
+
+/// The velocity filter against a stance foot that slides 6 mm in 40 ms (a
+/// slip at up to 0.3 m/s) during the same motion: leg odometry takes the
+/// slide for base motion, the filter (the true specific force, by finite
+/// differences) does not. Without the slide both give the true CoM velocity.
+#[test]
+fn the_velocity_filter_rides_through_a_stance_foot_slip() {
+    let robot = hume();
+    let model = robot.model.clone();
+    let right = robot.foot_frames[0];
+    let mut data = Data::new(&model);
+    let foot_in_base = |data: &mut Data, th: &[f64; 6]| {
+        let mut q = pointfoot_model::configuration::neutral(&model);
+        for (k, &iq) in robot.q_index.iter().enumerate() {
+            q[iq] = th[k];
+        }
+        d::forward_kinematics(&model, data, &q);
+        d::frame_placement(&model, data, right).translation
+    };
+    // The foot slides along x from 0.2 s: speed 0.3 sin²(π s / 0.04) for s < 0.04.
+    let (start, length, peak) = (0.2, 0.04, 0.3);
+    let slide_speed = |t: f64| {
+        let s = t - start;
+        if (0.0..length).contains(&s) {
+            peak * (std::f64::consts::PI * s / length).sin().powi(2)
+        } else {
+            0.0
+        }
+    };
+    let slide = |t: f64| {
+        let s = (t - start).clamp(0.0, length);
+        peak * (s / 2.0
+            - length / (4.0 * std::f64::consts::PI) * (std::f64::consts::TAU * s / length).sin())
+    };
+    let base_at = |data: &mut Data, t: f64| {
+        Vector3::new(0.3 + slide(t), -0.2, 0.0) - orientation(t) * foot_in_base(data, &joints(t).0)
+    };
+    let mut filtered = Estimator::new(robot.clone());
+    let mut odometry = Estimator::new(robot.clone());
+    odometry.set_velocity_filter(None);
+    let mut m = Measurement::zeros(6);
+    m.foot_contact = [true, false];
+    let dt = 1e-3;
+    let (mut still, mut slipping_filter, mut slipping_odometry): (f64, f64, f64) = (0.0, 0.0, 0.0);
+    for step in 0..400 {
+        let t = step as f64 * dt;
+        let (q, qd) = joints(t);
+        let r = orientation(t);
+        let quat = UnitQuaternion::from_matrix(&r);
+        let h = 1e-4;
+        let accel = (base_at(&mut data, t + h) - 2.0 * base_at(&mut data, t)
+            + base_at(&mut data, t - h))
+            / (h * h);
+        m.time = t;
+        m.joint_position.copy_from_slice(&q);
+        m.joint_velocity.copy_from_slice(&qd);
+        m.imu_orientation = [quat.i, quat.j, quat.k, quat.w];
+        m.imu_angular_velocity = body_rate(t).into();
+        m.imu_linear_acceleration = (r.transpose() * (accel + Vector3::new(0.0, 0.0, 9.81))).into();
+        let raw = odometry.update(&m).com_velocity;
+        let e = filtered.update(&m).clone();
+        // Odometry is exact with the foot still; the slide adds its speed.
+        let truth = raw + Vector3::new(slide_speed(t), 0.0, 0.0);
+        let error = (e.com_velocity - truth).norm();
+        if step < 10 {
+            continue;
+        }
+        if t < start {
+            still = still.max(error);
+        } else {
+            slipping_filter = slipping_filter.max(error);
+            slipping_odometry = slipping_odometry.max((raw - truth).norm());
+        }
+        // The controller's base velocity stays odometry's (the contact model's).
+        assert_eq!(e.v.rows(0, 3), odometry.estimate().v.rows(0, 3));
+    }
+    assert!(still < 1e-3, "filtered CoM velocity error with the foot still: {still} m/s");
+    assert!(slipping_odometry > 0.29, "odometry's error in the slip: {slipping_odometry} m/s");
+    assert!(
+        slipping_filter < 0.06,
+        "filtered CoM velocity error in the slip: {slipping_filter} m/s"
+    );
+}

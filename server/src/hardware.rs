@@ -53,6 +53,7 @@ pub fn fill_measurement(state: &HardwareState, m: &mut Measurement) {
     m.joint_velocity.copy_from_slice(&state.joint_velocity);
     m.imu_orientation = state.imu.orientation;
     m.imu_angular_velocity = state.imu.angular_velocity;
+    m.imu_linear_acceleration = state.imu.linear_acceleration;
     m.foot_contact = state.contact;
     m.harness_moving = state.harness_moving;
 }

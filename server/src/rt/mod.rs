@@ -917,8 +917,11 @@ impl ControlLoop {
             .iter()
             .all(|v| v.is_finite() && v.abs() <= self.config.max_joint_speed);
         let quat_norm = m.imu_orientation.iter().map(|x| x * x).sum::<f64>().sqrt();
-        let imu_ok =
-            (quat_norm - 1.0).abs() < 1e-3 && m.imu_angular_velocity.iter().all(|w| w.is_finite());
+        let imu_ok = (quat_norm - 1.0).abs() < 1e-3
+            && m.imu_angular_velocity
+                .iter()
+                .chain(&m.imu_linear_acceleration)
+                .all(|w| w.is_finite());
         joints_ok && speeds_ok && imu_ok
     }
 
