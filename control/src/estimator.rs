@@ -68,6 +68,9 @@ pub struct Estimate {
     /// estimate on one leg), from [`Estimator::update_loads`]. A foot
     /// switch needs its threshold; this sees a foot touch long before.
     pub foot_load: [f64; 2],
+    /// A foot in contact whose odometry the velocity filter rejected this
+    /// tick (it slides, or its impact rings): the filter's slip detector.
+    pub slipping: [bool; 2],
 }
 
 /// Standard gravity, m/s² (the accelerometer reads +g up at rest).
@@ -155,6 +158,7 @@ impl Estimator {
                 feet: [Vector3::zeros(); 2],
                 contact: [false; 2],
                 foot_load: [0.0; 2],
+                slipping: [false; 2],
             },
             anchors: [None; 2],
             initialised: false,
@@ -286,8 +290,15 @@ impl Estimator {
             let velocity = if n > 0.0 {
                 set_base(&mut self.estimate, p_sum / n);
                 let accel = Vector3::from(m.imu_linear_acceleration);
-                let [raw, filtered] =
-                    filter_velocity(self.filter, &mut self.state, &odometry, &rotation, accel, dt);
+                let [raw, filtered] = filter_velocity(
+                    self.filter,
+                    &mut self.state,
+                    &odometry,
+                    &rotation,
+                    accel,
+                    dt,
+                    &mut self.estimate.slipping,
+                );
                 self.correction = filtered - raw;
                 raw
             } else {
@@ -295,6 +306,7 @@ impl Estimator {
                 set_base(&mut self.estimate, base);
                 self.state.started = false;
                 self.correction = Vector3::zeros();
+                self.estimate.slipping = [false; 2];
                 Vector3::zeros()
             };
             // The controller's base velocity stays leg odometry's: its
@@ -324,7 +336,8 @@ impl Estimator {
 
 /// The base's world velocity this tick, `[leg odometry, filtered]`, from the
 /// feet in contact's odometry (`Some` per foot in contact, at least one),
-/// the IMU's rotation and specific force, and the time since the last tick.
+/// the IMU's rotation and specific force, and the time since the last tick;
+/// `slipping` gets the feet it rejected.
 fn filter_velocity(
     filter: Option<VelocityFilter>,
     s: &mut FilterState,
@@ -332,7 +345,9 @@ fn filter_velocity(
     rotation: &Matrix3<f64>,
     accel: Vector3<f64>,
     dt: f64,
+    slipping: &mut [bool; 2],
 ) -> [Vector3<f64>; 2] {
+    *slipping = [false; 2];
     let (mut sum, mut n) = (Vector3::zeros(), 0.0);
     for v in odometry.iter().flatten() {
         sum += v;
@@ -353,11 +368,14 @@ fn filter_velocity(
     s.velocity += (rotation * (accel - s.bias) + gravity) * dt;
     let trust_all = s.gated >= f.recovery;
     let (mut sum, mut n) = (Vector3::zeros(), 0.0);
-    for v in odometry.iter().flatten() {
+    for (side, v) in odometry.iter().enumerate() {
+        let Some(v) = v else { continue };
         let innovation = v - s.velocity;
         if trust_all || innovation.norm() <= f.gate {
             sum += innovation;
             n += 1.0;
+        } else {
+            slipping[side] = true;
         }
     }
     if n > 0.0 {

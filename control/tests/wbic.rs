@@ -59,6 +59,7 @@ fn case(robot: &Robot, seed: u64, support: Support, load: f64) -> (Estimate, Ref
         feet,
         contact: [true, true],
         foot_load: [0.0; 2],
+        slipping: [false; 2],
     };
     let mut reference = Reference { drive: Drive::WholeBody, support, ..Reference::default() };
     reference.free_foot_load = load;

@@ -28,7 +28,9 @@ fn two_hundred_steps_with_seas_and_sensor_noise() {
     assert_eq!(s.planner_fallbacks, 0);
     assert_eq!(s.deviation_replans, 0, "the plan's prediction held on an undisturbed walk");
     assert!(s.estimator_error.com_relative_rms < 0.01, "{:?}", s.estimator_error);
-    assert!(s.estimator_error.com_velocity_rms < 0.05, "{:?}", s.estimator_error);
+    // Leg odometry alone: 0.015 m/s; the accelerometer-fused estimate 0.003-0.005.
+    assert!(s.estimator_error.com_velocity_rms < 0.01, "{:?}", s.estimator_error);
+    assert_eq!(s.slipped_stances, 0, "the slip detector fired on dry ground");
     assert!(s.step_width.min > 0.09, "feet overlapped: {:?}", s.step_width);
     assert!(!s.caught);
 }
@@ -50,6 +52,27 @@ fn both_controllers_walk_100_steps_on_friction_0_35() {
         assert!(s.slip.per_step < 0.01, "{controller}: slip {:?}", s.slip);
         assert_eq!(s.controller_fallbacks, 0);
     }
+}
+
+/// docs/walking/low-friction.toml (μ 0.35, a 0.2 patch on the goal's
+/// circle), seed 1, at a 0.25 m walk width: the QP controller walks all
+/// 500 steps sliding less than 1 cm per step (issue 12's figure; 10 of 10
+/// seeds in docs/walking.md), and no stance slips; at the default 0.3 m the
+/// estimator's slip detector sees the patch within 45 steps. On leg
+/// odometry's velocity alone every seed fell on the patch.
+#[test]
+fn the_qp_controller_walks_the_slippery_floor_at_a_narrower_width() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/walking/low-friction.toml");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let narrow = format!("{text}\n[gait]\nwidth_target = 0.25\n");
+    let s = walk::run(&scenario(&narrow)).unwrap().summary;
+    assert!(!s.fell, "fell at {:?}: {:?}", s.fall_time, s.fall_reason);
+    assert_eq!(s.steps, 500);
+    assert!(s.slip.per_step < 0.01, "{:?}", s.slip);
+    assert_eq!(s.slipped_stances, 0, "{s:?}");
+    assert_eq!(s.controller_fallbacks, 0);
+    let wide = walk::run(&scenario(&text.replace("steps = 500", "steps = 45"))).unwrap().summary;
+    assert!(wide.slipped_stances > 0, "{wide:?}");
 }
 
 /// Torque-source actuators: a fixed outward footstep bias gives these a

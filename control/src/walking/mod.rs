@@ -288,6 +288,13 @@ pub struct StateMachine {
     yaw_target: f64,
     /// The outward footstep bias now (`width_bias`, steered to `width_target`).
     width_bias: f64,
+    /// Robot time the stance foot has been flagged slipping this step, s.
+    slip_time: f64,
+    /// Steps left at `slip_width`.
+    slip_steps: u64,
+    /// Stances that slipped (`slip_width` set), and the last tick's time.
+    slips: u64,
+    last_tick: f64,
     reference: Reference,
     harness: [Option<HarnessRequest>; 4],
     events: Events,
@@ -348,6 +355,8 @@ fn yaw_of(r: &Matrix3<f64>) -> f64 {
 
 /// Ticks of CoM history kept for `replan_window` (0.256 s at 1 kHz).
 const HISTORY: usize = 256;
+/// Longest time one tick adds to a stance's slip time, s (a gap in the samples is not a slip).
+const SLIP_TICK: f64 = 0.01;
 
 /// How far the estimated CoM velocity is from the LIPM's prediction, m/s,
 /// from the state `s0` at `t0` over the stance foot `[x, y, height]`.
@@ -413,6 +422,10 @@ impl StateMachine {
             rise: None,
             yaw_target: 0.0,
             width_bias: params.width_bias,
+            slip_time: 0.0,
+            slip_steps: 0,
+            slips: 0,
+            last_tick: 0.0,
             reference: Reference::default(),
             harness: [None; 4],
             events: Events::new(),
@@ -513,6 +526,11 @@ impl StateMachine {
     /// Plan requests that retimed the rest of their swing (`step_time_scale`).
     pub fn retimed_plans(&self) -> u64 {
         self.retimed_plans
+    }
+
+    /// Stances whose foot slipped for `slip_time` (each set `slip_width`).
+    pub fn slipped_stances(&self) -> u64 {
+        self.slips
     }
 
     /// The current landing target (foot centre, estimator frame), while one is set.
@@ -693,6 +711,7 @@ impl StateMachine {
             }
             Phase::Lift => {
                 self.remember(e, t);
+                self.note_slip(e);
                 let tau = self.clock.at(t);
                 if !self.planned && tau >= p.plan_ratio * p.lift {
                     self.post_plan_request(e, t);
@@ -711,6 +730,7 @@ impl StateMachine {
             }
             Phase::Land => {
                 self.remember(e, t);
+                self.note_slip(e);
                 self.maybe_replan(e, t);
                 self.take_reply(t);
                 let sensed = e.contact[f_idx] && self.clock.at(t) >= p.lift + 0.5 * p.land;
@@ -1001,14 +1021,36 @@ impl StateMachine {
         top - base
     }
 
-    /// At a touchdown: the bias moves towards the width target.
+    /// In single support: a tick of the stance foot flagged slipping.
+    fn note_slip(&mut self, e: &Estimate) {
+        if e.slipping[foot_index(self.stance)] {
+            self.slip_time += SLIP_TICK.min(e.time - self.last_tick).max(0.0);
+        }
+        self.last_tick = e.time;
+    }
+
+    /// At a touchdown: the bias moves towards the width target
+    /// (`slip_width` for `slip_steps` after a stance that slipped).
     fn steer_width(&mut self) {
         let p = &self.params;
-        if p.width_target <= 0.0 {
+        if self.slip_time > 0.0 && self.slip_time >= p.slip_time {
+            self.slips += 1;
+            if p.slip_width > 0.0 {
+                self.slip_steps = p.slip_steps;
+            }
+        }
+        self.slip_time = 0.0;
+        let target = if self.slip_steps > 0 {
+            self.slip_steps -= 1;
+            p.slip_width
+        } else {
+            p.width_target
+        };
+        if target <= 0.0 {
             return;
         }
         let width = (self.touchdown - self.stance_foot).dot(&self.lateral_axis());
-        self.width_bias = (self.width_bias + p.width_gain * (p.width_target - width))
+        self.width_bias = (self.width_bias + p.width_gain * (target - width))
             .clamp(-p.width_bias, 2.0 * p.width_bias);
     }
 

@@ -88,6 +88,18 @@ pub struct GaitParams {
     /// same defaults hold both at 0.30 m.
     pub width_target: f64,
     pub width_gain: f64,
+    /// Walk width steered to after a stance foot slipped, m (0: off): the
+    /// ground's friction is less than the sway at `width_target` needs
+    /// (its ratio is about width / (2 × CoM height)). A stance that the
+    /// estimator's slip detector flags for `slip_time` sets it for the next
+    /// `slip_steps` steps. On dry ground no stance slips (0 in 2000 steps
+    /// on Hume); on a μ 0.2 patch, 0.25 m took the QP controller through 8
+    /// of 10 walks against 7. Off by default: a push makes the stance slip
+    /// too, and a narrower walk after it lost pushes the walk took
+    /// (docs/walking.md, "The CoM velocity filter").
+    pub slip_width: f64,
+    pub slip_time: f64,
+    pub slip_steps: u64,
     /// A point goal is approached at this speed at most, m/s: the host tells
     /// the planner of a target that moves from where the CoM was at the
     /// first plan for the goal to the goal at this speed, then stays there.
@@ -170,6 +182,9 @@ impl Default for GaitParams {
             width_bias: 0.03,
             width_target: 0.3,
             width_gain: 0.03,
+            slip_width: 0.0,
+            slip_time: 0.01,
+            slip_steps: 20,
             approach_speed: 0.2,
             step_x: [-0.4, 0.4],
             step_y: [0.08, 0.6],
@@ -274,6 +289,20 @@ impl PluginParams for GaitParams {
             .range(0.0, 1.0),
         ParamSpec::new("width_gain", ParamKind::Number, "bias change per metre of width error, per step")
             .range(0.0, 2.0),
+        ParamSpec::new(
+            "slip_width",
+            ParamKind::Number,
+            "walk width steered to after a stance foot slipped (m; 0: off)",
+        )
+        .range(0.0, 1.0),
+        ParamSpec::new(
+            "slip_time",
+            ParamKind::Number,
+            "a stance slips when the estimator flags its foot this long (s)",
+        )
+        .range(0.0, 1.0),
+        ParamSpec::new("slip_steps", ParamKind::Integer, "steps at slip_width after a slip")
+            .range(0.0, 1e6),
         ParamSpec::new(
             "approach_speed",
             ParamKind::Number,

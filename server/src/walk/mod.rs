@@ -89,6 +89,9 @@ pub struct Summary {
     /// Plan requests that ran the rest of their swing faster or slower
     /// because the nominal timing could not reach the reversal (`step_time_scale`).
     pub retimed_plans: u64,
+    /// Stances whose foot the estimator's slip detector flagged for
+    /// `slip_time` (each sets `slip_width` when it is on), counted with it off too.
+    pub slipped_stances: u64,
     /// Distance the feet slid on the ground while walking, m, and per step.
     pub slip: SlipSummary,
     /// The simulated rope harness holds the robot at the end (it caught a fall).
@@ -1002,6 +1005,7 @@ impl<'h> Walk<'h> {
             }),
             deviation_replans: self.stack.machine().deviation_replans(),
             retimed_plans: self.stack.machine().retimed_plans(),
+            slipped_stances: self.stack.machine().slipped_stances(),
             slip: SlipSummary {
                 total: slip_total,
                 per_step: if self.steps > 0 { slip_total / self.steps as f64 } else { 0.0 },
