@@ -39,21 +39,23 @@ fn body_rate(t: f64) -> Vector3<f64> {
     log_so3(&(orientation(t - h).transpose() * orientation(t + h))) / (2.0 * h)
 }
 
+/// The right foot's position in the base frame at joint angles `th`, by
+/// forward kinematics at an identity base.
+fn right_foot_in_base(robot: &Robot, data: &mut Data, th: &[f64; 6]) -> Vector3<f64> {
+    let model = &robot.model;
+    let mut q = pointfoot_model::configuration::neutral(model);
+    for (k, &iq) in robot.q_index.iter().enumerate() {
+        q[iq] = th[k];
+    }
+    d::forward_kinematics(model, data, &q);
+    d::frame_placement(model, data, robot.foot_frames[0]).translation
+}
+
 #[test]
 fn leg_odometry_recovers_a_motion_with_a_fixed_stance_foot() {
     let robot = hume();
-    let model = robot.model.clone();
-    let right = robot.foot_frames[0];
-    let mut data = Data::new(&model);
-    // Foot position in the base frame, by forward kinematics at an identity base.
-    let foot_in_base = |data: &mut Data, th: &[f64; 6]| {
-        let mut q = pointfoot_model::configuration::neutral(&model);
-        for (k, &iq) in robot.q_index.iter().enumerate() {
-            q[iq] = th[k];
-        }
-        d::forward_kinematics(&model, data, &q);
-        d::frame_placement(&model, data, right).translation
-    };
+    let mut data = Data::new(&robot.model);
+    let foot_in_base = |data: &mut Data, th: &[f64; 6]| right_foot_in_base(&robot, data, th);
     let anchor = Vector3::new(0.3, -0.2, 0.0);
     // True base position keeps the right foot at the anchor.
     let base_at =
@@ -247,17 +249,8 @@ fn foot_loads_from_the_joint_torques_invert_the_statics() {
 #[test]
 fn the_velocity_filter_rides_through_a_stance_foot_slip() {
     let robot = hume();
-    let model = robot.model.clone();
-    let right = robot.foot_frames[0];
-    let mut data = Data::new(&model);
-    let foot_in_base = |data: &mut Data, th: &[f64; 6]| {
-        let mut q = pointfoot_model::configuration::neutral(&model);
-        for (k, &iq) in robot.q_index.iter().enumerate() {
-            q[iq] = th[k];
-        }
-        d::forward_kinematics(&model, data, &q);
-        d::frame_placement(&model, data, right).translation
-    };
+    let mut data = Data::new(&robot.model);
+    let foot_in_base = |data: &mut Data, th: &[f64; 6]| right_foot_in_base(&robot, data, th);
     // The foot slides along x from 0.2 s: speed 0.3 sin²(π s / 0.04) for s < 0.04.
     let (start, length, peak) = (0.2, 0.04, 0.3);
     let slide_speed = |t: f64| {
