@@ -105,6 +105,7 @@ impl Walk {
         m.joint_velocity.copy_from_slice(&s.joint_velocity);
         m.imu_orientation = s.imu.orientation;
         m.imu_angular_velocity = s.imu.angular_velocity;
+        m.imu_linear_acceleration = s.imu.linear_acceleration;
         m.foot_contact = s.contact;
         m.harness_moving = s.harness_moving;
         if self.tick == 2000 {
