@@ -187,11 +187,6 @@ impl Estimator {
         self.state = FilterState::default();
     }
 
-    /// The accelerometer bias the filter has estimated (base frame), m/s².
-    pub fn accelerometer_bias(&self) -> Vector3<f64> {
-        self.state.bias
-    }
-
     pub fn estimate(&self) -> &Estimate {
         &self.estimate
     }

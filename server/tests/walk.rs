@@ -75,6 +75,23 @@ fn the_qp_controller_walks_the_slippery_floor_at_a_narrower_width() {
     assert!(wide.slipped_stances > 0, "{wide:?}");
 }
 
+/// `slip_width`: on the same floor, 60 steps, the stances the detector flags
+/// narrow the walk (mean width 0.295 m without, 0.263 with 0.2 m).
+#[test]
+fn a_slipping_stance_narrows_the_walk_with_slip_width() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../docs/walking/low-friction.toml");
+    let text = std::fs::read_to_string(&path).unwrap().replace("steps = 500", "steps = 60");
+    let run = |slip_width: f64| {
+        let s = walk::run(&scenario(&format!("{text}\n[gait]\nslip_width = {slip_width}\n")))
+            .unwrap()
+            .summary;
+        assert!(!s.fell && s.slipped_stances > 0, "{s:?}");
+        s.step_width.mean
+    };
+    let (off, on) = (run(0.0), run(0.2));
+    assert!(off - on > 0.02, "mean width {off} m without slip_width, {on} m with 0.2");
+}
+
 /// Torque-source actuators: a fixed outward footstep bias gives these a
 /// walk width near the reach limit (the width a bias gives depends on the
 /// step timing, and these step on time where the SEAs land late); steered

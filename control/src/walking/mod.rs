@@ -292,8 +292,9 @@ pub struct StateMachine {
     slip_time: f64,
     /// Steps left at `slip_width`.
     slip_steps: u64,
-    /// Stances that slipped (`slip_width` set), and the last tick's time.
+    /// Stances that slipped for `slip_time` (counted with `slip_width` off too).
     slips: u64,
+    /// Robot time of the last update.
     last_tick: f64,
     reference: Reference,
     harness: [Option<HarnessRequest>; 4],
@@ -355,7 +356,7 @@ fn yaw_of(r: &Matrix3<f64>) -> f64 {
 
 /// Ticks of CoM history kept for `replan_window` (0.256 s at 1 kHz).
 const HISTORY: usize = 256;
-/// Longest time one tick adds to a stance's slip time, s (a gap in the samples is not a slip).
+/// Longest time one update adds to a stance's slip time, s (a gap in the samples is not a slip).
 const SLIP_TICK: f64 = 0.01;
 
 /// How far the estimated CoM velocity is from the LIPM's prediction, m/s,
@@ -644,6 +645,8 @@ impl StateMachine {
     /// One tick: the reference for this estimate.
     pub fn update(&mut self, e: &Estimate) -> &Reference {
         let t = e.time;
+        let dt = (t - self.last_tick).clamp(0.0, SLIP_TICK);
+        self.last_tick = t;
         let elapsed = t - self.phase_start;
         let rotation = base_rotation(e);
         if self.harness_asked.is_some_and(|asked| t - asked > HARNESS_ACK) {
@@ -711,7 +714,7 @@ impl StateMachine {
             }
             Phase::Lift => {
                 self.remember(e, t);
-                self.note_slip(e);
+                self.note_slip(e, dt);
                 let tau = self.clock.at(t);
                 if !self.planned && tau >= p.plan_ratio * p.lift {
                     self.post_plan_request(e, t);
@@ -730,7 +733,7 @@ impl StateMachine {
             }
             Phase::Land => {
                 self.remember(e, t);
-                self.note_slip(e);
+                self.note_slip(e, dt);
                 self.maybe_replan(e, t);
                 self.take_reply(t);
                 let sensed = e.contact[f_idx] && self.clock.at(t) >= p.lift + 0.5 * p.land;
@@ -1021,12 +1024,11 @@ impl StateMachine {
         top - base
     }
 
-    /// In single support: a tick of the stance foot flagged slipping.
-    fn note_slip(&mut self, e: &Estimate) {
+    /// In single support: a tick of `dt` s, its stance foot flagged slipping or not.
+    fn note_slip(&mut self, e: &Estimate, dt: f64) {
         if e.slipping[foot_index(self.stance)] {
-            self.slip_time += SLIP_TICK.min(e.time - self.last_tick).max(0.0);
+            self.slip_time += dt;
         }
-        self.last_tick = e.time;
     }
 
     /// At a touchdown: the bias moves towards the width target
